@@ -1,0 +1,3 @@
+# geometry_msgs/msg/WrenchStamped, from ROS 2 Jazzy (vendored by scripts/vendor_std_msgs.py)
+std_msgs/Header header
+geometry_msgs/Wrench wrench

@@ -1,0 +1,12 @@
+# sensor_msgs/msg/CameraInfo, from ROS 2 Jazzy (vendored by scripts/vendor_std_msgs.py)
+std_msgs/Header header
+uint32 height
+uint32 width
+string distortion_model
+float64[] d
+float64[9] k
+float64[9] r
+float64[12] p
+uint32 binning_x
+uint32 binning_y
+sensor_msgs/RegionOfInterest roi

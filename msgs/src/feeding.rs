@@ -1,0 +1,184 @@
+//! `feeding_msgs`: the project's own messages and the AcquireFood action (mirrors of
+//! `msgs/msg/*.msg` and `msgs/action/AcquireFood.action`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::builtin_interfaces::Time;
+use crate::geometry_msgs::{Point, Pose};
+use crate::ros_message;
+use crate::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
+use crate::std_msgs::Header;
+
+/// One synchronised, validated RGB-D frame: colour rgb8, depth 16UC1 millimetres.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct RgbdFrame {
+    /// The colour image's stamp and frame.
+    pub header: Header,
+    /// Colour, rgb8.
+    pub color: Image,
+    /// Depth aligned to colour, 16UC1 mm.
+    pub depth: Image,
+    /// Intrinsics of the colour camera.
+    pub camera_info: CameraInfo,
+}
+ros_message!(RgbdFrame, "feeding_msgs/msg/RgbdFrame");
+
+/// The plate found in the image and the table plane around it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Plate {
+    /// Whether a plate was found.
+    pub found: bool,
+    /// Centre column (px).
+    pub center_u: f32,
+    /// Centre row (px).
+    pub center_v: f32,
+    /// Radius (px).
+    pub radius_px: f32,
+    /// a, b, c of depth = a*u + b*v + c (m).
+    pub table_plane: [f32; 3],
+}
+ros_message!(Plate, "feeding_msgs/msg/Plate");
+
+/// One food item.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct FoodItem {
+    /// Stable id across frames.
+    pub id: String,
+    /// Food kind.
+    pub label: String,
+    /// Detector score.
+    pub detection_score: f32,
+    /// Bounding box in the colour image.
+    #[serde(rename = "box")]
+    pub bbox: RegionOfInterest,
+    /// UNKNOWN, ISOLATED, WALL or STACK.
+    pub environment: u8,
+    /// VS0 VS90 TV0 TV90 TA0 TA90; empty until scored.
+    pub success_rates: Vec<f32>,
+    /// Two end points of the skewering axis (px); empty until scored.
+    pub skewer_axis_px: Vec<Point>,
+    /// Centre in the camera optical frame, x along the skewering axis.
+    pub pose: Pose,
+}
+ros_message!(FoodItem, "feeding_msgs/msg/FoodItem");
+
+impl FoodItem {
+    /// Environment not known (e.g. no plate found).
+    pub const UNKNOWN: u8 = 0;
+    /// Nothing around the item.
+    pub const ISOLATED: u8 = 1;
+    /// Near the rim or leaning on another item.
+    pub const WALL: u8 = 2;
+    /// On top of other food.
+    pub const STACK: u8 = 3;
+}
+
+/// Every item seen in one frame.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct FoodItemArray {
+    /// Stamp and frame of the source RgbdFrame.
+    pub header: Header,
+    /// The items.
+    pub items: Vec<FoodItem>,
+    /// The plate.
+    pub plate: Plate,
+}
+ros_message!(FoodItemArray, "feeding_msgs/msg/FoodItemArray");
+
+/// The chosen item and action.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AcquisitionTarget {
+    /// Robot base frame.
+    pub header: Header,
+    /// Item id.
+    pub item_id: String,
+    /// VS0..TA90.
+    pub action: u8,
+    /// Predicted success of the action on the item.
+    pub expected_success: f32,
+    /// Food pose in the base frame.
+    pub food_pose: Pose,
+    /// Force to skewer this food (N).
+    pub skewer_force_n: f32,
+}
+ros_message!(AcquisitionTarget, "feeding_msgs/msg/AcquisitionTarget");
+
+impl AcquisitionTarget {
+    /// Vertical skewer, roll 0.
+    pub const VS0: u8 = 0;
+    /// Vertical skewer, roll 90.
+    pub const VS90: u8 = 1;
+    /// Tilted vertical, roll 0.
+    pub const TV0: u8 = 2;
+    /// Tilted vertical, roll 90.
+    pub const TV90: u8 = 3;
+    /// Tilted angled, roll 0.
+    pub const TA0: u8 = 4;
+    /// Tilted angled, roll 90.
+    pub const TA90: u8 = 5;
+}
+
+/// The outcome of one skewering attempt.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AcquisitionTrial {
+    /// When it happened.
+    pub stamp: Time,
+    /// Food kind.
+    pub food: String,
+    /// FoodItem environment constant.
+    pub environment: u8,
+    /// AcquisitionTarget action constant.
+    pub action: u8,
+    /// Food on the fork after the lift.
+    pub success: bool,
+    /// Peak force during the skewer (N).
+    pub peak_force_n: f32,
+}
+ros_message!(AcquisitionTrial, "feeding_msgs/msg/AcquisitionTrial");
+
+/// Goal of `feeding_msgs/action/AcquireFood`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct AcquireFoodGoal {
+    /// Item to take; empty lets the selector choose.
+    pub item_id: String,
+}
+ros_message!(AcquireFoodGoal, "feeding_msgs/action/AcquireFood_Goal");
+
+/// Result of `feeding_msgs/action/AcquireFood`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AcquireFoodResult {
+    /// One of the status constants.
+    pub status: u8,
+    /// The item and action used.
+    pub target: AcquisitionTarget,
+    /// Whether food is on the fork.
+    pub food_on_fork: bool,
+}
+ros_message!(AcquireFoodResult, "feeding_msgs/action/AcquireFood_Result");
+
+impl AcquireFoodResult {
+    /// Food acquired.
+    pub const SUCCESS: u8 = 0;
+    /// No target could be planned.
+    pub const PLANNING_FAILED: u8 = 1;
+    /// The arm did not follow.
+    pub const MOTION_FAILED: u8 = 2;
+    /// Cancelled by the client.
+    pub const CANCELED: u8 = 3;
+    /// No fresh perception.
+    pub const PERCEPTION_FAILED: u8 = 4;
+    /// A force or watchdog limit stopped the arm.
+    pub const SAFETY_STOP: u8 = 5;
+    /// Nothing left to take.
+    pub const NO_FOOD: u8 = 6;
+}
+
+/// Feedback of `feeding_msgs/action/AcquireFood`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct AcquireFoodFeedback {
+    /// Current phase.
+    pub phase: String,
+    /// Live force (N).
+    pub force_n: f32,
+}
+ros_message!(AcquireFoodFeedback, "feeding_msgs/action/AcquireFood_Feedback");
