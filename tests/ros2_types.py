@@ -14,7 +14,8 @@ the bulk one takes ~1 ms either way, and the wire bytes are identical.
 Helpers: ``from_plain`` / ``to_plain`` convert between these structs and JSON-like dicts
 (field names as in the .msg files), ``sample_plain`` gives a deterministic sample of each type,
 ``assert_plain_equal`` compares two plain values (float32 fields with a relative tolerance),
-``FEEDING_MSG_DEFS`` holds the .msg text of the project's own types.
+``FEEDING_MSG_DEFS`` holds the .msg text of the project's own types; ``qos``, ``writer``,
+``reader`` and ``take_all`` are thin Cyclone DDS helpers.
 """
 
 import dataclasses
@@ -53,6 +54,11 @@ class Header(IdlStruct, typename=_ros("std_msgs", "Header")):
     frame_id: str = ""
 
 
+@dataclass
+class Clock(IdlStruct, typename=_ros("rosgraph_msgs", "Clock")):
+    clock: Time = field(default_factory=Time)
+
+
 # --- sensor_msgs --------------------------------------------------------------------------
 
 
@@ -64,6 +70,13 @@ class Image(IdlStruct, typename=_ros("sensor_msgs", "Image")):
     encoding: str = ""
     is_bigendian: t.uint8 = 0
     step: t.uint32 = 0
+    data: t.sequence[t.uint8] = b""
+
+
+@dataclass
+class CompressedImage(IdlStruct, typename=_ros("sensor_msgs", "CompressedImage")):
+    header: Header = field(default_factory=Header)
+    format: str = ""
     data: t.sequence[t.uint8] = b""
 
 
@@ -306,6 +319,8 @@ TYPES: dict[str, type[IdlStruct]] = {
     "sensor_msgs/msg/CameraInfo": CameraInfo,
     "sensor_msgs/msg/RegionOfInterest": RegionOfInterest,
     "sensor_msgs/msg/JointState": JointState,
+    "sensor_msgs/msg/CompressedImage": CompressedImage,
+    "rosgraph_msgs/msg/Clock": Clock,
     "geometry_msgs/msg/Point": Point,
     "geometry_msgs/msg/Quaternion": Quaternion,
     "geometry_msgs/msg/Pose": Pose,
@@ -326,6 +341,10 @@ TYPES: dict[str, type[IdlStruct]] = {
     "feeding_msgs/msg/AcquisitionTrial": AcquisitionTrial,
 }
 STANDARD_TYPES = [n for n in TYPES if not n.startswith("feeding_msgs/")]
+# The types the interop contract names; the others (CompressedImage, Clock) are checked
+# whenever a Rust binary offers them.
+EXTRA_TYPES = ["sensor_msgs/msg/CompressedImage", "rosgraph_msgs/msg/Clock"]
+REQUIRED_TYPES = [n for n in TYPES if n not in EXTRA_TYPES]
 
 
 def topic_suffix(ros_type: str) -> str:
@@ -440,8 +459,9 @@ def from_plain(cls: type[IdlStruct], data: dict[str, Any]) -> IdlStruct:
 def to_plain(value: Any) -> Any:
     """Any message object (cyclonedds, rosbags or mcap_ros2) -> dicts, lists and scalars."""
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        # ROS field names are lower case; rosbags also lists constants (upper case) as fields
         return {f.name: to_plain(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if f.name != "__msgtype__"}
+                if not f.name.startswith("_") and not f.name.isupper()}
     if isinstance(value, (bytes, bytearray, memoryview)):
         return list(bytes(value))
     if hasattr(value, "tolist"):  # numpy arrays and scalars, array.array
@@ -576,6 +596,10 @@ _SAMPLES = {
     "std_msgs/msg/Header": lambda: _header("world"),
     "sensor_msgs/msg/Image": _image,
     "sensor_msgs/msg/CameraInfo": _camera_info,
+    "sensor_msgs/msg/CompressedImage": lambda: {
+        "header": _header("camera_color_optical_frame"), "format": "jpeg",
+        "data": [0xFF, 0xD8, 0xFF, 0xE0, 0, 16, 0x4A, 0x46, 0x49, 0x46, 0, 0xFF, 0xD9]},
+    "rosgraph_msgs/msg/Clock": lambda: {"clock": {"sec": 12, "nanosec": 345_000_000}},
     "sensor_msgs/msg/RegionOfInterest": lambda: {
         "x_offset": 10, "y_offset": 20, "height": 30, "width": 40, "do_rectify": True},
     "sensor_msgs/msg/JointState": lambda: {
@@ -644,3 +668,48 @@ def sample_plain(ros_type: str) -> dict:
 
 def sample(ros_type: str) -> IdlStruct:
     return from_plain(TYPES[ros_type], sample_plain(ros_type))
+
+
+# --- DDS helpers --------------------------------------------------------------------------
+
+
+def qos(reliable: bool = True, transient_local: bool = False, depth: int = 10):
+    """A ROS-like QoS; data representation XCDR1 (plain CDR), as ROS 2 uses."""
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.util import duration
+
+    return Qos(
+        Policy.Reliability.Reliable(duration(seconds=1)) if reliable
+        else Policy.Reliability.BestEffort,
+        Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile,
+        Policy.History.KeepLast(depth),
+        Policy.DataRepresentation(use_cdrv0_representation=True),
+    )
+
+
+def writer(participant, ros_type: str, ros_topic: str, qos_=None):
+    from cyclonedds.pub import DataWriter
+    from cyclonedds.topic import Topic
+
+    topic = Topic(participant, dds_topic(ros_topic), TYPES[ros_type])
+    return DataWriter(participant, topic, qos=qos_ or qos())
+
+
+def reader(participant, ros_type: str, ros_topic: str, qos_=None):
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    topic = Topic(participant, dds_topic(ros_topic), TYPES[ros_type])
+    return DataReader(participant, topic, qos=qos_ or qos())
+
+
+def take_all(rd) -> list:
+    """Every valid sample waiting in reader ``rd`` (no blocking)."""
+    from cyclonedds.internal import InvalidSample
+
+    out = []
+    while True:
+        got = rd.take(N=64)
+        if not got:
+            return out
+        out += [s for s in got if not isinstance(s, InvalidSample)]

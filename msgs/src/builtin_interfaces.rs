@@ -5,7 +5,9 @@ use serde::{Deserialize, Serialize};
 use crate::ros_message;
 
 /// `builtin_interfaces/Time`: seconds and nanoseconds since the epoch (or sim start).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
 pub struct Time {
     /// Seconds.
     pub sec: i32,
@@ -19,7 +21,10 @@ impl Time {
     pub fn from_nanos(ns: i64) -> Self {
         let sec = ns.div_euclid(1_000_000_000);
         let nanosec = ns.rem_euclid(1_000_000_000) as u32;
-        Self { sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32, nanosec }
+        Self {
+            sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32,
+            nanosec,
+        }
     }
 
     /// To nanoseconds.
@@ -37,7 +42,9 @@ impl Time {
 }
 
 /// `builtin_interfaces/Duration`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize,
+)]
 pub struct Duration {
     /// Seconds.
     pub sec: i32,
@@ -53,7 +60,10 @@ impl Duration {
             return Self::default();
         }
         let t = Time::from_nanos((s * 1e9) as i64);
-        Self { sec: t.sec, nanosec: t.nanosec }
+        Self {
+            sec: t.sec,
+            nanosec: t.nanosec,
+        }
     }
 
     /// To seconds.

@@ -6,42 +6,125 @@
 
 /// `(pkg/msg/Name, .msg text)` for every message type the graph uses.
 pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
-    ("builtin_interfaces/msg/Time", include_str!("../ros2_std/builtin_interfaces/msg/Time.msg")),
-    ("builtin_interfaces/msg/Duration", include_str!("../ros2_std/builtin_interfaces/msg/Duration.msg")),
-    ("std_msgs/msg/Header", include_str!("../ros2_std/std_msgs/msg/Header.msg")),
-    ("sensor_msgs/msg/Image", include_str!("../ros2_std/sensor_msgs/msg/Image.msg")),
-    ("sensor_msgs/msg/CompressedImage", include_str!("../ros2_std/sensor_msgs/msg/CompressedImage.msg")),
-    ("sensor_msgs/msg/CameraInfo", include_str!("../ros2_std/sensor_msgs/msg/CameraInfo.msg")),
-    ("sensor_msgs/msg/RegionOfInterest", include_str!("../ros2_std/sensor_msgs/msg/RegionOfInterest.msg")),
-    ("sensor_msgs/msg/JointState", include_str!("../ros2_std/sensor_msgs/msg/JointState.msg")),
-    ("geometry_msgs/msg/Point", include_str!("../ros2_std/geometry_msgs/msg/Point.msg")),
-    ("geometry_msgs/msg/Quaternion", include_str!("../ros2_std/geometry_msgs/msg/Quaternion.msg")),
-    ("geometry_msgs/msg/Pose", include_str!("../ros2_std/geometry_msgs/msg/Pose.msg")),
-    ("geometry_msgs/msg/PoseStamped", include_str!("../ros2_std/geometry_msgs/msg/PoseStamped.msg")),
-    ("geometry_msgs/msg/Vector3", include_str!("../ros2_std/geometry_msgs/msg/Vector3.msg")),
-    ("geometry_msgs/msg/Wrench", include_str!("../ros2_std/geometry_msgs/msg/Wrench.msg")),
-    ("geometry_msgs/msg/WrenchStamped", include_str!("../ros2_std/geometry_msgs/msg/WrenchStamped.msg")),
-    ("trajectory_msgs/msg/JointTrajectory", include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectory.msg")),
-    ("trajectory_msgs/msg/JointTrajectoryPoint", include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectoryPoint.msg")),
-    ("diagnostic_msgs/msg/DiagnosticArray", include_str!("../ros2_std/diagnostic_msgs/msg/DiagnosticArray.msg")),
-    ("diagnostic_msgs/msg/DiagnosticStatus", include_str!("../ros2_std/diagnostic_msgs/msg/DiagnosticStatus.msg")),
-    ("diagnostic_msgs/msg/KeyValue", include_str!("../ros2_std/diagnostic_msgs/msg/KeyValue.msg")),
-    ("rosgraph_msgs/msg/Clock", include_str!("../ros2_std/rosgraph_msgs/msg/Clock.msg")),
-    ("feeding_msgs/msg/RgbdFrame", include_str!("../msg/RgbdFrame.msg")),
+    (
+        "builtin_interfaces/msg/Time",
+        include_str!("../ros2_std/builtin_interfaces/msg/Time.msg"),
+    ),
+    (
+        "builtin_interfaces/msg/Duration",
+        include_str!("../ros2_std/builtin_interfaces/msg/Duration.msg"),
+    ),
+    (
+        "std_msgs/msg/Header",
+        include_str!("../ros2_std/std_msgs/msg/Header.msg"),
+    ),
+    (
+        "sensor_msgs/msg/Image",
+        include_str!("../ros2_std/sensor_msgs/msg/Image.msg"),
+    ),
+    (
+        "sensor_msgs/msg/CompressedImage",
+        include_str!("../ros2_std/sensor_msgs/msg/CompressedImage.msg"),
+    ),
+    (
+        "sensor_msgs/msg/CameraInfo",
+        include_str!("../ros2_std/sensor_msgs/msg/CameraInfo.msg"),
+    ),
+    (
+        "sensor_msgs/msg/RegionOfInterest",
+        include_str!("../ros2_std/sensor_msgs/msg/RegionOfInterest.msg"),
+    ),
+    (
+        "sensor_msgs/msg/JointState",
+        include_str!("../ros2_std/sensor_msgs/msg/JointState.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Point",
+        include_str!("../ros2_std/geometry_msgs/msg/Point.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Quaternion",
+        include_str!("../ros2_std/geometry_msgs/msg/Quaternion.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Pose",
+        include_str!("../ros2_std/geometry_msgs/msg/Pose.msg"),
+    ),
+    (
+        "geometry_msgs/msg/PoseStamped",
+        include_str!("../ros2_std/geometry_msgs/msg/PoseStamped.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Vector3",
+        include_str!("../ros2_std/geometry_msgs/msg/Vector3.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Wrench",
+        include_str!("../ros2_std/geometry_msgs/msg/Wrench.msg"),
+    ),
+    (
+        "geometry_msgs/msg/WrenchStamped",
+        include_str!("../ros2_std/geometry_msgs/msg/WrenchStamped.msg"),
+    ),
+    (
+        "trajectory_msgs/msg/JointTrajectory",
+        include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectory.msg"),
+    ),
+    (
+        "trajectory_msgs/msg/JointTrajectoryPoint",
+        include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectoryPoint.msg"),
+    ),
+    (
+        "diagnostic_msgs/msg/DiagnosticArray",
+        include_str!("../ros2_std/diagnostic_msgs/msg/DiagnosticArray.msg"),
+    ),
+    (
+        "diagnostic_msgs/msg/DiagnosticStatus",
+        include_str!("../ros2_std/diagnostic_msgs/msg/DiagnosticStatus.msg"),
+    ),
+    (
+        "diagnostic_msgs/msg/KeyValue",
+        include_str!("../ros2_std/diagnostic_msgs/msg/KeyValue.msg"),
+    ),
+    (
+        "rosgraph_msgs/msg/Clock",
+        include_str!("../ros2_std/rosgraph_msgs/msg/Clock.msg"),
+    ),
+    (
+        "feeding_msgs/msg/RgbdFrame",
+        include_str!("../msg/RgbdFrame.msg"),
+    ),
     ("feeding_msgs/msg/Plate", include_str!("../msg/Plate.msg")),
-    ("feeding_msgs/msg/FoodItem", include_str!("../msg/FoodItem.msg")),
-    ("feeding_msgs/msg/FoodItemArray", include_str!("../msg/FoodItemArray.msg")),
-    ("feeding_msgs/msg/AcquisitionTarget", include_str!("../msg/AcquisitionTarget.msg")),
-    ("feeding_msgs/msg/AcquisitionTrial", include_str!("../msg/AcquisitionTrial.msg")),
+    (
+        "feeding_msgs/msg/FoodItem",
+        include_str!("../msg/FoodItem.msg"),
+    ),
+    (
+        "feeding_msgs/msg/FoodItemArray",
+        include_str!("../msg/FoodItemArray.msg"),
+    ),
+    (
+        "feeding_msgs/msg/AcquisitionTarget",
+        include_str!("../msg/AcquisitionTarget.msg"),
+    ),
+    (
+        "feeding_msgs/msg/AcquisitionTrial",
+        include_str!("../msg/AcquisitionTrial.msg"),
+    ),
 ];
 
 /// `(pkg/action/Name, .action text)` for every action of `feeding_msgs`.
-pub const ACTION_DEFINITIONS: &[(&str, &str)] =
-    &[("feeding_msgs/action/AcquireFood", include_str!("../action/AcquireFood.action"))];
+pub const ACTION_DEFINITIONS: &[(&str, &str)] = &[(
+    "feeding_msgs/action/AcquireFood",
+    include_str!("../action/AcquireFood.action"),
+)];
 
 /// The `.msg` text of a message type given as `pkg/msg/Name` or `pkg/Name`.
 pub fn message_definition(type_name: &str) -> Option<&'static str> {
     let t = crate::msgdef::TypeRef::parse(type_name)?;
     let full = t.full_name();
-    MESSAGE_DEFINITIONS.iter().find(|(n, _)| *n == full).map(|(_, text)| *text)
+    MESSAGE_DEFINITIONS
+        .iter()
+        .find(|(n, _)| *n == full)
+        .map(|(_, text)| *text)
 }

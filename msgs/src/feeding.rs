@@ -181,4 +181,7 @@ pub struct AcquireFoodFeedback {
     /// Live force (N).
     pub force_n: f32,
 }
-ros_message!(AcquireFoodFeedback, "feeding_msgs/action/AcquireFood_Feedback");
+ros_message!(
+    AcquireFoodFeedback,
+    "feeding_msgs/action/AcquireFood_Feedback"
+);

@@ -34,7 +34,12 @@ ros_message!(Quaternion, "geometry_msgs/msg/Quaternion");
 impl Default for Quaternion {
     /// The identity rotation, as ROS 2's default (w = 1).
     fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 

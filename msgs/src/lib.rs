@@ -67,8 +67,14 @@ mod tests {
 
     #[test]
     fn dds_names_round_trip() {
-        assert_eq!(sensor_msgs::Image::dds_type_name(), "sensor_msgs::msg::dds_::Image_");
-        assert_eq!(ros_type_name("sensor_msgs::msg::dds_::Image_").as_deref(), Some("sensor_msgs/msg/Image"));
+        assert_eq!(
+            sensor_msgs::Image::dds_type_name(),
+            "sensor_msgs::msg::dds_::Image_"
+        );
+        assert_eq!(
+            ros_type_name("sensor_msgs::msg::dds_::Image_").as_deref(),
+            Some("sensor_msgs/msg/Image")
+        );
         assert_eq!(ros_type_name("DCPSParticipant"), None);
     }
 }

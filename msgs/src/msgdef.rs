@@ -27,7 +27,10 @@ impl TypeRef {
         if package.is_empty() || name.is_empty() {
             return None;
         }
-        Some(Self { package: package.to_owned(), name: name.to_owned() })
+        Some(Self {
+            package: package.to_owned(),
+            name: name.to_owned(),
+        })
     }
 
     /// `pkg/msg/Name`, the form rosbag2 and `ros2 topic` use.
@@ -185,7 +188,10 @@ fn is_identifier(s: &str) -> bool {
 }
 
 fn parse_base(type_text: &str, own_package: &str, line: usize) -> Result<BaseType, MsgParseError> {
-    let bad = || MsgParseError::BadType { line, type_name: type_text.to_owned() };
+    let bad = || MsgParseError::BadType {
+        line,
+        type_name: type_text.to_owned(),
+    };
     if PRIMITIVES.contains(&type_text) {
         return Ok(BaseType::Primitive(type_text.to_owned()));
     }
@@ -196,10 +202,16 @@ fn parse_base(type_text: &str, own_package: &str, line: usize) -> Result<BaseTyp
         return Ok(BaseType::WString);
     }
     if let Some(bound) = type_text.strip_prefix("string<=") {
-        return bound.parse::<usize>().map(|_| BaseType::String).map_err(|_| bad());
+        return bound
+            .parse::<usize>()
+            .map(|_| BaseType::String)
+            .map_err(|_| bad());
     }
     if let Some(bound) = type_text.strip_prefix("wstring<=") {
-        return bound.parse::<usize>().map(|_| BaseType::WString).map_err(|_| bad());
+        return bound
+            .parse::<usize>()
+            .map(|_| BaseType::WString)
+            .map_err(|_| bad());
     }
     // ROS 1 style builtins that rosidl still maps.
     if type_text == "time" {
@@ -230,8 +242,15 @@ fn parse_base(type_text: &str, own_package: &str, line: usize) -> Result<BaseTyp
     Err(bad())
 }
 
-fn parse_type(type_text: &str, own_package: &str, line: usize) -> Result<(BaseType, Arity), MsgParseError> {
-    let bad = || MsgParseError::BadType { line, type_name: type_text.to_owned() };
+fn parse_type(
+    type_text: &str,
+    own_package: &str,
+    line: usize,
+) -> Result<(BaseType, Arity), MsgParseError> {
+    let bad = || MsgParseError::BadType {
+        line,
+        type_name: type_text.to_owned(),
+    };
     if let Some(open) = type_text.find('[') {
         let inner = type_text[open + 1..].strip_suffix(']').ok_or_else(bad)?;
         let arity = if inner.is_empty() {
@@ -252,7 +271,11 @@ pub fn parse_msg(text: &str, own_package: &str) -> Result<MsgSpec, MsgParseError
     parse_msg_from_line(text, own_package, 1)
 }
 
-fn parse_msg_from_line(text: &str, own_package: &str, first_line: usize) -> Result<MsgSpec, MsgParseError> {
+fn parse_msg_from_line(
+    text: &str,
+    own_package: &str,
+    first_line: usize,
+) -> Result<MsgSpec, MsgParseError> {
     let mut spec = MsgSpec::default();
     let mut names: Vec<String> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
@@ -261,21 +284,35 @@ fn parse_msg_from_line(text: &str, own_package: &str, first_line: usize) -> Resu
         if content.is_empty() {
             continue;
         }
-        let (type_text, rest) = content
-            .split_once(char::is_whitespace)
-            .ok_or_else(|| MsgParseError::Malformed { line, text: raw.to_owned() })?;
+        let (type_text, rest) =
+            content
+                .split_once(char::is_whitespace)
+                .ok_or_else(|| MsgParseError::Malformed {
+                    line,
+                    text: raw.to_owned(),
+                })?;
         let rest = rest.trim();
         if let Some((name, value)) = rest.split_once('=') {
             let name = name.trim();
             if !is_identifier(name) {
-                return Err(MsgParseError::BadName { line, name: name.to_owned() });
+                return Err(MsgParseError::BadName {
+                    line,
+                    name: name.to_owned(),
+                });
             }
             let (base, arity) = parse_type(type_text, own_package, line)?;
-            if !matches!(base, BaseType::Primitive(_) | BaseType::String) || arity != Arity::Single {
-                return Err(MsgParseError::BadType { line, type_name: type_text.to_owned() });
+            if !matches!(base, BaseType::Primitive(_) | BaseType::String) || arity != Arity::Single
+            {
+                return Err(MsgParseError::BadType {
+                    line,
+                    type_name: type_text.to_owned(),
+                });
             }
             if names.iter().any(|n| n == name) {
-                return Err(MsgParseError::Duplicate { line, name: name.to_owned() });
+                return Err(MsgParseError::Duplicate {
+                    line,
+                    name: name.to_owned(),
+                });
             }
             names.push(name.to_owned());
             spec.constants.push(Constant {
@@ -287,14 +324,24 @@ fn parse_msg_from_line(text: &str, own_package: &str, first_line: usize) -> Resu
             // `TYPE NAME [DEFAULT]`
             let name = rest.split_whitespace().next().unwrap_or("");
             if !is_identifier(name) {
-                return Err(MsgParseError::BadName { line, name: name.to_owned() });
+                return Err(MsgParseError::BadName {
+                    line,
+                    name: name.to_owned(),
+                });
             }
             let (base, arity) = parse_type(type_text, own_package, line)?;
             if names.iter().any(|n| n == name) {
-                return Err(MsgParseError::Duplicate { line, name: name.to_owned() });
+                return Err(MsgParseError::Duplicate {
+                    line,
+                    name: name.to_owned(),
+                });
             }
             names.push(name.to_owned());
-            spec.fields.push(Field { name: name.to_owned(), base, arity });
+            spec.fields.push(Field {
+                name: name.to_owned(),
+                base,
+                arity,
+            });
         }
     }
     Ok(spec)
@@ -315,7 +362,11 @@ pub fn parse_action(text: &str, own_package: &str) -> Result<ActionSpec, MsgPars
         return Err(MsgParseError::ActionParts { parts: parts.len() });
     }
     let parse = |(first, body): &(usize, String)| parse_msg_from_line(body, own_package, *first);
-    Ok(ActionSpec { goal: parse(&parts[0])?, result: parse(&parts[1])?, feedback: parse(&parts[2])? })
+    Ok(ActionSpec {
+        goal: parse(&parts[0])?,
+        result: parse(&parts[1])?,
+        feedback: parse(&parts[2])?,
+    })
 }
 
 #[cfg(test)]
@@ -334,7 +385,10 @@ mod tests {
         assert_eq!(spec.fields[1].arity, Arity::Fixed(3));
         assert_eq!(
             spec.fields[2].base,
-            BaseType::Message(TypeRef { package: "pkg".into(), name: "Foo".into() })
+            BaseType::Message(TypeRef {
+                package: "pkg".into(),
+                name: "Foo".into()
+            })
         );
         assert_eq!(spec.fields[3].arity, Arity::Bounded(2));
         assert_eq!(spec.fields[4].name, "d");
@@ -343,16 +397,37 @@ mod tests {
     #[test]
     fn reports_the_line_of_a_bad_type() {
         let err = parse_msg("string ok\nfloat99 x\n", "pkg").unwrap_err();
-        assert_eq!(err, MsgParseError::BadType { line: 2, type_name: "float99".into() });
-        assert!(matches!(parse_msg("int32\n", "p"), Err(MsgParseError::Malformed { line: 1, .. })));
-        assert!(matches!(parse_msg("int32 a\nint32 a\n", "p"), Err(MsgParseError::Duplicate { .. })));
-        assert!(matches!(parse_msg("int32[x] a\n", "p"), Err(MsgParseError::BadType { .. })));
-        assert!(matches!(parse_msg("int32 9a\n", "p"), Err(MsgParseError::BadName { .. })));
+        assert_eq!(
+            err,
+            MsgParseError::BadType {
+                line: 2,
+                type_name: "float99".into()
+            }
+        );
+        assert!(matches!(
+            parse_msg("int32\n", "p"),
+            Err(MsgParseError::Malformed { line: 1, .. })
+        ));
+        assert!(matches!(
+            parse_msg("int32 a\nint32 a\n", "p"),
+            Err(MsgParseError::Duplicate { .. })
+        ));
+        assert!(matches!(
+            parse_msg("int32[x] a\n", "p"),
+            Err(MsgParseError::BadType { .. })
+        ));
+        assert!(matches!(
+            parse_msg("int32 9a\n", "p"),
+            Err(MsgParseError::BadName { .. })
+        ));
     }
 
     #[test]
     fn action_needs_three_parts() {
-        assert!(matches!(parse_action("int32 a\n", "p"), Err(MsgParseError::ActionParts { parts: 1 })));
+        assert!(matches!(
+            parse_action("int32 a\n", "p"),
+            Err(MsgParseError::ActionParts { parts: 1 })
+        ));
         let a = parse_action("int32 a\n---\nint32 b\n---\nint32 c\n", "p").unwrap();
         assert_eq!(a.feedback.fields[0].name, "c");
     }

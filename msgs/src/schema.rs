@@ -38,7 +38,8 @@ fn body(text: &str) -> String {
 /// The full `ros2msg` schema text of `type_name` (`pkg/msg/Name`).
 pub fn ros2msg_schema(type_name: &str) -> Result<String, SchemaError> {
     let root = TypeRef::parse(type_name).ok_or_else(|| SchemaError::Unknown(type_name.into()))?;
-    let root_text = message_definition(type_name).ok_or_else(|| SchemaError::Unknown(type_name.into()))?;
+    let root_text =
+        message_definition(type_name).ok_or_else(|| SchemaError::Unknown(type_name.into()))?;
     let mut out = body(root_text);
     let mut seen: BTreeSet<TypeRef> = BTreeSet::new();
     seen.insert(root.clone());
@@ -62,7 +63,10 @@ pub fn ros2msg_schema(type_name: &str) -> Result<String, SchemaError> {
 fn deps_of(t: &TypeRef, text: &str) -> Result<Vec<TypeRef>, SchemaError> {
     parse_msg(text, &t.package)
         .map(|s| s.dependencies())
-        .map_err(|source| SchemaError::Parse { type_name: t.full_name(), source })
+        .map_err(|source| SchemaError::Parse {
+            type_name: t.full_name(),
+            source,
+        })
 }
 
 #[cfg(test)]
@@ -76,14 +80,24 @@ mod tests {
             assert!(!text.is_empty());
         }
         let rgbd = ros2msg_schema("feeding_msgs/msg/RgbdFrame").unwrap();
-        for dep in ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time", "MSG: sensor_msgs/RegionOfInterest"] {
+        for dep in [
+            "MSG: std_msgs/Header",
+            "MSG: builtin_interfaces/Time",
+            "MSG: sensor_msgs/RegionOfInterest",
+        ] {
             assert_eq!(rgbd.matches(dep).count(), 1, "{dep} once in {rgbd}");
         }
     }
 
     #[test]
     fn unknown_type_is_an_error() {
-        assert!(matches!(ros2msg_schema("foo_msgs/msg/Bar"), Err(SchemaError::Unknown(_))));
-        assert!(matches!(ros2msg_schema("nonsense"), Err(SchemaError::Unknown(_))));
+        assert!(matches!(
+            ros2msg_schema("foo_msgs/msg/Bar"),
+            Err(SchemaError::Unknown(_))
+        ));
+        assert!(matches!(
+            ros2msg_schema("nonsense"),
+            Err(SchemaError::Unknown(_))
+        ));
     }
 }

@@ -32,4 +32,7 @@ pub struct JointTrajectoryPoint {
     /// When to reach this point, from the trajectory's start.
     pub time_from_start: Duration,
 }
-ros_message!(JointTrajectoryPoint, "trajectory_msgs/msg/JointTrajectoryPoint");
+ros_message!(
+    JointTrajectoryPoint,
+    "trajectory_msgs/msg/JointTrajectoryPoint"
+);

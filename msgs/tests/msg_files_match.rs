@@ -3,16 +3,26 @@
 //! field and in order, with the parsed definition; constants are compared with the
 //! Rust associated constants.
 
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 use feeding_msgs::definitions::{ACTION_DEFINITIONS, MESSAGE_DEFINITIONS};
 use feeding_msgs::msgdef::{parse_action, parse_msg, Arity, BaseType, MsgSpec, TypeRef};
-use feeding_msgs::{builtin_interfaces as bi, diagnostic_msgs as dm, feeding as fm, geometry_msgs as gm};
-use feeding_msgs::{rosgraph_msgs as rg, sensor_msgs as sm, std_msgs as stdm, trajectory_msgs as tm};
 use feeding_msgs::RosMessage;
+use feeding_msgs::{
+    builtin_interfaces as bi, diagnostic_msgs as dm, feeding as fm, geometry_msgs as gm,
+};
+use feeding_msgs::{
+    rosgraph_msgs as rg, sensor_msgs as sm, std_msgs as stdm, trajectory_msgs as tm,
+};
 use serde_reflection::{ContainerFormat, Format, Registry, Tracer, TracerConfig};
 
-fn trace<T: RosMessage + for<'de> serde::Deserialize<'de>>(tracer: &mut Tracer, names: &mut Vec<(String, String)>) {
+fn trace<T: RosMessage + for<'de> serde::Deserialize<'de>>(
+    tracer: &mut Tracer,
+    names: &mut Vec<(String, String)>,
+) {
     let (format, _) = tracer.trace_simple_type::<T>().expect("traceable");
-    let Format::TypeName(rust_name) = format else { panic!("{} is not a struct", T::TYPE_NAME) };
+    let Format::TypeName(rust_name) = format else {
+        panic!("{} is not a struct", T::TYPE_NAME)
+    };
     names.push((T::TYPE_NAME.to_owned(), rust_name));
 }
 
@@ -50,19 +60,29 @@ fn expected_format(base: &BaseType, arity: Arity, names: &[(String, String)]) ->
     };
     match arity {
         Arity::Single => element,
-        Arity::Fixed(n) => Format::TupleArray { content: Box::new(element), size: n },
+        Arity::Fixed(n) => Format::TupleArray {
+            content: Box::new(element),
+            size: n,
+        },
         Arity::Unbounded | Arity::Bounded(_) if element == Format::U8 => Format::Bytes,
         Arity::Unbounded | Arity::Bounded(_) => Format::Seq(Box::new(element)),
     }
 }
 
-fn check(ros_name: &str, spec: &MsgSpec, registry: &Registry, names: &[(String, String)]) -> Vec<String> {
+fn check(
+    ros_name: &str,
+    spec: &MsgSpec,
+    registry: &Registry,
+    names: &[(String, String)],
+) -> Vec<String> {
     let mut problems = Vec::new();
     let Some((_, rust)) = names.iter().find(|(r, _)| r == ros_name) else {
         return vec![format!("{ros_name}: no Rust type traced")];
     };
     let Some(ContainerFormat::Struct(fields)) = registry.get(rust.as_str()) else {
-        return vec![format!("{ros_name}: Rust type {rust} is not a struct with named fields")];
+        return vec![format!(
+            "{ros_name}: Rust type {rust} is not a struct with named fields"
+        )];
     };
     if fields.len() != spec.fields.len() {
         problems.push(format!(
@@ -94,7 +114,10 @@ fn all_specs() -> Vec<(String, MsgSpec)> {
     let mut out = Vec::new();
     for (name, text) in MESSAGE_DEFINITIONS {
         let pkg = name.split('/').next().expect("package");
-        out.push((name.to_string(), parse_msg(text, pkg).unwrap_or_else(|e| panic!("{name}: {e}"))));
+        out.push((
+            name.to_string(),
+            parse_msg(text, pkg).unwrap_or_else(|e| panic!("{name}: {e}")),
+        ));
     }
     for (name, text) in ACTION_DEFINITIONS {
         let pkg = name.split('/').next().expect("package");
@@ -158,33 +181,121 @@ fn every_rust_type_matches_its_definition_file() {
             problems.push(format!("Rust type for {ros_name} has no definition file"));
         }
     }
-    assert!(problems.is_empty(), "types drifted from their definitions:\n{}", problems.join("\n"));
+    assert!(
+        problems.is_empty(),
+        "types drifted from their definitions:\n{}",
+        problems.join("\n")
+    );
 }
 
 #[test]
 fn constants_match_their_definition_files() {
     let rust: &[(&str, &str, i64)] = &[
-        ("feeding_msgs/msg/FoodItem", "UNKNOWN", fm::FoodItem::UNKNOWN as i64),
-        ("feeding_msgs/msg/FoodItem", "ISOLATED", fm::FoodItem::ISOLATED as i64),
-        ("feeding_msgs/msg/FoodItem", "WALL", fm::FoodItem::WALL as i64),
-        ("feeding_msgs/msg/FoodItem", "STACK", fm::FoodItem::STACK as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "VS0", fm::AcquisitionTarget::VS0 as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "VS90", fm::AcquisitionTarget::VS90 as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "TV0", fm::AcquisitionTarget::TV0 as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "TV90", fm::AcquisitionTarget::TV90 as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "TA0", fm::AcquisitionTarget::TA0 as i64),
-        ("feeding_msgs/msg/AcquisitionTarget", "TA90", fm::AcquisitionTarget::TA90 as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "SUCCESS", fm::AcquireFoodResult::SUCCESS as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "PLANNING_FAILED", fm::AcquireFoodResult::PLANNING_FAILED as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "MOTION_FAILED", fm::AcquireFoodResult::MOTION_FAILED as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "CANCELED", fm::AcquireFoodResult::CANCELED as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "PERCEPTION_FAILED", fm::AcquireFoodResult::PERCEPTION_FAILED as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "SAFETY_STOP", fm::AcquireFoodResult::SAFETY_STOP as i64),
-        ("feeding_msgs/action/AcquireFood_Result", "NO_FOOD", fm::AcquireFoodResult::NO_FOOD as i64),
-        ("diagnostic_msgs/msg/DiagnosticStatus", "OK", dm::DiagnosticStatus::OK as i64),
-        ("diagnostic_msgs/msg/DiagnosticStatus", "WARN", dm::DiagnosticStatus::WARN as i64),
-        ("diagnostic_msgs/msg/DiagnosticStatus", "ERROR", dm::DiagnosticStatus::ERROR as i64),
-        ("diagnostic_msgs/msg/DiagnosticStatus", "STALE", dm::DiagnosticStatus::STALE as i64),
+        (
+            "feeding_msgs/msg/FoodItem",
+            "UNKNOWN",
+            fm::FoodItem::UNKNOWN as i64,
+        ),
+        (
+            "feeding_msgs/msg/FoodItem",
+            "ISOLATED",
+            fm::FoodItem::ISOLATED as i64,
+        ),
+        (
+            "feeding_msgs/msg/FoodItem",
+            "WALL",
+            fm::FoodItem::WALL as i64,
+        ),
+        (
+            "feeding_msgs/msg/FoodItem",
+            "STACK",
+            fm::FoodItem::STACK as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "VS0",
+            fm::AcquisitionTarget::VS0 as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "VS90",
+            fm::AcquisitionTarget::VS90 as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "TV0",
+            fm::AcquisitionTarget::TV0 as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "TV90",
+            fm::AcquisitionTarget::TV90 as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "TA0",
+            fm::AcquisitionTarget::TA0 as i64,
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTarget",
+            "TA90",
+            fm::AcquisitionTarget::TA90 as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "SUCCESS",
+            fm::AcquireFoodResult::SUCCESS as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "PLANNING_FAILED",
+            fm::AcquireFoodResult::PLANNING_FAILED as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "MOTION_FAILED",
+            fm::AcquireFoodResult::MOTION_FAILED as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "CANCELED",
+            fm::AcquireFoodResult::CANCELED as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "PERCEPTION_FAILED",
+            fm::AcquireFoodResult::PERCEPTION_FAILED as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "SAFETY_STOP",
+            fm::AcquireFoodResult::SAFETY_STOP as i64,
+        ),
+        (
+            "feeding_msgs/action/AcquireFood_Result",
+            "NO_FOOD",
+            fm::AcquireFoodResult::NO_FOOD as i64,
+        ),
+        (
+            "diagnostic_msgs/msg/DiagnosticStatus",
+            "OK",
+            dm::DiagnosticStatus::OK as i64,
+        ),
+        (
+            "diagnostic_msgs/msg/DiagnosticStatus",
+            "WARN",
+            dm::DiagnosticStatus::WARN as i64,
+        ),
+        (
+            "diagnostic_msgs/msg/DiagnosticStatus",
+            "ERROR",
+            dm::DiagnosticStatus::ERROR as i64,
+        ),
+        (
+            "diagnostic_msgs/msg/DiagnosticStatus",
+            "STALE",
+            dm::DiagnosticStatus::STALE as i64,
+        ),
     ];
     let specs = all_specs();
     let mut problems = Vec::new();
@@ -193,15 +304,23 @@ fn constants_match_their_definition_files() {
             match rust.iter().find(|(t, n, _)| t == ros_name && *n == c.name) {
                 None => problems.push(format!("{ros_name}::{} has no Rust constant", c.name)),
                 Some((_, _, v)) if c.value.parse::<i64>().ok() != Some(*v) => {
-                    problems.push(format!("{ros_name}::{} is {} in the file, {v} in Rust", c.name, c.value))
+                    problems.push(format!(
+                        "{ros_name}::{} is {} in the file, {v} in Rust",
+                        c.name, c.value
+                    ))
                 }
                 Some(_) => {}
             }
         }
     }
     for (t, n, _) in rust {
-        if !specs.iter().any(|(s, spec)| s == t && spec.constants.iter().any(|c| c.name == *n)) {
-            problems.push(format!("Rust constant {t}::{n} is not in the definition file"));
+        if !specs
+            .iter()
+            .any(|(s, spec)| s == t && spec.constants.iter().any(|c| c.name == *n))
+        {
+            problems.push(format!(
+                "Rust constant {t}::{n} is not in the definition file"
+            ));
         }
     }
     assert!(problems.is_empty(), "{}", problems.join("\n"));
@@ -212,7 +331,10 @@ fn cdr_layout_of_an_image_is_ros2s() {
     // Little-endian CDR as ROS 2 writes it: strings are u32 length incl. NUL, then bytes,
     // then NUL; byte sequences are u32 length then raw bytes.
     let img = sm::Image {
-        header: stdm::Header { stamp: bi::Time { sec: 1, nanosec: 2 }, frame_id: "f".into() },
+        header: stdm::Header {
+            stamp: bi::Time { sec: 1, nanosec: 2 },
+            frame_id: "f".into(),
+        },
         height: 1,
         width: 2,
         encoding: "mono8".into(),

@@ -1,0 +1,24 @@
+//! The node shell: everything a node of the feeding graph needs to be a well-behaved
+//! ROS 2 node, written once.
+//!
+//! - [`args`]: the ROS 2 command line (`--ros-args`, `-p`, `--params-file`, `-r`, `__ns`, `__node`);
+//! - [`params`]: typed, validated parameters from files and the command line;
+//! - [`qos`]: QoS presets equal to ROS 2's (ros2-client's own defaults differ);
+//! - [`node`]: the DDS context (`ROS_DOMAIN_ID`, localhost-only discovery), the node,
+//!   remapped topic names, typed publishers and subscriptions;
+//! - [`logging`]: log lines to stderr and `/rosout`, and a rate limiter for repeated errors;
+//! - [`shutdown`]: SIGINT/SIGTERM to a flag, so mains drop their participant and peers see
+//!   the node leave;
+//! - [`raw`]: topics as raw CDR bytes (recording and replay).
+
+pub mod args;
+pub mod logging;
+pub mod node;
+pub mod params;
+pub mod qos;
+pub mod raw;
+pub mod shutdown;
+
+pub use args::RosArgs;
+pub use node::{NodeShell, ShellError};
+pub use params::{ParamDecl, ParamValue, Params};

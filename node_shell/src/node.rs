@@ -1,0 +1,361 @@
+//! The DDS side of a node: the participant (domain from `ROS_DOMAIN_ID`, localhost-only
+//! when `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` or `ROS_LOCALHOST_ONLY=1`), the ROS 2
+//! node with `/rosout`, names resolved through the namespace and `-r` remappings, and
+//! typed publishers and subscriptions with explicit QoS.
+
+use std::path::PathBuf;
+
+use feeding_msgs::RosMessage;
+use ros2_client::{
+    dds::{Context, Node, Publisher, Subscription},
+    MessageTypeName, Name, NodeName, NodeOptions,
+};
+use rustdds::DomainParticipantBuilder;
+use serde::{de::DeserializeOwned, Serialize};
+
+use crate::args::{self, ArgsError, RosArgs};
+use crate::params::{ParamDecl, ParamError, Params};
+use crate::qos::QosProfile;
+
+/// Why a node could not start (or a topic could not be made).
+#[derive(Debug, thiserror::Error)]
+pub enum ShellError {
+    /// Bad `--ros-args`.
+    #[error(transparent)]
+    Args(#[from] ArgsError),
+    /// A bad parameter.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// `ROS_DOMAIN_ID` is not 0..=232.
+    #[error("ROS_DOMAIN_ID={0:?} is not a domain id (0..232)")]
+    DomainId(String),
+    /// A node, namespace or topic name ROS 2 does not allow.
+    #[error("invalid ROS name {name:?}: {reason}")]
+    Name {
+        /// The name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// DDS refused to create something.
+    #[error("DDS: {0}")]
+    Dds(String),
+    /// `--help` was asked for: the text to print.
+    #[error("{0}")]
+    Help(String),
+}
+
+impl ShellError {
+    /// The process exit code for this error: 0 for help, 2 for bad configuration, 1 otherwise.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Self::Help(_) => 0,
+            Self::Args(_) | Self::Params(_) | Self::DomainId(_) | Self::Name { .. } => 2,
+            Self::Dds(_) => 1,
+        }
+    }
+}
+
+/// The environment variables the shell reads, so tests can pass their own.
+#[derive(Debug, Clone, Default)]
+pub struct Env {
+    /// `ROS_DOMAIN_ID`.
+    pub domain_id: Option<String>,
+    /// `ROS_AUTOMATIC_DISCOVERY_RANGE`.
+    pub discovery_range: Option<String>,
+    /// `ROS_LOCALHOST_ONLY`.
+    pub localhost_only: Option<String>,
+}
+
+impl Env {
+    /// From the process environment.
+    pub fn from_process() -> Self {
+        Self {
+            domain_id: std::env::var("ROS_DOMAIN_ID").ok(),
+            discovery_range: std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok(),
+            localhost_only: std::env::var("ROS_LOCALHOST_ONLY").ok(),
+        }
+    }
+
+    /// The domain id: unset or empty is 0, as in ROS 2.
+    pub fn domain(&self) -> Result<u16, ShellError> {
+        match self.domain_id.as_deref().map(str::trim) {
+            None | Some("") => Ok(0),
+            Some(s) => match s.parse::<u16>() {
+                Ok(d) if d <= 232 => Ok(d),
+                _ => Err(ShellError::DomainId(s.to_owned())),
+            },
+        }
+    }
+
+    /// Whether discovery is limited to this host.
+    pub fn localhost_only(&self) -> bool {
+        self.discovery_range
+            .as_deref()
+            .is_some_and(|r| r.eq_ignore_ascii_case("LOCALHOST"))
+            || self.localhost_only.as_deref() == Some("1")
+    }
+}
+
+/// Name and parameters of a node, resolved from the command line, before any DDS exists.
+#[derive(Debug, Clone)]
+pub struct NodeConfig {
+    /// The node's name (after `__node:=`).
+    pub name: String,
+    /// Its namespace, absolute (after `__ns:=`).
+    pub namespace: String,
+    /// Resolved parameters.
+    pub params: Params,
+    /// The ROS part of the command line.
+    pub ros_args: RosArgs,
+    /// The program's own arguments.
+    pub own_args: Vec<String>,
+}
+
+impl NodeConfig {
+    /// Parses `argv` (without the program name) for a node called `default_name`.
+    pub fn from_args(
+        default_name: &str,
+        decls: &[ParamDecl],
+        argv: &[String],
+    ) -> Result<Self, ShellError> {
+        let (own_args, ros_args) = args::split(argv)?;
+        if own_args.iter().any(|a| a == "--help" || a == "-h") {
+            return Err(ShellError::Help(help_text(default_name, decls)));
+        }
+        let name = ros_args
+            .node_name
+            .clone()
+            .unwrap_or_else(|| default_name.to_owned());
+        let namespace = match ros_args.namespace.as_deref() {
+            None | Some("") | Some("/") => "/".to_owned(),
+            Some(ns) if ns.starts_with('/') => ns.trim_end_matches('/').to_owned(),
+            Some(ns) => format!("/{}", ns.trim_end_matches('/')),
+        };
+        NodeName::new(&namespace, &name).map_err(|e| ShellError::Name {
+            name: format!("{namespace}/{name}"),
+            reason: format!("{e:?}"),
+        })?;
+        let files: Vec<PathBuf> = ros_args.params_files.clone();
+        let params = Params::resolve(&namespace, &name, decls, &files, &ros_args.params)?;
+        Ok(Self {
+            name,
+            namespace,
+            params,
+            ros_args,
+            own_args,
+        })
+    }
+
+    /// Resolves a topic name as the code uses it to the name on the wire: relative
+    /// names go under the namespace, `~/x` under the node, then `-r` rules apply.
+    pub fn resolve_topic(&self, name: &str) -> String {
+        let expanded = self.expand(name);
+        for r in &self.ros_args.remaps {
+            if r.node.as_deref().is_some_and(|n| n != self.name) {
+                continue;
+            }
+            if self.expand(&r.from) == expanded {
+                return self.expand(&r.to);
+            }
+        }
+        expanded
+    }
+
+    fn expand(&self, name: &str) -> String {
+        let ns = if self.namespace == "/" {
+            ""
+        } else {
+            self.namespace.as_str()
+        };
+        if let Some(rest) = name.strip_prefix("~/") {
+            format!("{ns}/{}/{rest}", self.name)
+        } else if name.starts_with('/') {
+            name.to_owned()
+        } else {
+            format!("{ns}/{name}")
+        }
+    }
+}
+
+fn help_text(node: &str, decls: &[ParamDecl]) -> String {
+    let mut s = format!(
+        "{node}: a node of the feeding graph.\n\nUsage: {node} [--ros-args [-p NAME:=VALUE]... [--params-file FILE]... [-r FROM:=TO]... [-r __ns:=/NS] [-r __node:=NAME]]\n\nParameters:\n"
+    );
+    for d in decls {
+        let range = d
+            .range
+            .map(|(a, b)| format!(" [{a}, {b}]"))
+            .unwrap_or_default();
+        s.push_str(&format!(
+            "  {:<28} {} (default {}){range}: {}\n",
+            d.name,
+            d.default.type_name(),
+            d.default,
+            d.description
+        ));
+    }
+    s
+}
+
+/// A running node: its configuration, DDS context and ROS 2 node.
+pub struct NodeShell {
+    /// Name, namespace, parameters.
+    pub config: NodeConfig,
+    /// The ROS 2 node.
+    pub node: Node,
+    context: Context,
+}
+
+impl NodeShell {
+    /// Parses the process's command line, installs logging and creates the node.
+    pub fn start(default_name: &str, decls: &[ParamDecl]) -> Result<Self, ShellError> {
+        let argv: Vec<String> = std::env::args().skip(1).collect();
+        let config = NodeConfig::from_args(default_name, decls, &argv)?;
+        crate::logging::init(
+            &config.name,
+            config.ros_args.log_level.unwrap_or(log::LevelFilter::Info),
+        );
+        Self::with_config(config, &Env::from_process())
+    }
+
+    /// Creates the node from an already parsed configuration.
+    pub fn with_config(config: NodeConfig, env: &Env) -> Result<Self, ShellError> {
+        let domain = env.domain()?;
+        let mut builder = DomainParticipantBuilder::new(domain)
+            .socket_receive_buffer_size(16 * 1024 * 1024)
+            .socket_send_buffer_size(16 * 1024 * 1024);
+        if env.localhost_only() {
+            builder = builder.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+        }
+        let participant = builder
+            .build()
+            .map_err(|e| ShellError::Dds(format!("participant: {e:?}")))?;
+        let context = Context::from_domain_participant(participant)
+            .map_err(|e| ShellError::Dds(format!("context: {e:?}")))?;
+        let node_name =
+            NodeName::new(&config.namespace, &config.name).map_err(|e| ShellError::Name {
+                name: config.name.clone(),
+                reason: format!("{e:?}"),
+            })?;
+        let options = NodeOptions::new()
+            .enable_rosout(true)
+            .start_parameter_services(false);
+        let node = context
+            .new_node(node_name, options)
+            .map_err(|e| ShellError::Dds(format!("node: {e:?}")))?;
+        crate::logging::attach_rosout(node.logging_handle(), config.name.clone());
+        log::info!(target: "feeding", "node {} started on ROS domain {domain}{}", node.fully_qualified_name(),
+            if env.localhost_only() { " (localhost only)" } else { "" });
+        Ok(Self {
+            config,
+            node,
+            context,
+        })
+    }
+
+    /// The DDS context (for raw topics).
+    pub fn context(&self) -> &Context {
+        &self.context
+    }
+
+    fn topic<T: RosMessage>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<(ros2_client::dds::rustdds::Topic, String), ShellError> {
+        let resolved = self.config.resolve_topic(name);
+        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
+            name: resolved.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        let (pkg, ty) = split_type(T::TYPE_NAME);
+        let topic = self
+            .node
+            .create_topic(&ros_name, MessageTypeName::new(pkg, ty), qos)
+            .map_err(|e| ShellError::Dds(format!("topic {resolved}: {e:?}")))?;
+        Ok((topic, resolved))
+    }
+
+    /// A publisher of `T` on `name` (resolved through namespace and remappings).
+    pub fn publisher<T: RosMessage + Serialize>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<Publisher<T>, ShellError> {
+        let (topic, resolved) = self.topic::<T>(name, qos)?;
+        log::debug!(target: "feeding", "publishing {} on {resolved}", T::TYPE_NAME);
+        self.node
+            .create_publisher(&topic, Some(qos.clone()))
+            .map_err(|e| ShellError::Dds(format!("publisher {resolved}: {e:?}")))
+    }
+
+    /// A subscription to `T` on `name` (resolved through namespace and remappings).
+    pub fn subscription<T: RosMessage + DeserializeOwned + 'static>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+    ) -> Result<Subscription<T>, ShellError> {
+        let (topic, resolved) = self.topic::<T>(name, qos)?;
+        log::debug!(target: "feeding", "subscribing to {} on {resolved}", T::TYPE_NAME);
+        self.node
+            .create_subscription(&topic, Some(qos.clone()))
+            .map_err(|e| ShellError::Dds(format!("subscription {resolved}: {e:?}")))
+    }
+}
+
+/// `pkg/msg/Name` -> (`pkg`, `Name`).
+fn split_type(full: &str) -> (&str, &str) {
+    let mut parts = full.split('/');
+    let pkg = parts.next().unwrap_or(full);
+    let name = parts.next_back().unwrap_or(full);
+    (pkg, name)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::ParamValue;
+
+    fn argv(s: &str) -> Vec<String> {
+        s.split_whitespace().map(str::to_owned).collect()
+    }
+
+    #[test]
+    fn names_resolve_through_namespace_and_remaps() {
+        let decls = [ParamDecl::new("x", ParamValue::Integer(1), "x")];
+        let c = NodeConfig::from_args("camera", &decls, &argv("--ros-args -r __ns:=/robot -r /camera/color/image_raw:=/local/color -r rgbd:=frames")).unwrap();
+        assert_eq!(c.namespace, "/robot");
+        assert_eq!(c.resolve_topic("/camera/color/image_raw"), "/local/color");
+        assert_eq!(c.resolve_topic("rgbd"), "/robot/frames");
+        assert_eq!(c.resolve_topic("~/status"), "/robot/camera/status");
+        assert_eq!(c.resolve_topic("/feeding/rgbd"), "/feeding/rgbd");
+    }
+
+    #[test]
+    fn bad_configuration_exits_with_2() {
+        let decls = [ParamDecl::new("x", ParamValue::Integer(1), "x")];
+        let e = NodeConfig::from_args("camera", &decls, &argv("--ros-args -p x:=abc")).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let e = NodeConfig::from_args("camera", &decls, &argv("--ros-args -r __node:=bad-name"))
+            .unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        let env = Env {
+            domain_id: Some("300".into()),
+            ..Env::default()
+        };
+        assert!(matches!(env.domain(), Err(ShellError::DomainId(_))));
+        assert_eq!(
+            Env {
+                domain_id: Some("42".into()),
+                ..Env::default()
+            }
+            .domain()
+            .unwrap(),
+            42
+        );
+        assert_eq!(Env::default().domain().unwrap(), 0);
+        let help = NodeConfig::from_args("camera", &decls, &argv("--help")).unwrap_err();
+        assert_eq!(help.exit_code(), 0);
+    }
+}
