@@ -14,6 +14,8 @@ from collections import Counter
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.interfaces import QosDurability, QosReliability
+from rosbags.rosbag2.metadata import parse_qos
 
 import ros2_types as rt
 from conftest import wait_probe_catalogue
@@ -58,6 +60,12 @@ def test_mcap_reads_with_mcap_ros2(recording):
             assert schema.encoding == "ros2msg", topic
             assert ch.message_encoding == "cdr", topic
             assert "offered_qos_profiles" in ch.metadata, f"{topic}: channel metadata {ch.metadata}"
+            # rosbag2's YAML: the publishers' QoS; the probe offers reliable + transient local
+            profiles = parse_qos(ch.metadata["offered_qos_profiles"])
+            assert profiles, f"{topic}: empty offered_qos_profiles"
+            for qos in profiles:
+                assert qos.reliability == QosReliability.RELIABLE, (topic, qos)
+                assert qos.durability == QosDurability.TRANSIENT_LOCAL, (topic, qos)
             if topic in topics:
                 assert schema.name == topics[topic][0], topic
         for schema, channel, _message, decoded in reader.iter_decoded_messages():
@@ -76,10 +84,10 @@ def test_mcap_reads_with_mcap_ros2(recording):
 
 
 def test_mcap_reads_with_rosbags(recording):
-    path, catalogue, _ = recording
-    topics = _by_topic(catalogue)
     from rosbags.highlevel import AnyReader
 
+    path, catalogue, _ = recording
+    topics = _by_topic(catalogue)
     # rosbags >= 0.10 opens a bare .mcap (no metadata.yaml) and builds the types from the
     # schemas in the file.
     with AnyReader([path]) as reader:

@@ -1,0 +1,149 @@
+//! `feeding-camera`: the ROS shell around [`feeding_camera::FramePairer`]. Subscribes to
+//! the RealSense driver's colour, aligned depth and camera_info topics (sensor-data QoS),
+//! publishes `feeding_msgs/RgbdFrame` on `/feeding/rgbd`. Topics are renamed with
+//! `--ros-args -r FROM:=TO`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use feeding_camera::{Event, FramePairer, PairerConfig};
+use feeding_msgs::feeding::RgbdFrame;
+use feeding_msgs::sensor_msgs::{CameraInfo, Image};
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
+use ros2_client::dds::Subscription;
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+const COLOR: Token = Token(0);
+const DEPTH: Token = Token(1);
+const INFO: Token = Token(2);
+
+fn params() -> Vec<ParamDecl> {
+    vec![
+        ParamDecl::new("sync_slop_ms", ParamValue::Double(0.0), "largest colour/depth stamp difference of a pair (0: exact)").range(0.0, 1000.0),
+        ParamDecl::new("queue_size", ParamValue::Integer(5), "unmatched images of each kind kept waiting for a partner").range(1.0, 100.0),
+        ParamDecl::new("max_rate_hz", ParamValue::Double(0.0), "publish at most this many frames per second (0: no limit)").range(0.0, 1000.0),
+        ParamDecl::new("input_qos", ParamValue::String("sensor_data".into()), "QoS of the camera subscriptions: sensor_data or default"),
+    ]
+}
+
+fn main() {
+    let shell = match NodeShell::start("camera", &params()) {
+        Ok(s) => s,
+        Err(e) => {
+            if e.exit_code() == 0 {
+                println!("{e}");
+            } else {
+                eprintln!("feeding-camera: {e}");
+            }
+            std::process::exit(e.exit_code());
+        }
+    };
+    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let p = &shell.config.params;
+    let config = PairerConfig {
+        slop_ns: (p.f64("sync_slop_ms")? * 1e6) as i64,
+        queue_size: p.i64("queue_size")? as usize,
+        min_interval_ns: match p.f64("max_rate_hz")? {
+            r if r > 0.0 => (1e9 / r) as i64,
+            _ => 0,
+        },
+    };
+    let qos_name = p.string("input_qos")?;
+    let input_qos = qos::by_name(&qos_name).with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
+
+    let mut color: Subscription<Image> = shell.subscription("/camera/color/image_raw", &input_qos)?;
+    let mut depth: Subscription<Image> = shell.subscription("/camera/aligned_depth_to_color/image_raw", &input_qos)?;
+    let mut info: Subscription<CameraInfo> = shell.subscription("/camera/color/camera_info", &input_qos)?;
+    let out = shell.publisher::<RgbdFrame>("/feeding/rgbd", &qos::default_qos())?;
+
+    let mut poll = Poll::new()?;
+    poll.registry().register(&mut color, COLOR, Interest::READABLE)?;
+    poll.registry().register(&mut depth, DEPTH, Interest::READABLE)?;
+    poll.registry().register(&mut info, INFO, Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+
+    let mut pairer = FramePairer::new(config);
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    let mut stats = Stats::default();
+    let mut last_report = Instant::now();
+    while !shutdown.requested() {
+        poll.poll(&mut events, Some(Duration::from_millis(100)))?;
+        for ev in events.iter() {
+            let produced = match ev.token() {
+                COLOR => drain(&color, &mut limiter, "colour", |img| pairer.push_color(&img)),
+                DEPTH => drain(&depth, &mut limiter, "depth", |img| pairer.push_depth(&img)),
+                INFO => drain(&info, &mut limiter, "camera_info", |ci| {
+                    pairer.push_info(ci);
+                    Vec::new()
+                }),
+                _ => Vec::new(),
+            };
+            for e in produced {
+                match e {
+                    Event::Frame(f) => match out.publish(*f) {
+                        Ok(()) => stats.published += 1,
+                        Err(err) => {
+                            stats.publish_failed += 1;
+                            if let Some(held) = limiter.allow("publish", Instant::now()) {
+                                log::error!(target: "feeding", "cannot publish RgbdFrame: {err:?} ({held} more since last report)");
+                            }
+                        }
+                    },
+                    Event::RateLimited => stats.rate_limited += 1,
+                    Event::Dropped(reason) => {
+                        stats.dropped += 1;
+                        if let Some(held) = limiter.allow(reason.kind(), Instant::now()) {
+                            let more = if held > 0 { format!(" ({held} more like it since the last report)") } else { String::new() };
+                            log::error!(target: "feeding", "dropped input: {reason}{more}");
+                        }
+                    }
+                }
+            }
+        }
+        if last_report.elapsed() >= Duration::from_secs(10) {
+            log::info!(target: "feeding", "frames published {}, inputs dropped {}, skipped by rate limit {}, publish failures {}",
+                stats.published, stats.dropped, stats.rate_limited, stats.publish_failed);
+            last_report = Instant::now();
+        }
+    }
+    log::info!(target: "feeding", "shutting down: frames published {}, inputs dropped {}", stats.published, stats.dropped);
+    Ok(())
+}
+
+#[derive(Default)]
+struct Stats {
+    published: u64,
+    dropped: u64,
+    rate_limited: u64,
+    publish_failed: u64,
+}
+
+/// Takes every waiting sample; a sample that does not decode is logged (rate-limited) and skipped.
+fn drain<T: serde::de::DeserializeOwned + 'static>(
+    sub: &Subscription<T>,
+    limiter: &mut RateLimiter,
+    what: &str,
+    mut f: impl FnMut(T) -> Vec<Event>,
+) -> Vec<Event> {
+    let mut out = Vec::new();
+    for _ in 0..1000 {
+        match sub.take() {
+            Ok(Some((msg, _info))) => out.extend(f(msg)),
+            Ok(None) => break,
+            Err(e) => {
+                if let Some(held) = limiter.allow(what, Instant::now()) {
+                    log::error!(target: "feeding", "{what} message does not decode, dropped: {e:?} ({held} more since last report)");
+                }
+            }
+        }
+    }
+    out
+}
