@@ -30,6 +30,7 @@ TYPES = [
     "diagnostic_msgs/msg/DiagnosticStatus",
     "diagnostic_msgs/msg/KeyValue",
     "rosgraph_msgs/msg/Clock",
+    "rcl_interfaces/msg/Log",
 ]
 SEPARATOR = "=" * 80 + "\n"
 

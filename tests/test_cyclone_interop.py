@@ -153,7 +153,8 @@ class CameraRig:
         """A received frame equals what was sent with its stamp."""
         where = f"frame {key}"
         if key not in self.expected:
-            assert key in self.good, f"RgbdFrame with stamp {key} matches no well-formed input"
+            if key not in self.good:
+                pytest.fail(f"RgbdFrame with stamp {key} matches no well-formed input frame")
             pytest.fail(f"{where} arrived more than ~4 s late")
         rgb, mm = self.expected[key]
         assert frame.header.frame_id == FRAME_ID, where
@@ -219,10 +220,10 @@ def test_probe_publish_matches_json(participant, launch, bin_path):
     catalogue = wait_probe_catalogue(probe)
     readers = {}
     for ros_type, line in catalogue.items():
-        assert line["topic"] == "/probe/" + rt.topic_suffix(ros_type), line["topic"]
         if ros_type not in rt.TYPES:
             print(f"note: the probe also offers {ros_type}, which ros2_types lacks; not checked")
             continue
+        assert line["topic"] == "/probe/" + rt.topic_suffix(ros_type), line["topic"]
         readers[ros_type] = rt.reader(participant, ros_type, line["topic"],
                                       rt.qos(reliable=True, transient_local=True, depth=1))
     got = {}

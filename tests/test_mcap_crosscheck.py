@@ -97,7 +97,8 @@ def test_mcap_reads_with_rosbags(recording):
             ros_type, value = topics.get(conn.topic, (None, None))
             assert ros_type is None or conn.msgtype == ros_type
             if ros_type in rt.TYPES:
-                rt.assert_plain_equal(ros_type, value, rt.to_plain(reader.deserialize(raw, conn.msgtype)))
+                msg = reader.deserialize(raw, conn.msgtype)
+                rt.assert_plain_equal(ros_type, value, rt.to_plain(msg))
     assert set(topics) <= set(seen)
 
 
@@ -110,6 +111,7 @@ def test_bag_info_lists_topics(recording):
     assert res.returncode == 0, res.stderr
     lines = res.stdout.splitlines()
     for topic, n in counts.items():
-        pattern = re.compile(rf"(^|\s){re.escape(topic)}(\s|$).*\b{n}\b|\b{n}\b.*(^|\s){re.escape(topic)}(\s|$)")
+        t = rf"(?<![\w/]){re.escape(topic)}(?![\w/])"  # the whole topic name
+        pattern = re.compile(rf"{t}.*\b{n}\b|\b{n}\b.*{t}")
         assert any(pattern.search(ln) for ln in lines), \
             f"`feeding bag info` shows no line with {topic} and count {n}:\n{res.stdout}"

@@ -91,6 +91,10 @@ pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
         include_str!("../ros2_std/rosgraph_msgs/msg/Clock.msg"),
     ),
     (
+        "rcl_interfaces/msg/Log",
+        include_str!("../ros2_std/rcl_interfaces/msg/Log.msg"),
+    ),
+    (
         "feeding_msgs/msg/RgbdFrame",
         include_str!("../msg/RgbdFrame.msg"),
     ),

@@ -14,6 +14,7 @@ pub mod diagnostic_msgs;
 pub mod feeding;
 pub mod geometry_msgs;
 pub mod msgdef;
+pub mod rcl_interfaces;
 pub mod rosgraph_msgs;
 pub mod schema;
 pub mod sensor_msgs;

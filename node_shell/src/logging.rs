@@ -36,9 +36,10 @@ impl log::Log for ShellLogger {
         if !self.enabled(record.metadata()) {
             return;
         }
-        // Libraries (RustDDS) log a lot at info; keep their noise at warn and above.
+        // Libraries (RustDDS) warn about routine events (socket sizes, message sizes);
+        // their lines show at error, or at everything with `--log-level debug`.
         let ours = record.target().starts_with("feeding");
-        if !ours && record.level() > log::Level::Warn {
+        if !ours && record.level() > log::Level::Error && log::max_level() < log::LevelFilter::Debug {
             return;
         }
         let now = feeding_msgs::builtin_interfaces::Time::now();

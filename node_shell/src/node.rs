@@ -123,6 +123,16 @@ impl NodeConfig {
         if own_args.iter().any(|a| a == "--help" || a == "-h") {
             return Err(ShellError::Help(help_text(default_name, decls)));
         }
+        Self::from_parts(default_name, decls, ros_args, own_args)
+    }
+
+    /// From an already split command line (for programs with their own argument parser).
+    pub fn from_parts(
+        default_name: &str,
+        decls: &[ParamDecl],
+        ros_args: RosArgs,
+        own_args: Vec<String>,
+    ) -> Result<Self, ShellError> {
         let name = ros_args
             .node_name
             .clone()
@@ -222,9 +232,8 @@ impl NodeShell {
     /// Creates the node from an already parsed configuration.
     pub fn with_config(config: NodeConfig, env: &Env) -> Result<Self, ShellError> {
         let domain = env.domain()?;
-        let mut builder = DomainParticipantBuilder::new(domain)
-            .socket_receive_buffer_size(16 * 1024 * 1024)
-            .socket_send_buffer_size(16 * 1024 * 1024);
+        // RustDDS asks for 8 MiB socket buffers by default: room for several 640x480 frames.
+        let mut builder = DomainParticipantBuilder::new(domain);
         if env.localhost_only() {
             builder = builder.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
         }

@@ -1,0 +1,329 @@
+//! Streams the messages of an MCAP file without trusting its lengths: read sizes are
+//! capped, records are bounded by [`RECORD_LIMIT`], and a file that ends early (a
+//! recorder that was killed) yields every complete message and then reports how many
+//! bytes at its end could not be read.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::records::Record;
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+use super::QOS_METADATA_KEY;
+
+/// No record (or decompressed chunk) larger than this is accepted: 1 GiB.
+pub const RECORD_LIMIT: usize = 1 << 30;
+/// Bytes read from the file at a time, whatever the reader asks for.
+const READ_CAP: usize = 4 << 20;
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Why a bag could not be read (past the messages already returned).
+#[derive(Debug, thiserror::Error)]
+pub enum ReadError {
+    /// The file could not be opened or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file does not start with the MCAP magic.
+    #[error("{} is not an MCAP file (it does not start with the MCAP magic bytes)", path.display())]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file is damaged inside (not merely cut short).
+    #[error("{} is corrupt after {messages} messages: {reason}", path.display())]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// Messages read before the damage.
+        messages: u64,
+        /// What the parser said.
+        reason: String,
+    },
+}
+
+/// A channel of the bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelInfo {
+    /// Channel id in the file.
+    pub id: u16,
+    /// Topic name.
+    pub topic: String,
+    /// Schema name: the ROS type, `pkg/msg/Name`.
+    pub type_name: String,
+    /// Schema encoding, `ros2msg` for rosbag2.
+    pub schema_encoding: String,
+    /// Message encoding, `cdr` for rosbag2.
+    pub message_encoding: String,
+    /// `offered_qos_profiles` metadata, if any.
+    pub qos_yaml: Option<String>,
+}
+
+/// One message of the bag.
+#[derive(Debug, Clone)]
+pub struct BagMessage {
+    /// Its channel.
+    pub channel: Arc<ChannelInfo>,
+    /// Per-channel sequence number.
+    pub sequence: u32,
+    /// When it was recorded (ns since the epoch).
+    pub log_time: u64,
+    /// When it was published (ns since the epoch).
+    pub publish_time: u64,
+    /// CDR bytes with the encapsulation header.
+    pub data: Vec<u8>,
+}
+
+/// How the file ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EndStatus {
+    /// Footer and closing magic read.
+    Complete,
+    /// The file ends early; `unreadable_bytes` at its end are an incomplete record.
+    Truncated {
+        /// Bytes after the last complete top-level record.
+        unreadable_bytes: u64,
+        /// File length.
+        file_len: u64,
+    },
+}
+
+/// A streaming reader over one MCAP file.
+pub struct BagReader {
+    path: PathBuf,
+    file: File,
+    reader: LinearReader,
+    schemas: BTreeMap<u16, (String, String)>,
+    channels: BTreeMap<u16, Arc<ChannelInfo>>,
+    sent_eof: bool,
+    end: Option<EndStatus>,
+    messages: u64,
+    failed: bool,
+}
+
+impl BagReader {
+    /// Opens `path` and checks the magic.
+    pub fn open(path: &Path) -> Result<Self, ReadError> {
+        let io = |source| ReadError::Io { path: path.to_owned(), source };
+        let mut file = File::open(path).map_err(io)?;
+        let mut magic = [0u8; 8];
+        let n = read_full(&mut file, &mut magic).map_err(io)?;
+        if n < 8 || &magic != MAGIC {
+            return Err(ReadError::NotMcap { path: path.to_owned() });
+        }
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        let options = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
+        Ok(Self {
+            path: path.to_owned(),
+            file,
+            reader: LinearReader::new_with_options(options),
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            sent_eof: false,
+            end: None,
+            messages: 0,
+            failed: false,
+        })
+    }
+
+    /// How the file ended; `None` until the last message was returned.
+    pub fn end_status(&self) -> Option<EndStatus> {
+        self.end
+    }
+
+    /// The channels seen so far.
+    pub fn channels(&self) -> impl Iterator<Item = &Arc<ChannelInfo>> {
+        self.channels.values()
+    }
+
+    /// The next message; `None` at the end of the file (see [`Self::end_status`]).
+    pub fn next_message(&mut self) -> Option<Result<BagMessage, ReadError>> {
+        if self.failed || self.end.is_some() {
+            return None;
+        }
+        loop {
+            let event = match self.reader.next_event() {
+                None => {
+                    self.end = Some(EndStatus::Complete);
+                    return None;
+                }
+                Some(Ok(e)) => e,
+                Some(Err(e)) => {
+                    if self.sent_eof {
+                        return self.truncated();
+                    }
+                    self.failed = true;
+                    return Some(Err(self.corrupt(e.to_string())));
+                }
+            };
+            match event {
+                LinearReadEvent::ReadRequest(n) => {
+                    let want = n.clamp(1, READ_CAP);
+                    let buf = self.reader.insert(want);
+                    match read_full(&mut self.file, buf) {
+                        Ok(read) => {
+                            if read == 0 {
+                                self.sent_eof = true;
+                            }
+                            self.reader.notify_read(read);
+                        }
+                        Err(source) => {
+                            self.failed = true;
+                            return Some(Err(ReadError::Io { path: self.path.clone(), source }));
+                        }
+                    }
+                }
+                LinearReadEvent::Record { data, opcode } => {
+                    let record = match mcap::parse_record(opcode, data) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            let reason = format!("record with opcode 0x{opcode:02x}: {e}");
+                            self.failed = true;
+                            return Some(Err(self.corrupt(reason)));
+                        }
+                    };
+                    match record {
+                        Record::Schema { header, data: _ } => {
+                            self.schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+                        }
+                        Record::Channel(c) => {
+                            let (type_name, schema_encoding) = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                            let info = ChannelInfo {
+                                id: c.id,
+                                topic: c.topic.clone(),
+                                type_name,
+                                schema_encoding,
+                                message_encoding: c.message_encoding.clone(),
+                                qos_yaml: c.metadata.get(QOS_METADATA_KEY).cloned(),
+                            };
+                            self.channels.insert(c.id, Arc::new(info));
+                        }
+                        Record::Message { header, data } => {
+                            let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
+                                let reason = format!("message on channel {} which was never declared", header.channel_id);
+                                self.failed = true;
+                                return Some(Err(self.corrupt(reason)));
+                            };
+                            self.messages += 1;
+                            return Some(Ok(BagMessage {
+                                channel,
+                                sequence: header.sequence,
+                                log_time: header.log_time,
+                                publish_time: header.publish_time,
+                                data: data.into_owned(),
+                            }));
+                        }
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+
+    fn corrupt(&self, reason: String) -> ReadError {
+        ReadError::Corrupt { path: self.path.clone(), messages: self.messages, reason }
+    }
+
+    fn truncated(&mut self) -> Option<Result<BagMessage, ReadError>> {
+        match complete_prefix_len(&self.path) {
+            Ok((complete, file_len)) => {
+                self.end = Some(EndStatus::Truncated { unreadable_bytes: file_len - complete, file_len });
+                None
+            }
+            Err(source) => {
+                self.failed = true;
+                Some(Err(ReadError::Io { path: self.path.clone(), source }))
+            }
+        }
+    }
+}
+
+/// What a whole pass over a bag found.
+#[derive(Debug, Clone)]
+pub struct BagSummary {
+    /// Every channel, in file order.
+    pub channels: Vec<Arc<ChannelInfo>>,
+    /// Messages per channel id.
+    pub counts: BTreeMap<u16, u64>,
+    /// Total messages.
+    pub messages: u64,
+    /// First and last log time (ns), when there are messages.
+    pub time_range: Option<(u64, u64)>,
+    /// How the file ended.
+    pub end: EndStatus,
+}
+
+/// Reads the whole file once (without keeping message data) and summarises it.
+/// A corrupt file is an error; a truncated one is summarised up to where it ends.
+pub fn scan(path: &Path) -> Result<BagSummary, ReadError> {
+    let mut reader = BagReader::open(path)?;
+    let mut counts: BTreeMap<u16, u64> = BTreeMap::new();
+    let mut range: Option<(u64, u64)> = None;
+    let mut messages = 0;
+    while let Some(m) = reader.next_message() {
+        let m = m?;
+        *counts.entry(m.channel.id).or_default() += 1;
+        messages += 1;
+        range = Some(match range {
+            None => (m.log_time, m.log_time),
+            Some((a, b)) => (a.min(m.log_time), b.max(m.log_time)),
+        });
+    }
+    Ok(BagSummary {
+        channels: reader.channels().cloned().collect(),
+        counts,
+        messages,
+        time_range: range,
+        end: reader.end_status().unwrap_or(EndStatus::Complete),
+    })
+}
+
+fn read_full(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut total = 0;
+    while total < buf.len() {
+        match file.read(&mut buf[total..]) {
+            Ok(0) => break,
+            Ok(n) => total += n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(total)
+}
+
+/// Walks the top-level records (opcode, u64 length, body) and returns the end offset of
+/// the last one wholly inside the file, and the file length.
+pub fn complete_prefix_len(path: &Path) -> std::io::Result<(u64, u64)> {
+    let mut f = File::open(path)?;
+    let file_len = f.metadata()?.len();
+    if file_len < 8 {
+        return Ok((0, file_len));
+    }
+    let mut offset: u64 = 8;
+    let mut head = [0u8; 9];
+    loop {
+        f.seek(SeekFrom::Start(offset))?;
+        if read_full(&mut f, &mut head)? < 9 {
+            return Ok((offset, file_len));
+        }
+        let len = u64::from_le_bytes([head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8]]);
+        let Some(end) = offset.checked_add(9).and_then(|o| o.checked_add(len)) else {
+            return Ok((offset, file_len));
+        };
+        if end > file_len {
+            return Ok((offset, file_len));
+        }
+        offset = end;
+        if head[0] == 0x02 {
+            // Footer: the closing magic follows.
+            return Ok(((offset + 8).min(file_len), file_len));
+        }
+    }
+}

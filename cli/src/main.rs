@@ -1,0 +1,419 @@
+//! `feeding`: the project's command line. `feeding bag record|play|info` records topics
+//! to MCAP in rosbag2's conventions, replays them into the graph, and summarises a bag.
+//! ROS arguments (`--ros-args -r ...`, `ROS_DOMAIN_ID`) work as for every node.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, Context as _};
+use clap::{Parser, Subcommand, ValueEnum};
+use feeding_cli::bag::reader::{scan, BagMessage, BagReader, ChannelInfo, EndStatus};
+use feeding_cli::bag::schedule::{Clock, Schedule, SystemClock};
+use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
+use feeding_msgs::builtin_interfaces::Time;
+use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
+use feeding_msgs::{dds_type_name, ros_type_name};
+use feeding_node_shell::node::{Env, NodeConfig};
+use feeding_node_shell::qos::{self, Durability, QosProfile, Reliability};
+use feeding_node_shell::raw::{RawCdr, RawReader, RawWriter};
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{args, NodeShell};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+#[derive(Parser)]
+#[command(name = "feeding", about = "The feeding robot's command line")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Record, replay and inspect MCAP bags (rosbag2 format).
+    #[command(subcommand)]
+    Bag(BagCommand),
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CompressionArg {
+    None,
+    Zstd,
+    Lz4,
+}
+
+#[derive(Subcommand)]
+enum BagCommand {
+    /// Record topics to an MCAP file until SIGINT (or --duration).
+    Record {
+        /// Output file (must not exist).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Topics to record.
+        #[arg(long, num_args = 1.., conflicts_with = "all")]
+        topics: Vec<String>,
+        /// Record every topic discovered.
+        #[arg(short, long)]
+        all: bool,
+        /// Chunk compression.
+        #[arg(long, value_enum, default_value = "none")]
+        compression: CompressionArg,
+        /// Chunk size in bytes.
+        #[arg(long, default_value_t = 4 * 1024 * 1024)]
+        chunk_size: u64,
+        /// Stop after this many seconds.
+        #[arg(long)]
+        duration: Option<f64>,
+    },
+    /// Replay an MCAP file into the graph.
+    Play {
+        /// The bag.
+        file: PathBuf,
+        /// Speed factor (2.0 plays twice as fast).
+        #[arg(long, default_value_t = 1.0)]
+        rate: f64,
+        /// Start over at the end.
+        #[arg(long = "loop")]
+        looping: bool,
+        /// Only these topics.
+        #[arg(long, num_args = 1..)]
+        topics: Vec<String>,
+        /// Publish /clock (rosgraph_msgs/Clock) at this rate in Hz with the bag's time.
+        #[arg(long, num_args = 0..=1, default_missing_value = "100")]
+        clock: Option<f64>,
+        /// Seconds to wait after creating the publishers, so subscribers can match.
+        #[arg(long, default_value_t = 1.0)]
+        start_delay: f64,
+        /// Publish one message per Enter key on stdin instead of by time.
+        #[arg(long)]
+        step: bool,
+    },
+    /// Print topics, types, message counts and duration.
+    Info {
+        /// The bag.
+        file: PathBuf,
+    },
+}
+
+fn main() {
+    let argv: Vec<String> = std::env::args().skip(1).collect();
+    let (own, ros) = match args::split(&argv) {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("feeding: {e}");
+            std::process::exit(2);
+        }
+    };
+    let cli = match Cli::try_parse_from(std::iter::once("feeding".to_owned()).chain(own.clone())) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    let node_name = match &cli.command {
+        Command::Bag(BagCommand::Record { .. }) => "bag_recorder",
+        Command::Bag(BagCommand::Play { .. }) => "bag_player",
+        Command::Bag(BagCommand::Info { .. }) => "bag_info",
+    };
+    let config = match NodeConfig::from_parts(node_name, &[], ros, own) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("feeding: {e}");
+            std::process::exit(e.exit_code());
+        }
+    };
+    feeding_node_shell::logging::init(node_name, config.ros_args.log_level.unwrap_or(log::LevelFilter::Info));
+    let shutdown = ShutdownFlag::install().unwrap_or_default();
+    let result = match cli.command {
+        Command::Bag(BagCommand::Info { file }) => info(&file),
+        Command::Bag(BagCommand::Record { output, topics, all, compression, chunk_size, duration }) => {
+            let compression = match compression {
+                CompressionArg::None => Compression::None,
+                CompressionArg::Zstd => Compression::Zstd,
+                CompressionArg::Lz4 => Compression::Lz4,
+            };
+            if topics.is_empty() && !all {
+                eprintln!("feeding bag record: name --topics T [T ...] or --all");
+                std::process::exit(2);
+            }
+            record(config, &shutdown, &output, &topics, compression, chunk_size, duration)
+        }
+        Command::Bag(BagCommand::Play { file, rate, looping, topics, clock, start_delay, step }) => {
+            if !(rate.is_finite() && rate > 0.0) {
+                eprintln!("feeding bag play: --rate must be a positive number, got {rate}");
+                std::process::exit(2);
+            }
+            play(config, &shutdown, &PlayOptions { file, rate, looping, topics, clock, start_delay, step })
+        }
+    };
+    if let Err(e) = result {
+        eprintln!("feeding: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+}
+
+/// `rt/camera/color/image_raw` -> `/camera/color/image_raw`; `None` for non-topics.
+fn ros_topic(dds_topic: &str) -> Option<String> {
+    dds_topic.strip_prefix("rt/").map(|t| format!("/{t}"))
+}
+
+fn info(file: &PathBuf) -> anyhow::Result<()> {
+    let size = std::fs::metadata(file).with_context(|| format!("{}", file.display()))?.len();
+    let summary = scan(file)?;
+    println!("Files:             {}", file.display());
+    println!("Bag size:          {:.1} MiB", size as f64 / (1024.0 * 1024.0));
+    println!("Storage id:        mcap");
+    let (start, end) = summary.time_range.unwrap_or((0, 0));
+    println!("Duration:          {:.3} s", (end - start) as f64 * 1e-9);
+    if summary.time_range.is_some() {
+        println!("Start:             {}.{:09}", start / 1_000_000_000, start % 1_000_000_000);
+        println!("End:               {}.{:09}", end / 1_000_000_000, end % 1_000_000_000);
+    }
+    println!("Messages:          {}", summary.messages);
+    println!("Topic information:");
+    for c in &summary.channels {
+        println!(
+            "  Topic: {} | Type: {} | Count: {} | Serialization Format: {}",
+            c.topic,
+            c.type_name,
+            summary.counts.get(&c.id).copied().unwrap_or(0),
+            c.message_encoding
+        );
+    }
+    match summary.end {
+        EndStatus::Truncated { unreadable_bytes, file_len } => println!(
+            "Status:            TRUNCATED: the file ends early (the recorder did not close it); {unreadable_bytes} of {file_len} bytes at the end are unreadable"
+        ),
+        EndStatus::Complete => println!("Status:            complete"),
+    }
+    Ok(())
+}
+
+struct Subscribed {
+    reader: RawReader,
+    channel: u16,
+    topic: String,
+}
+
+fn record(
+    config: NodeConfig,
+    shutdown: &ShutdownFlag,
+    output: &PathBuf,
+    topics: &[String],
+    compression: Compression,
+    chunk_size: u64,
+    duration: Option<f64>,
+) -> anyhow::Result<()> {
+    let wanted: BTreeSet<String> = topics.iter().map(|t| config.resolve_topic(t)).collect();
+    let shell = NodeShell::with_config(config, &Env::from_process())?;
+    let dp = shell.context().domain_participant();
+    let mut bag = BagWriter::create(output, compression, chunk_size)?;
+    let mut subs: Vec<Subscribed> = Vec::new();
+    let mut known: BTreeSet<String> = BTreeSet::new();
+    let mut poll = Poll::new()?;
+    let mut events = Events::with_capacity(64);
+    let started = Instant::now();
+    let mut last_scan = Instant::now() - Duration::from_secs(1);
+    let mut failure: Option<anyhow::Error> = None;
+    log::info!(target: "feeding", "recording {} to {}", if wanted.is_empty() { "all topics".to_owned() } else { wanted.iter().cloned().collect::<Vec<_>>().join(" ") }, output.display());
+    'outer: while !shutdown.requested() {
+        if duration.is_some_and(|d| started.elapsed().as_secs_f64() >= d) {
+            break;
+        }
+        if last_scan.elapsed() >= Duration::from_millis(100) {
+            last_scan = Instant::now();
+            for w in dp.discovered_writers() {
+                let p = &w.publication_topic_data;
+                let Some(topic) = ros_topic(&p.topic_name) else { continue };
+                if known.contains(&topic) || (!wanted.is_empty() && !wanted.contains(&topic)) {
+                    continue;
+                }
+                let Some(ros_type) = ros_type_name(&p.type_name) else {
+                    log::warn!(target: "feeding", "topic {topic}: type {:?} is not a ROS 2 type name; not recorded", p.type_name);
+                    known.insert(topic);
+                    continue;
+                };
+                let reliable = !matches!(p.reliability, Some(rustdds::policy::Reliability::BestEffort));
+                let transient = matches!(p.durability, Some(rustdds::policy::Durability::TransientLocal));
+                let offered = QosProfile::subscription_default()
+                    .reliability(if reliable { qos::default_qos().reliability } else { Reliability::BestEffort })
+                    .durability(if transient { Durability::TransientLocal } else { Durability::Volatile })
+                    .history(qos::History::KeepLast { depth: if transient { 1 } else { 10 } });
+                // Deep history on our side: a burst must not overwrite what we have not written yet.
+                let ours = offered.clone().history(qos::History::KeepLast { depth: 200 });
+                let mut reader = RawReader::new(&dp, &p.topic_name, &p.type_name, &ours)?;
+                let (channel, status) = bag.add_topic(&topic, &ros_type, &qos::to_rosbag2_yaml(&offered))?;
+                if status == SchemaStatus::Unknown {
+                    log::warn!(target: "feeding", "topic {topic}: no definition of {ros_type} is known; recorded with an empty schema");
+                }
+                poll.registry().register(reader.source(), Token(subs.len()), Interest::READABLE)?;
+                log::info!(target: "feeding", "recording {topic} ({ros_type}, {})", if reliable { "reliable" } else { "best effort" });
+                known.insert(topic.clone());
+                subs.push(Subscribed { reader, channel, topic });
+            }
+        }
+        poll.poll(&mut events, Some(Duration::from_millis(50)))?;
+        // Drain every reader, whichever woke us: cheap, and no sample waits for its own event.
+        for s in &subs {
+            loop {
+                match s.reader.take() {
+                    Ok(Some((RawCdr(data), source_ns))) => {
+                        let log_time = now_ns();
+                        let publish_time = source_ns.map_or(log_time, |t| t.max(0) as u64);
+                        if let Err(e) = bag.write(s.channel, log_time, publish_time, &data) {
+                            failure = Some(anyhow::Error::new(e).context(format!("recording {}", s.topic)));
+                            break 'outer;
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        log::error!(target: "feeding", "{}: {e}", s.topic);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+    let messages = bag.messages();
+    if let Some(e) = failure {
+        // Close what can be closed: chunks written so far stay readable either way.
+        let _ = bag.finish();
+        return Err(e.context(format!("recording stopped after {messages} messages; the bag up to there is readable")));
+    }
+    bag.finish()?;
+    log::info!(target: "feeding", "recorded {messages} messages on {} topics to {}", subs.len(), output.display());
+    Ok(())
+}
+
+struct PlayOptions {
+    file: PathBuf,
+    rate: f64,
+    looping: bool,
+    topics: Vec<String>,
+    clock: Option<f64>,
+    start_delay: f64,
+    step: bool,
+}
+
+fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow::Result<()> {
+    let wanted: BTreeSet<String> = o.topics.iter().map(|t| config.resolve_topic(t)).collect();
+    // Remappings apply to replayed topics as to any publisher.
+    let remap = config.clone();
+    // Read the file once before any DDS exists: it must be an MCAP, and every publisher
+    // is created before the first message so subscribers match in time.
+    let summary = scan(&o.file)?;
+    let mut shell = NodeShell::with_config(config, &Env::from_process())?;
+    let dp = shell.context().domain_participant();
+    let clock_pub = match o.clock {
+        Some(hz) if hz > 0.0 && hz.is_finite() => Some((shell.publisher::<ClockMsg>("/clock", &qos::reliable(1))?, Duration::from_secs_f64(1.0 / hz))),
+        Some(hz) => bail!("--clock rate must be positive, got {hz}"),
+        None => None,
+    };
+    let mut writers: BTreeMap<u16, Option<RawWriter>> = BTreeMap::new();
+    for c in &summary.channels {
+        writers.insert(c.id, make_writer(&dp, &remap, &wanted, c)?);
+    }
+    log::info!(target: "feeding", "{}: {} messages on {} topics", o.file.display(), summary.messages, summary.channels.len());
+    let clock = SystemClock;
+    let stdin = std::io::stdin();
+    let mut first_pass = true;
+    loop {
+        let mut reader = BagReader::open(&o.file)?;
+        let mut schedule: Option<Schedule> = None;
+        let mut last_clock = Instant::now() - Duration::from_secs(1);
+        let mut played = 0u64;
+        let mut skipped = 0u64;
+        while let Some(next) = reader.next_message() {
+            if shutdown.requested() {
+                return Ok(());
+            }
+            let m: BagMessage = next?;
+            if !writers.contains_key(&m.channel.id) {
+                let w = make_writer(&dp, &remap, &wanted, &m.channel)?;
+                writers.insert(m.channel.id, w);
+            }
+            let Some(Some(writer)) = writers.get(&m.channel.id) else { continue };
+            let sched = match schedule {
+                Some(s) => s,
+                None => {
+                    if first_pass {
+                        clock.sleep_until(Instant::now() + Duration::from_secs_f64(o.start_delay.max(0.0)));
+                    }
+                    let s = Schedule::new(m.log_time, clock.now(), o.rate);
+                    schedule = Some(s);
+                    s
+                }
+            };
+            if o.step {
+                eprintln!("[{}] {} ({} bytes): press Enter", played, m.channel.topic, m.data.len());
+                let mut line = String::new();
+                if stdin.read_line(&mut line)? == 0 {
+                    return Ok(());
+                }
+            } else {
+                let due = sched.due(m.log_time);
+                // Sleep in slices so /clock keeps ticking and SIGINT is seen.
+                while clock.now() < due {
+                    if shutdown.requested() {
+                        return Ok(());
+                    }
+                    let slice = (clock.now() + Duration::from_millis(10)).min(due);
+                    clock.sleep_until(slice);
+                    if let Some((p, period)) = &clock_pub {
+                        if last_clock.elapsed() >= *period {
+                            last_clock = Instant::now();
+                            let bag_now = m.log_time.saturating_sub(((due - clock.now()).as_nanos() as f64 * o.rate) as u64);
+                            if let Err(e) = p.publish(ClockMsg { clock: Time::from_nanos(bag_now as i64) }) {
+                                log::error!(target: "feeding", "/clock: {e:?}");
+                            }
+                        }
+                    }
+                }
+            }
+            match writer.write(RawCdr(m.data)) {
+                Ok(()) => played += 1,
+                Err(e) => {
+                    skipped += 1;
+                    log::error!(target: "feeding", "{} message {} not replayed: {e}", m.channel.topic, m.sequence);
+                }
+            }
+        }
+        match reader.end_status() {
+            Some(EndStatus::Truncated { unreadable_bytes, file_len }) => log::warn!(target: "feeding",
+                "{} is truncated (recorder did not close it): replayed every complete message; {unreadable_bytes} of {file_len} bytes at the end are unreadable",
+                o.file.display()),
+            _ => {}
+        }
+        log::info!(target: "feeding", "replayed {played} messages{}", if skipped > 0 { format!(", {skipped} could not be sent") } else { String::new() });
+        first_pass = false;
+        if !o.looping || shutdown.requested() {
+            break;
+        }
+    }
+    // Give reliable readers a moment to acknowledge the last samples before the participant goes.
+    std::thread::sleep(Duration::from_millis(300));
+    Ok(())
+}
+
+fn make_writer(dp: &rustdds::DomainParticipant, config: &NodeConfig, wanted: &BTreeSet<String>, c: &ChannelInfo) -> anyhow::Result<Option<RawWriter>> {
+    if !wanted.is_empty() && !wanted.contains(&c.topic) {
+        return Ok(None);
+    }
+    if c.message_encoding != "cdr" {
+        log::warn!(target: "feeding", "{}: message encoding {:?} is not cdr; not replayed", c.topic, c.message_encoding);
+        return Ok(None);
+    }
+    let topic = config.resolve_topic(&c.topic);
+    let qos = c.qos_yaml.as_deref().and_then(qos::from_rosbag2_yaml).unwrap_or_else(qos::default_qos);
+    // Keep a deep history so a paced replay never overwrites an unsent sample.
+    let qos = match qos.durability {
+        Durability::TransientLocal => qos,
+        Durability::Volatile => qos.history(qos::History::KeepLast { depth: 50 }),
+    };
+    let dds_topic = format!("rt{topic}");
+    let w = RawWriter::new(dp, &dds_topic, &dds_type_name(&c.type_name), &qos)?;
+    log::info!(target: "feeding", "replaying {} as {topic} ({})", c.topic, c.type_name);
+    Ok(Some(w))
+}

@@ -1,0 +1,218 @@
+//! `feeding-msg-probe`: the Rust end of the interop tests against Cyclone DDS.
+//!
+//! - `publish [--period-ms N]`: prints one JSON line per type (`type`, `topic`, `value`),
+//!   then publishes that sample on `/probe/<pkg>/<Name>` (reliable, transient-local,
+//!   keep-last 1) every period until SIGINT.
+//! - `echo [--duration S]`: subscribes to `/probe_in/<pkg>/<Name>` for every type
+//!   (reliable, volatile, keep-last 10) and prints a JSON line per message received.
+
+use std::io::Write;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context};
+use feeding_msgs::builtin_interfaces::{Duration as RosDuration, Time};
+use feeding_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use feeding_msgs::feeding::*;
+use feeding_msgs::geometry_msgs::*;
+use feeding_msgs::rosgraph_msgs::Clock;
+use feeding_msgs::sensor_msgs::*;
+use feeding_msgs::std_msgs::Header;
+use feeding_msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+use feeding_msgs::RosMessage;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell};
+use ros2_client::dds::{Publisher, Subscription};
+
+fn header() -> Header {
+    Header { stamp: Time { sec: 1_700_000_123, nanosec: 456_789_012 }, frame_id: "camera_color_optical_frame".into() }
+}
+
+fn image() -> Image {
+    Image {
+        header: header(),
+        height: 3,
+        width: 4,
+        encoding: "rgb8".into(),
+        is_bigendian: 0,
+        step: 12,
+        data: (0..36u8).map(|i| i.wrapping_mul(7)).collect(),
+    }
+}
+
+fn roi() -> RegionOfInterest {
+    RegionOfInterest { x_offset: 10, y_offset: 20, height: 30, width: 40, do_rectify: true }
+}
+
+fn camera_info() -> CameraInfo {
+    CameraInfo {
+        header: header(),
+        height: 480,
+        width: 640,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.1, -0.2, 0.001, 0.002, 0.0],
+        k: [615.5, 0.0, 320.25, 0.0, 615.75, 240.5, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [615.5, 0.0, 320.25, 0.0, 0.0, 615.75, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0],
+        binning_x: 1,
+        binning_y: 2,
+        roi: roi(),
+    }
+}
+
+fn pose() -> Pose {
+    Pose { position: Point { x: 0.1, y: -0.2, z: 0.35 }, orientation: Quaternion { x: 0.0, y: 0.7071067811865476, z: 0.0, w: 0.7071067811865476 } }
+}
+
+fn target() -> AcquisitionTarget {
+    AcquisitionTarget { header: Header { frame_id: "j2n6s200_link_base".into(), ..header() }, item_id: "item-3".into(), action: AcquisitionTarget::TA90, expected_success: 0.8125, food_pose: pose(), skewer_force_n: 22.0 }
+}
+
+fn food_item() -> FoodItem {
+    FoodItem {
+        id: "item-3".into(),
+        label: "banana".into(),
+        detection_score: 0.9375,
+        bbox: roi(),
+        environment: FoodItem::WALL,
+        success_rates: vec![0.5, 0.25, 0.75, 0.125, 0.875, 0.0625],
+        skewer_axis_px: vec![Point { x: 100.5, y: 200.25, z: 0.0 }, Point { x: 140.0, y: 210.0, z: 0.0 }],
+        pose: pose(),
+    }
+}
+
+fn plate() -> Plate {
+    Plate { found: true, center_u: 320.5, center_v: 240.25, radius_px: 130.0, table_plane: [0.0001, -0.0002, 0.42] }
+}
+
+/// Calls `$f!(Type, sample)` for every type the graph uses.
+macro_rules! for_each_type {
+    ($f:ident) => {
+        $f!(Time, Time { sec: -5, nanosec: 999_999_999 });
+        $f!(RosDuration, RosDuration { sec: 3, nanosec: 250_000_000 });
+        $f!(Header, header());
+        $f!(Image, image());
+        $f!(CompressedImage, CompressedImage { header: header(), format: "jpeg".into(), data: vec![0xff, 0xd8, 0xff, 0xe0, 0, 16] });
+        $f!(CameraInfo, camera_info());
+        $f!(RegionOfInterest, roi());
+        $f!(JointState, JointState { header: header(), name: (1..=6).map(|i| format!("j2n6s200_joint_{i}")).collect(), position: vec![0.1, 2.9, 1.3, -2.1, 1.4, 0.0], velocity: vec![0.0; 6], effort: vec![] });
+        $f!(Point, Point { x: 1.5, y: -2.5, z: 3.25 });
+        $f!(Quaternion, Quaternion { x: 0.5, y: 0.5, z: -0.5, w: 0.5 });
+        $f!(Pose, pose());
+        $f!(PoseStamped, PoseStamped { header: header(), pose: pose() });
+        $f!(Vector3, Vector3 { x: 0.25, y: -9.81, z: 1e-3 });
+        $f!(Wrench, Wrench { force: Vector3 { x: 1.0, y: 2.0, z: -22.5 }, torque: Vector3 { x: 0.01, y: -0.02, z: 0.03 } });
+        $f!(WrenchStamped, WrenchStamped { header: Header { frame_id: "forque_sensor".into(), ..header() }, wrench: Wrench { force: Vector3 { x: 0.5, y: -0.5, z: 4.0 }, torque: Vector3 { x: 0.1, y: 0.2, z: 0.3 } } });
+        $f!(JointTrajectory, JointTrajectory { header: header(), joint_names: vec!["j2n6s200_joint_1".into(), "j2n6s200_joint_2".into()], points: vec![
+            JointTrajectoryPoint { positions: vec![0.1, 2.0], velocities: vec![0.0, 0.1], accelerations: vec![], effort: vec![], time_from_start: RosDuration { sec: 0, nanosec: 500_000_000 } },
+            JointTrajectoryPoint { positions: vec![0.2, 2.1], velocities: vec![0.0, 0.0], accelerations: vec![], effort: vec![], time_from_start: RosDuration { sec: 1, nanosec: 0 } },
+        ] });
+        $f!(JointTrajectoryPoint, JointTrajectoryPoint { positions: vec![0.3], velocities: vec![0.4], accelerations: vec![0.5], effort: vec![0.6], time_from_start: RosDuration { sec: 2, nanosec: 1 } });
+        $f!(DiagnosticArray, DiagnosticArray { header: header(), status: vec![DiagnosticStatus { level: DiagnosticStatus::WARN, name: "camera".into(), message: "2 frames dropped".into(), hardware_id: "d415".into(), values: vec![KeyValue { key: "dropped".into(), value: "2".into() }] }] });
+        $f!(DiagnosticStatus, DiagnosticStatus { level: DiagnosticStatus::ERROR, name: "forque".into(), message: "no wrench for 0.2 s".into(), hardware_id: "nano25".into(), values: vec![] });
+        $f!(KeyValue, KeyValue { key: "k".into(), value: "v".into() });
+        $f!(Clock, Clock { clock: Time { sec: 12, nanosec: 34 } });
+        $f!(RgbdFrame, RgbdFrame { header: header(), color: image(), depth: Image { encoding: "16UC1".into(), step: 8, data: (0..24u8).collect(), ..image() }, camera_info: camera_info() });
+        $f!(Plate, plate());
+        $f!(FoodItem, food_item());
+        $f!(FoodItemArray, FoodItemArray { header: header(), items: vec![food_item(), FoodItem { id: "item-4".into(), label: "grape".into(), ..FoodItem::default() }], plate: plate() });
+        $f!(AcquisitionTarget, target());
+        $f!(AcquisitionTrial, AcquisitionTrial { stamp: Time { sec: 100, nanosec: 5 }, food: "carrot".into(), environment: FoodItem::STACK, action: AcquisitionTarget::VS90, success: true, peak_force_n: 21.5 });
+    };
+}
+
+fn topic_of<T: RosMessage>(prefix: &str) -> String {
+    let mut parts = T::TYPE_NAME.split('/');
+    let pkg = parts.next().unwrap_or_default();
+    let name = parts.next_back().unwrap_or_default();
+    format!("/{prefix}/{pkg}/{name}")
+}
+
+fn main() {
+    let shell = match NodeShell::start("msg_probe", &[]) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("feeding-msg-probe: {e}");
+            std::process::exit(e.exit_code());
+        }
+    };
+    let shutdown = ShutdownFlag::install().unwrap_or_default();
+    if let Err(e) = run(shell, &shutdown) {
+        eprintln!("feeding-msg-probe: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(mut shell: NodeShell, shutdown: &ShutdownFlag) -> anyhow::Result<()> {
+    let args = shell.config.own_args.clone();
+    let flag = |name: &str, default: f64| -> anyhow::Result<f64> {
+        match args.iter().position(|a| a == name) {
+            Some(i) => args.get(i + 1).with_context(|| format!("{name} needs a value"))?.parse::<f64>().with_context(|| format!("{name} needs a number")),
+            None => Ok(default),
+        }
+    };
+    match args.first().map(String::as_str) {
+        Some("publish") => publish(&mut shell, shutdown, Duration::from_secs_f64(flag("--period-ms", 200.0)? / 1000.0)),
+        Some("echo") => echo(&mut shell, shutdown, Duration::from_secs_f64(flag("--duration", 20.0)?)),
+        _ => bail!("usage: feeding-msg-probe publish [--period-ms N] | echo [--duration S] [--ros-args ...]"),
+    }
+}
+
+fn publish(shell: &mut NodeShell, shutdown: &ShutdownFlag, period: Duration) -> anyhow::Result<()> {
+    let mut senders: Vec<Box<dyn Fn() -> anyhow::Result<()>>> = Vec::new();
+    let mut stdout = std::io::stdout().lock();
+    macro_rules! add {
+        ($t:ty, $sample:expr) => {{
+            let sample: $t = $sample;
+            let topic = topic_of::<$t>("probe");
+            let line = serde_json::json!({"type": <$t as RosMessage>::TYPE_NAME, "topic": topic, "value": sample});
+            writeln!(stdout, "{line}")?;
+            let p: Publisher<$t> = shell.publisher(&topic, &qos::latched())?;
+            senders.push(Box::new(move || p.publish(sample.clone()).map_err(|e| anyhow::anyhow!("{topic}: {e:?}"))));
+        }};
+    }
+    for_each_type!(add);
+    stdout.flush()?;
+    drop(stdout);
+    while !shutdown.requested() {
+        for s in &senders {
+            if let Err(e) = s() {
+                log::error!(target: "feeding", "{e}");
+            }
+        }
+        std::thread::sleep(period);
+    }
+    Ok(())
+}
+
+fn echo(shell: &mut NodeShell, shutdown: &ShutdownFlag, duration: Duration) -> anyhow::Result<()> {
+    let mut takers: Vec<Box<dyn Fn() -> Option<String>>> = Vec::new();
+    macro_rules! add {
+        ($t:ty, $sample:expr) => {{
+            let _ = || -> $t { $sample };
+            let topic = topic_of::<$t>("probe_in");
+            let s: Subscription<$t> = shell.subscription(&topic, &qos::default_qos())?;
+            takers.push(Box::new(move || match s.take() {
+                Ok(Some((m, _))) => Some(serde_json::json!({"type": <$t as RosMessage>::TYPE_NAME, "value": m}).to_string()),
+                Ok(None) => None,
+                Err(e) => Some(serde_json::json!({"type": <$t as RosMessage>::TYPE_NAME, "error": format!("{e:?}")}).to_string()),
+            }));
+        }};
+    }
+    for_each_type!(add);
+    let start = Instant::now();
+    let mut stdout = std::io::stdout();
+    while !shutdown.requested() && start.elapsed() < duration {
+        let mut any = false;
+        for t in &takers {
+            while let Some(line) = t() {
+                writeln!(stdout, "{line}")?;
+                stdout.flush()?;
+                any = true;
+            }
+        }
+        if !any {
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+    Ok(())
+}
