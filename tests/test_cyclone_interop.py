@@ -2,6 +2,7 @@
 
 - ``feeding-camera``: a RealSense-like stream in, ``feeding_msgs/RgbdFrame`` out, checked
   pixel by pixel (rgb8/bgr8/rgba8 colour, 16UC1/32FC1 depth), and a malformed frame dropped.
+- ``feeding-camera`` also exits with code 0 on SIGINT.
 - ``feeding-msg-probe publish``: every type it announces on stdout arrives in Cyclone equal
   to the announced JSON.
 - ``feeding-msg-probe echo``: every type Cyclone sends comes back as JSON on its stdout.
@@ -269,3 +270,18 @@ def test_probe_echo_round_trip(participant, launch, bin_path):
             continue
         assert "value" in d, d
         rt.assert_plain_equal(name, rt.sample_plain(name), d["value"])
+
+
+def test_camera_exits_cleanly_on_sigint(participant, launch, bin_path):
+    """Design: every node shuts down cleanly on SIGINT (exit code 0, promptly)."""
+    node = launch([bin_path("feeding-camera")])
+    rd = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", RGBD_TOPIC)
+    deadline = time.monotonic() + FIRST_FRAME_TIMEOUT
+    while not rd.get_matched_publications():
+        assert node.running(), "feeding-camera exited"
+        assert time.monotonic() < deadline, f"feeding-camera never offered {RGBD_TOPIC}"
+        time.sleep(0.1)
+    start = time.monotonic()
+    code = node.interrupt(timeout=5.0)
+    assert code == 0, f"feeding-camera exited with {code} on SIGINT:\n{node.stderr()[-2000:]}"
+    assert time.monotonic() - start < 5.0

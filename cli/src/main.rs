@@ -159,7 +159,7 @@ fn ros_topic(dds_topic: &str) -> Option<String> {
     dds_topic.strip_prefix("rt/").map(|t| format!("/{t}"))
 }
 
-fn info(file: &PathBuf) -> anyhow::Result<()> {
+fn info(file: &std::path::Path) -> anyhow::Result<()> {
     let size = std::fs::metadata(file).with_context(|| format!("{}", file.display()))?.len();
     let summary = scan(file)?;
     println!("Files:             {}", file.display());
@@ -200,7 +200,7 @@ struct Subscribed {
 fn record(
     config: NodeConfig,
     shutdown: &ShutdownFlag,
-    output: &PathBuf,
+    output: &std::path::Path,
     topics: &[String],
     compression: Compression,
     chunk_size: u64,
@@ -254,7 +254,7 @@ fn record(
                 subs.push(Subscribed { reader, channel, topic });
             }
         }
-        poll.poll(&mut events, Some(Duration::from_millis(50)))?;
+        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, Duration::from_millis(50))?;
         // Drain every reader, whichever woke us: cheap, and no sample waits for its own event.
         for s in &subs {
             loop {
@@ -297,6 +297,36 @@ struct PlayOptions {
     step: bool,
 }
 
+/// A topic's replay thread: writes each message at its due time, so a slow write of one
+/// large message never delays another topic's.
+struct TopicPlayer {
+    tx: crossbeam_channel::Sender<(Instant, RawCdr, u32)>,
+    thread: std::thread::JoinHandle<u64>,
+}
+
+fn spawn_topic_player(writer: RawWriter, topic: String, shutdown: ShutdownFlag) -> anyhow::Result<TopicPlayer> {
+    let (tx, rx) = crossbeam_channel::bounded::<(Instant, RawCdr, u32)>(8);
+    let name = format!("play:{topic}");
+    let thread = std::thread::Builder::new().name(name.chars().take(15).collect()).spawn(move || {
+        let clock = SystemClock;
+        let mut failed = 0u64;
+        for (due, data, seq) in rx {
+            while clock.now() < due && !shutdown.requested() {
+                clock.sleep_until((clock.now() + Duration::from_millis(20)).min(due));
+            }
+            if shutdown.requested() {
+                break;
+            }
+            if let Err(e) = writer.write(data) {
+                failed += 1;
+                log::error!(target: "feeding", "{topic} message {seq} not replayed: {e}");
+            }
+        }
+        failed
+    })?;
+    Ok(TopicPlayer { tx, thread })
+}
+
 fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow::Result<()> {
     let wanted: BTreeSet<String> = o.topics.iter().map(|t| config.resolve_topic(t)).collect();
     // Remappings apply to replayed topics as to any publisher.
@@ -311,87 +341,87 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
         Some(hz) => bail!("--clock rate must be positive, got {hz}"),
         None => None,
     };
-    let mut writers: BTreeMap<u16, Option<RawWriter>> = BTreeMap::new();
+    let mut players: BTreeMap<u16, TopicPlayer> = BTreeMap::new();
     for c in &summary.channels {
-        writers.insert(c.id, make_writer(&dp, &remap, &wanted, c)?);
+        if let Some(w) = make_writer(&dp, &remap, &wanted, c)? {
+            players.insert(c.id, spawn_topic_player(w, c.topic.clone(), shutdown.clone())?);
+        }
     }
-    log::info!(target: "feeding", "{}: {} messages on {} topics", o.file.display(), summary.messages, summary.channels.len());
+    log::info!(target: "feeding", "{}: {} messages on {} topics, replaying {} topics", o.file.display(), summary.messages, summary.channels.len(), players.len());
     let clock = SystemClock;
-    let stdin = std::io::stdin();
-    let mut first_pass = true;
-    loop {
-        let mut reader = BagReader::open(&o.file)?;
-        let mut schedule: Option<Schedule> = None;
-        let mut last_clock = Instant::now() - Duration::from_secs(1);
-        let mut played = 0u64;
-        let mut skipped = 0u64;
-        while let Some(next) = reader.next_message() {
-            if shutdown.requested() {
-                return Ok(());
-            }
-            let m: BagMessage = next?;
-            if !writers.contains_key(&m.channel.id) {
-                let w = make_writer(&dp, &remap, &wanted, &m.channel)?;
-                writers.insert(m.channel.id, w);
-            }
-            let Some(Some(writer)) = writers.get(&m.channel.id) else { continue };
-            let sched = match schedule {
-                Some(s) => s,
-                None => {
-                    if first_pass {
-                        clock.sleep_until(Instant::now() + Duration::from_secs_f64(o.start_delay.max(0.0)));
-                    }
-                    let s = Schedule::new(m.log_time, clock.now(), o.rate);
-                    schedule = Some(s);
-                    s
-                }
-            };
-            if o.step {
-                eprintln!("[{}] {} ({} bytes): press Enter", played, m.channel.topic, m.data.len());
-                let mut line = String::new();
-                if stdin.read_line(&mut line)? == 0 {
-                    return Ok(());
-                }
-            } else {
-                let due = sched.due(m.log_time);
-                // Sleep in slices so /clock keeps ticking and SIGINT is seen.
-                while clock.now() < due {
-                    if shutdown.requested() {
-                        return Ok(());
-                    }
-                    let slice = (clock.now() + Duration::from_millis(10)).min(due);
-                    clock.sleep_until(slice);
-                    if let Some((p, period)) = &clock_pub {
-                        if last_clock.elapsed() >= *period {
-                            last_clock = Instant::now();
-                            let bag_now = m.log_time.saturating_sub(((due - clock.now()).as_nanos() as f64 * o.rate) as u64);
-                            if let Err(e) = p.publish(ClockMsg { clock: Time::from_nanos(bag_now as i64) }) {
-                                log::error!(target: "feeding", "/clock: {e:?}");
-                            }
+    clock.sleep_until(Instant::now() + Duration::from_secs_f64(o.start_delay.max(0.0)));
+    // /clock: the bag time of the current pass, from its own thread.
+    let bag_clock: std::sync::Arc<std::sync::Mutex<Option<Schedule>>> = Default::default();
+    let done = ShutdownFlag::manual();
+    let clock_thread = match clock_pub {
+        Some((publisher, period)) => {
+            let (bag_clock, done, shutdown) = (bag_clock.clone(), done.clone(), shutdown.clone());
+            Some(std::thread::Builder::new().name("clock".into()).spawn(move || {
+                while !done.requested() && !shutdown.requested() {
+                    let now_bag = bag_clock.lock().ok().and_then(|s| s.map(|s| s.bag_time(Instant::now())));
+                    if let Some(t) = now_bag {
+                        if let Err(e) = publisher.publish(ClockMsg { clock: Time::from_nanos(t as i64) }) {
+                            log::error!(target: "feeding", "/clock: {e:?}");
                         }
                     }
+                    std::thread::sleep(period);
                 }
+            })?)
+        }
+        None => None,
+    };
+    let stdin = std::io::stdin();
+    let mut queued = 0u64;
+    'passes: loop {
+        let mut reader = BagReader::open(&o.file)?;
+        let mut schedule: Option<Schedule> = None;
+        while let Some(next) = reader.next_message() {
+            if shutdown.requested() {
+                break 'passes;
             }
-            match writer.write(RawCdr(m.data)) {
-                Ok(()) => played += 1,
-                Err(e) => {
-                    skipped += 1;
-                    log::error!(target: "feeding", "{} message {} not replayed: {e}", m.channel.topic, m.sequence);
+            let m: BagMessage = next?;
+            let Some(player) = players.get(&m.channel.id) else { continue };
+            let sched = *schedule.get_or_insert_with(|| {
+                let s = Schedule::new(m.log_time, clock.now(), o.rate);
+                if let Ok(mut b) = bag_clock.lock() {
+                    *b = Some(s);
                 }
+                s
+            });
+            let due = if o.step {
+                eprintln!("[{queued}] {} ({} bytes): press Enter", m.channel.topic, m.data.len());
+                let mut line = String::new();
+                if stdin.read_line(&mut line)? == 0 {
+                    break 'passes;
+                }
+                clock.now()
+            } else {
+                sched.due(m.log_time)
+            };
+            if player.tx.send((due, RawCdr(m.data), m.sequence)).is_err() {
+                bail!("the replay thread of {} stopped", m.channel.topic);
             }
+            queued += 1;
         }
-        match reader.end_status() {
-            Some(EndStatus::Truncated { unreadable_bytes, file_len }) => log::warn!(target: "feeding",
-                "{} is truncated (recorder did not close it): replayed every complete message; {unreadable_bytes} of {file_len} bytes at the end are unreadable",
-                o.file.display()),
-            _ => {}
+        if let Some(EndStatus::Truncated { unreadable_bytes, file_len }) = reader.end_status() {
+            log::warn!(target: "feeding",
+                "{} is truncated (the recorder did not close it): replayed every complete message; {unreadable_bytes} of {file_len} bytes at the end are unreadable",
+                o.file.display());
         }
-        log::info!(target: "feeding", "replayed {played} messages{}", if skipped > 0 { format!(", {skipped} could not be sent") } else { String::new() });
-        first_pass = false;
-        if !o.looping || shutdown.requested() {
+        if !o.looping {
             break;
         }
     }
+    let mut failed = 0;
+    for (_, p) in players {
+        drop(p.tx);
+        failed += p.thread.join().unwrap_or(0);
+    }
+    done.request();
+    if let Some(t) = clock_thread {
+        let _ = t.join();
+    }
+    log::info!(target: "feeding", "replayed {} messages{}", queued - failed, if failed > 0 { format!(", {failed} could not be sent") } else { String::new() });
     // Give reliable readers a moment to acknowledge the last samples before the participant goes.
     std::thread::sleep(Duration::from_millis(300));
     Ok(())

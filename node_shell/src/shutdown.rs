@@ -34,3 +34,19 @@ impl ShutdownFlag {
         self.0.store(true, Ordering::SeqCst);
     }
 }
+
+/// `poll.poll()` that treats an interrupted wait (a signal arrived, e.g. SIGINT) as a
+/// wake-up with no events, so the caller's loop sees the shutdown flag.
+pub fn poll_events(
+    poll: &mut rustdds::mio1::Poll,
+    events: &mut rustdds::mio1::Events,
+    timeout: std::time::Duration,
+) -> std::io::Result<()> {
+    match poll.poll(events, Some(timeout)) {
+        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {
+            events.clear();
+            Ok(())
+        }
+        other => other,
+    }
+}

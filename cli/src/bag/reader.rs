@@ -106,6 +106,11 @@ pub struct BagReader {
     end: Option<EndStatus>,
     messages: u64,
     failed: bool,
+    /// Bytes given to the reader so far.
+    fed: u64,
+    /// For a file without its closing magic: the end of its last complete record and its
+    /// length. Only that prefix is read, so the incomplete record at the end is never parsed.
+    truncated_at: Option<(u64, u64)>,
 }
 
 impl BagReader {
@@ -118,6 +123,16 @@ impl BagReader {
         if n < 8 || &magic != MAGIC {
             return Err(ReadError::NotMcap { path: path.to_owned() });
         }
+        let file_len = file.metadata().map_err(io)?.len();
+        let mut tail = [0u8; 8];
+        file.seek(SeekFrom::Start(file_len.saturating_sub(8))).map_err(io)?;
+        let closed = file_len >= 16 && read_full(&mut file, &mut tail).map_err(io)? == 8 && &tail == MAGIC;
+        let truncated_at = if closed {
+            None
+        } else {
+            let (complete, len) = complete_prefix_len(path).map_err(io)?;
+            Some((complete, len))
+        };
         file.seek(SeekFrom::Start(0)).map_err(io)?;
         let options = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
         Ok(Self {
@@ -130,6 +145,8 @@ impl BagReader {
             end: None,
             messages: 0,
             failed: false,
+            fed: 0,
+            truncated_at,
         })
     }
 
@@ -157,7 +174,10 @@ impl BagReader {
                 Some(Ok(e)) => e,
                 Some(Err(e)) => {
                     if self.sent_eof {
-                        return self.truncated();
+                        if let Some((complete, file_len)) = self.truncated_at {
+                            self.end = Some(EndStatus::Truncated { unreadable_bytes: file_len - complete, file_len });
+                            return None;
+                        }
                     }
                     self.failed = true;
                     return Some(Err(self.corrupt(e.to_string())));
@@ -165,13 +185,18 @@ impl BagReader {
             };
             match event {
                 LinearReadEvent::ReadRequest(n) => {
-                    let want = n.clamp(1, READ_CAP);
-                    let buf = self.reader.insert(want);
-                    match read_full(&mut self.file, buf) {
+                    let mut want = n.clamp(1, READ_CAP) as u64;
+                    if let Some((complete, _)) = self.truncated_at {
+                        want = want.min(complete.saturating_sub(self.fed));
+                    }
+                    let buf = self.reader.insert(want as usize);
+                    let read = if want == 0 { Ok(0) } else { read_full(&mut self.file, buf) };
+                    match read {
                         Ok(read) => {
                             if read == 0 {
                                 self.sent_eof = true;
                             }
+                            self.fed += read as u64;
                             self.reader.notify_read(read);
                         }
                         Err(source) => {
@@ -229,19 +254,6 @@ impl BagReader {
 
     fn corrupt(&self, reason: String) -> ReadError {
         ReadError::Corrupt { path: self.path.clone(), messages: self.messages, reason }
-    }
-
-    fn truncated(&mut self) -> Option<Result<BagMessage, ReadError>> {
-        match complete_prefix_len(&self.path) {
-            Ok((complete, file_len)) => {
-                self.end = Some(EndStatus::Truncated { unreadable_bytes: file_len - complete, file_len });
-                None
-            }
-            Err(source) => {
-                self.failed = true;
-                Some(Err(ReadError::Io { path: self.path.clone(), source }))
-            }
-        }
     }
 }
 

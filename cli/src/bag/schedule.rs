@@ -51,6 +51,12 @@ impl Schedule {
         Self { bag_start_ns, wall_start, rate: if rate.is_finite() && rate > 0.0 { rate } else { 1.0 } }
     }
 
+    /// The bag time (ns) that plays at wall time `t`.
+    pub fn bag_time(&self, t: Instant) -> u64 {
+        let elapsed = t.saturating_duration_since(self.wall_start).as_nanos() as f64 * self.rate;
+        self.bag_start_ns.saturating_add(elapsed.min(u64::MAX as f64 / 2.0) as u64)
+    }
+
     /// When a message logged at `log_time_ns` is due. Messages before the start (out of
     /// order in the file) are due at once.
     pub fn due(&self, log_time_ns: u64) -> Instant {
@@ -70,6 +76,7 @@ mod tests {
         assert_eq!(s.due(1_000), t0);
         assert_eq!(s.due(1_000_001_000), t0 + Duration::from_millis(500));
         assert_eq!(s.due(10), t0);
+        assert_eq!(s.bag_time(t0 + Duration::from_millis(500)), 1_000_001_000);
         let bad = Schedule::new(0, t0, f64::NAN);
         assert_eq!(bad.due(1_000_000), t0 + Duration::from_millis(1));
     }

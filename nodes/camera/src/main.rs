@@ -75,7 +75,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut stats = Stats::default();
     let mut last_report = Instant::now();
     while !shutdown.requested() {
-        poll.poll(&mut events, Some(Duration::from_millis(100)))?;
+        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, Duration::from_millis(100))?;
         for ev in events.iter() {
             let produced = match ev.token() {
                 COLOR => drain(&color, &mut limiter, "colour", |img| pairer.push_color(&img)),

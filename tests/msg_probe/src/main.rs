@@ -5,6 +5,9 @@
 //!   keep-last 1) every period until SIGINT.
 //! - `echo [--duration S]`: subscribes to `/probe_in/<pkg>/<Name>` for every type
 //!   (reliable, volatile, keep-last 10) and prints a JSON line per message received.
+//! - `realsense [--rate HZ] [--duration S] [--width W] [--height H]`: a synthetic
+//!   RealSense D415 on the realsense2_camera topics (colour rgb8, aligned depth 16UC1 mm,
+//!   camera_info), paced at the rate, every frame's pixels a function of its index.
 
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -60,7 +63,7 @@ fn camera_info() -> CameraInfo {
 }
 
 fn pose() -> Pose {
-    Pose { position: Point { x: 0.1, y: -0.2, z: 0.35 }, orientation: Quaternion { x: 0.0, y: 0.7071067811865476, z: 0.0, w: 0.7071067811865476 } }
+    Pose { position: Point { x: 0.1, y: -0.2, z: 0.35 }, orientation: Quaternion { x: 0.0, y: std::f64::consts::FRAC_1_SQRT_2, z: 0.0, w: std::f64::consts::FRAC_1_SQRT_2 } }
 }
 
 fn target() -> AcquisitionTarget {
@@ -153,7 +156,15 @@ fn run(mut shell: NodeShell, shutdown: &ShutdownFlag) -> anyhow::Result<()> {
     match args.first().map(String::as_str) {
         Some("publish") => publish(&mut shell, shutdown, Duration::from_secs_f64(flag("--period-ms", 200.0)? / 1000.0)),
         Some("echo") => echo(&mut shell, shutdown, Duration::from_secs_f64(flag("--duration", 20.0)?)),
-        _ => bail!("usage: feeding-msg-probe publish [--period-ms N] | echo [--duration S] [--ros-args ...]"),
+        Some("realsense") => realsense(
+            &mut shell,
+            shutdown,
+            flag("--rate", 30.0)?,
+            flag("--duration", 10.0)?,
+            flag("--width", 640.0)? as u32,
+            flag("--height", 480.0)? as u32,
+        ),
+        _ => bail!("usage: feeding-msg-probe publish [--period-ms N] | echo [--duration S] | realsense [--rate HZ] [--duration S] [--width W] [--height H] [--ros-args ...]"),
     }
 }
 
@@ -214,5 +225,65 @@ fn echo(shell: &mut NodeShell, shutdown: &ShutdownFlag, duration: Duration) -> a
             std::thread::sleep(Duration::from_millis(10));
         }
     }
+    Ok(())
+}
+
+/// Colour and depth of synthetic frame `i`: a moving gradient and a tilted plane.
+pub fn synthetic_frame(i: u32, w: u32, h: u32) -> (Vec<u8>, Vec<u8>) {
+    let mut color = Vec::with_capacity((w * h * 3) as usize);
+    let mut depth = Vec::with_capacity((w * h * 2) as usize);
+    for v in 0..h {
+        for u in 0..w {
+            color.extend_from_slice(&[(u + i) as u8, (v + 2 * i) as u8, (u ^ v) as u8]);
+            let mm = 400 + (u / 8) as u16 + (v / 16) as u16 + (i % 50) as u16;
+            depth.extend_from_slice(&mm.to_le_bytes());
+        }
+    }
+    (color, depth)
+}
+
+fn realsense(shell: &mut NodeShell, shutdown: &ShutdownFlag, rate: f64, duration: f64, w: u32, h: u32) -> anyhow::Result<()> {
+    if !(rate > 0.0 && rate.is_finite()) || w == 0 || h == 0 {
+        bail!("--rate, --width and --height must be positive");
+    }
+    let q = qos::default_qos();
+    let color_pub: Publisher<Image> = shell.publisher("/camera/color/image_raw", &q)?;
+    let depth_pub: Publisher<Image> = shell.publisher("/camera/aligned_depth_to_color/image_raw", &q)?;
+    let info_pub: Publisher<CameraInfo> = shell.publisher("/camera/color/camera_info", &q)?;
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let frames = (duration * rate).round() as u32;
+    // Let subscribers match before the first frame.
+    std::thread::sleep(Duration::from_millis(1500));
+    let start = Instant::now();
+    for i in 0..frames {
+        if shutdown.requested() {
+            break;
+        }
+        let due = start + period * i;
+        while Instant::now() < due {
+            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(2)));
+        }
+        let header = Header { stamp: Time::now(), frame_id: "camera_color_optical_frame".into() };
+        let (c, d) = synthetic_frame(i, w, h);
+        let color = Image { header: header.clone(), height: h, width: w, encoding: "rgb8".into(), is_bigendian: 0, step: w * 3, data: c };
+        let depth = Image { header: Header { frame_id: "camera_depth_optical_frame".into(), ..header.clone() }, height: h, width: w, encoding: "16UC1".into(), is_bigendian: 0, step: w * 2, data: d };
+        let info = CameraInfo {
+            header,
+            height: h,
+            width: w,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k: [615.0, 0.0, w as f64 / 2.0, 0.0, 615.0, h as f64 / 2.0, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [615.0, 0.0, w as f64 / 2.0, 0.0, 0.0, 615.0, h as f64 / 2.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            ..CameraInfo::default()
+        };
+        info_pub.publish(info).map_err(|e| anyhow::anyhow!("camera_info: {e:?}"))?;
+        depth_pub.publish(depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?;
+        color_pub.publish(color).map_err(|e| anyhow::anyhow!("colour: {e:?}"))?;
+    }
+    log::info!(target: "feeding", "published {frames} synthetic RGB-D frames at {rate} Hz");
+    // Let reliable readers catch up before the participant leaves.
+    std::thread::sleep(Duration::from_millis(500));
     Ok(())
 }

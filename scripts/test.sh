@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Runs every test: formatting and lints, the Rust unit and integration tests, and the
+# Python tests against peers nobody here wrote (Cyclone DDS, Python mcap, rosbags),
+# which run inside a loopback-only network namespace so DDS never leaves this machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy -D warnings"
+cargo clippy --workspace --all-targets --quiet -- -D warnings
+echo "== cargo test"
+cargo test --workspace --release --quiet 2>&1 | tee target/cargo-test.log
+echo "== pytest (in a loopback-only network namespace)"
+launch_scripts/netns_run.sh .venv/bin/python -m pytest tests -q -p no:cacheprovider "$@"
