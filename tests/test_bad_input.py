@@ -3,6 +3,7 @@ not MCAP or are corrupt, bad parameters and arguments, and bad camera frames sen
 Cyclone DDS (the node drops them and keeps working)."""
 
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -87,3 +88,67 @@ def test_params_file_is_used(bin_path, launch, tmp_path):
     wait_until(lambda: "started on ROS domain" in cam.stderr() or not cam.running(), timeout=10, what="camera start")
     assert cam.running(), cam.describe()
     assert cam.interrupt() == 0, cam.describe()
+
+
+# --- Bad camera frames over Cyclone DDS --------------------------------------------------
+
+import ros2_types as rt  # noqa: E402
+from test_cyclone_interop import FIRST_FRAME_TIMEOUT, H, W, CameraRig  # noqa: E402
+
+
+class BadRig(CameraRig):
+    """Publishes frames with one thing wrong; returns their stamps."""
+
+    def publish_bad(self, kind: str):
+        stamp = self.next_stamp()
+        header = rt.Header(stamp=stamp, frame_id="camera_color_optical_frame")
+        k = [615.0, 0.0, 320.0, 0.0, 615.0, 240.0, 0.0, 0.0, 1.0]
+        if kind == "camera_info_zeros":
+            k = [0.0] * 9
+        info = rt.CameraInfo(header=header, height=H, width=W, distortion_model="plumb_bob",
+                             d=[0.0] * 5, k=k, r=[0.0] * 9, p=[0.0] * 12)
+        dw, dh = (W // 2, H // 2) if kind == "depth_size" else (W, H)
+        depth = rt.Image(header=header, height=dh, width=dw, encoding="16UC1", is_bigendian=0,
+                         step=dw * 2, data=bytes(dw * dh * 2))
+        enc = "yuv422_yuy2" if kind == "encoding" else "rgb8"
+        color = rt.Image(header=header, height=H, width=W, encoding=enc, is_bigendian=0,
+                         step=W * 3, data=bytes(W * H * 3))
+        self.w_info.write(info)
+        self.w_depth.write(depth)
+        self.w_color.write(color)
+        return (stamp.sec, stamp.nanosec)
+
+
+@pytest.mark.parametrize("kind, reason", [
+    ("encoding", "unsupported encoding"),
+    ("depth_size", "is not the size of colour"),
+    ("camera_info_zeros", "focal lengths"),
+])
+def test_camera_drops_bad_frames_with_a_reason(participant, launch, bin_path, kind, reason):
+    node = launch([bin_path("feeding-camera")])
+    rig = BadRig(node, participant, "rgb8", "16UC1", reliable_input=True, seed=3)
+    rig.run(until=lambda: rig.received, timeout=FIRST_FRAME_TIMEOUT)
+    bad = []
+    for _ in range(5):
+        bad.append(rig.publish_bad(kind))
+        time.sleep(1 / 15)
+    # Good frames afterwards still come through (camera_info is good again).
+    rig.run(until=lambda: any(k > bad[-1] for k in rig.received), timeout=10.0)
+    assert node.running(), node.describe()
+    assert not [k for k in bad if k in rig.received], "a bad frame was published"
+    wait_until(lambda: reason in node.stderr(), timeout=5, what=f"'{reason}' on stderr")
+    # Rate-limited: five bad frames in well under a second give one line.
+    assert node.stderr().count(reason) == 1, node.stderr()
+
+
+def test_max_rate_from_params_file(participant, launch, bin_path, tmp_path):
+    f = tmp_path / "camera.yaml"
+    f.write_text("camera:\n  ros__parameters:\n    max_rate_hz: 5.0\n")
+    node = launch([bin_path("feeding-camera"), "--ros-args", "--params-file", f])
+    rig = CameraRig(node, participant, "rgb8", "16UC1", reliable_input=True, seed=5)
+    rig.run(until=lambda: rig.received, timeout=FIRST_FRAME_TIMEOUT)
+    first = len(rig.received)
+    keys = rig.run(frames=45)  # 3 s at 15 Hz
+    rig.drain(1.0)
+    got = len(rig.received) - first
+    assert 10 <= got <= 17, f"{got} frames out of {len(keys)} at max_rate_hz 5 (expected ~15)"
