@@ -120,11 +120,21 @@ fn main() {
             std::process::exit(e.exit_code());
         }
     };
-    feeding_node_shell::logging::init(node_name, config.ros_args.log_level.unwrap_or(log::LevelFilter::Info));
+    feeding_node_shell::logging::init(
+        node_name,
+        config.ros_args.log_level.unwrap_or(log::LevelFilter::Info),
+    );
     let shutdown = ShutdownFlag::install().unwrap_or_default();
     let result = match cli.command {
         Command::Bag(BagCommand::Info { file }) => info(&file),
-        Command::Bag(BagCommand::Record { output, topics, all, compression, chunk_size, duration }) => {
+        Command::Bag(BagCommand::Record {
+            output,
+            topics,
+            all,
+            compression,
+            chunk_size,
+            duration,
+        }) => {
             let compression = match compression {
                 CompressionArg::None => Compression::None,
                 CompressionArg::Zstd => Compression::Zstd,
@@ -134,14 +144,42 @@ fn main() {
                 eprintln!("feeding bag record: name --topics T [T ...] or --all");
                 std::process::exit(2);
             }
-            record(config, &shutdown, &output, &topics, compression, chunk_size, duration)
+            record(
+                config,
+                &shutdown,
+                &output,
+                &topics,
+                compression,
+                chunk_size,
+                duration,
+            )
         }
-        Command::Bag(BagCommand::Play { file, rate, looping, topics, clock, start_delay, step }) => {
+        Command::Bag(BagCommand::Play {
+            file,
+            rate,
+            looping,
+            topics,
+            clock,
+            start_delay,
+            step,
+        }) => {
             if !(rate.is_finite() && rate > 0.0) {
                 eprintln!("feeding bag play: --rate must be a positive number, got {rate}");
                 std::process::exit(2);
             }
-            play(config, &shutdown, &PlayOptions { file, rate, looping, topics, clock, start_delay, step })
+            play(
+                config,
+                &shutdown,
+                &PlayOptions {
+                    file,
+                    rate,
+                    looping,
+                    topics,
+                    clock,
+                    start_delay,
+                    step,
+                },
+            )
         }
     };
     if let Err(e) = result {
@@ -151,7 +189,10 @@ fn main() {
 }
 
 fn now_ns() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
 }
 
 /// `rt/camera/color/image_raw` -> `/camera/color/image_raw`; `None` for non-topics.
@@ -160,16 +201,29 @@ fn ros_topic(dds_topic: &str) -> Option<String> {
 }
 
 fn info(file: &std::path::Path) -> anyhow::Result<()> {
-    let size = std::fs::metadata(file).with_context(|| format!("{}", file.display()))?.len();
+    let size = std::fs::metadata(file)
+        .with_context(|| format!("{}", file.display()))?
+        .len();
     let summary = scan(file)?;
     println!("Files:             {}", file.display());
-    println!("Bag size:          {:.1} MiB", size as f64 / (1024.0 * 1024.0));
+    println!(
+        "Bag size:          {:.1} MiB",
+        size as f64 / (1024.0 * 1024.0)
+    );
     println!("Storage id:        mcap");
     let (start, end) = summary.time_range.unwrap_or((0, 0));
     println!("Duration:          {:.3} s", (end - start) as f64 * 1e-9);
     if summary.time_range.is_some() {
-        println!("Start:             {}.{:09}", start / 1_000_000_000, start % 1_000_000_000);
-        println!("End:               {}.{:09}", end / 1_000_000_000, end % 1_000_000_000);
+        println!(
+            "Start:             {}.{:09}",
+            start / 1_000_000_000,
+            start % 1_000_000_000
+        );
+        println!(
+            "End:               {}.{:09}",
+            end / 1_000_000_000,
+            end % 1_000_000_000
+        );
     }
     println!("Messages:          {}", summary.messages);
     println!("Topic information:");
@@ -226,7 +280,9 @@ fn record(
             last_scan = Instant::now();
             for w in dp.discovered_writers() {
                 let p = &w.publication_topic_data;
-                let Some(topic) = ros_topic(&p.topic_name) else { continue };
+                let Some(topic) = ros_topic(&p.topic_name) else {
+                    continue;
+                };
                 if known.contains(&topic) || (!wanted.is_empty() && !wanted.contains(&topic)) {
                     continue;
                 }
@@ -235,26 +291,54 @@ fn record(
                     known.insert(topic);
                     continue;
                 };
-                let reliable = !matches!(p.reliability, Some(rustdds::policy::Reliability::BestEffort));
-                let transient = matches!(p.durability, Some(rustdds::policy::Durability::TransientLocal));
+                let reliable = !matches!(
+                    p.reliability,
+                    Some(rustdds::policy::Reliability::BestEffort)
+                );
+                let transient = matches!(
+                    p.durability,
+                    Some(rustdds::policy::Durability::TransientLocal)
+                );
                 let offered = QosProfile::subscription_default()
-                    .reliability(if reliable { qos::default_qos().reliability } else { Reliability::BestEffort })
-                    .durability(if transient { Durability::TransientLocal } else { Durability::Volatile })
-                    .history(qos::History::KeepLast { depth: if transient { 1 } else { 10 } });
+                    .reliability(if reliable {
+                        qos::default_qos().reliability
+                    } else {
+                        Reliability::BestEffort
+                    })
+                    .durability(if transient {
+                        Durability::TransientLocal
+                    } else {
+                        Durability::Volatile
+                    })
+                    .history(qos::History::KeepLast {
+                        depth: if transient { 1 } else { 10 },
+                    });
                 // Deep history on our side: a burst must not overwrite what we have not written yet.
-                let ours = offered.clone().history(qos::History::KeepLast { depth: 200 });
+                let ours = offered
+                    .clone()
+                    .history(qos::History::KeepLast { depth: 200 });
                 let mut reader = RawReader::new(&dp, &p.topic_name, &p.type_name, &ours)?;
-                let (channel, status) = bag.add_topic(&topic, &ros_type, &qos::to_rosbag2_yaml(&offered))?;
+                let (channel, status) =
+                    bag.add_topic(&topic, &ros_type, &qos::to_rosbag2_yaml(&offered))?;
                 if status == SchemaStatus::Unknown {
                     log::warn!(target: "feeding", "topic {topic}: no definition of {ros_type} is known; recorded with an empty schema");
                 }
-                poll.registry().register(reader.source(), Token(subs.len()), Interest::READABLE)?;
+                poll.registry()
+                    .register(reader.source(), Token(subs.len()), Interest::READABLE)?;
                 log::info!(target: "feeding", "recording {topic} ({ros_type}, {})", if reliable { "reliable" } else { "best effort" });
                 known.insert(topic.clone());
-                subs.push(Subscribed { reader, channel, topic });
+                subs.push(Subscribed {
+                    reader,
+                    channel,
+                    topic,
+                });
             }
         }
-        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, Duration::from_millis(50))?;
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(50),
+        )?;
         // Drain every reader, whichever woke us: cheap, and no sample waits for its own event.
         for s in &subs {
             loop {
@@ -263,7 +347,9 @@ fn record(
                         let log_time = now_ns();
                         let publish_time = source_ns.map_or(log_time, |t| t.max(0) as u64);
                         if let Err(e) = bag.write(s.channel, log_time, publish_time, &data) {
-                            failure = Some(anyhow::Error::new(e).context(format!("recording {}", s.topic)));
+                            failure = Some(
+                                anyhow::Error::new(e).context(format!("recording {}", s.topic)),
+                            );
                             break 'outer;
                         }
                     }
@@ -280,7 +366,9 @@ fn record(
     if let Some(e) = failure {
         // Close what can be closed: chunks written so far stay readable either way.
         let _ = bag.finish();
-        return Err(e.context(format!("recording stopped after {messages} messages; the bag up to there is readable")));
+        return Err(e.context(format!(
+            "recording stopped after {messages} messages; the bag up to there is readable"
+        )));
     }
     bag.finish()?;
     log::info!(target: "feeding", "recorded {messages} messages on {} topics to {}", subs.len(), output.display());
@@ -304,26 +392,32 @@ struct TopicPlayer {
     thread: std::thread::JoinHandle<u64>,
 }
 
-fn spawn_topic_player(writer: RawWriter, topic: String, shutdown: ShutdownFlag) -> anyhow::Result<TopicPlayer> {
+fn spawn_topic_player(
+    writer: RawWriter,
+    topic: String,
+    shutdown: ShutdownFlag,
+) -> anyhow::Result<TopicPlayer> {
     let (tx, rx) = crossbeam_channel::bounded::<(Instant, RawCdr, u32)>(8);
     let name = format!("play:{topic}");
-    let thread = std::thread::Builder::new().name(name.chars().take(15).collect()).spawn(move || {
-        let clock = SystemClock;
-        let mut failed = 0u64;
-        for (due, data, seq) in rx {
-            while clock.now() < due && !shutdown.requested() {
-                clock.sleep_until((clock.now() + Duration::from_millis(20)).min(due));
+    let thread = std::thread::Builder::new()
+        .name(name.chars().take(15).collect())
+        .spawn(move || {
+            let clock = SystemClock;
+            let mut failed = 0u64;
+            for (due, data, seq) in rx {
+                while clock.now() < due && !shutdown.requested() {
+                    clock.sleep_until((clock.now() + Duration::from_millis(20)).min(due));
+                }
+                if shutdown.requested() {
+                    break;
+                }
+                if let Err(e) = writer.write(data) {
+                    failed += 1;
+                    log::error!(target: "feeding", "{topic} message {seq} not replayed: {e}");
+                }
             }
-            if shutdown.requested() {
-                break;
-            }
-            if let Err(e) = writer.write(data) {
-                failed += 1;
-                log::error!(target: "feeding", "{topic} message {seq} not replayed: {e}");
-            }
-        }
-        failed
-    })?;
+            failed
+        })?;
     Ok(TopicPlayer { tx, thread })
 }
 
@@ -337,14 +431,20 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
     let mut shell = NodeShell::with_config(config, &Env::from_process())?;
     let dp = shell.context().domain_participant();
     let clock_pub = match o.clock {
-        Some(hz) if hz > 0.0 && hz.is_finite() => Some((shell.publisher::<ClockMsg>("/clock", &qos::reliable(1))?, Duration::from_secs_f64(1.0 / hz))),
+        Some(hz) if hz > 0.0 && hz.is_finite() => Some((
+            shell.publisher::<ClockMsg>("/clock", &qos::reliable(1))?,
+            Duration::from_secs_f64(1.0 / hz),
+        )),
         Some(hz) => bail!("--clock rate must be positive, got {hz}"),
         None => None,
     };
     let mut players: BTreeMap<u16, TopicPlayer> = BTreeMap::new();
     for c in &summary.channels {
         if let Some(w) = make_writer(&dp, &remap, &wanted, c)? {
-            players.insert(c.id, spawn_topic_player(w, c.topic.clone(), shutdown.clone())?);
+            players.insert(
+                c.id,
+                spawn_topic_player(w, c.topic.clone(), shutdown.clone())?,
+            );
         }
     }
     log::info!(target: "feeding", "{}: {} messages on {} topics, replaying {} topics", o.file.display(), summary.messages, summary.channels.len(), players.len());
@@ -356,17 +456,26 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
     let clock_thread = match clock_pub {
         Some((publisher, period)) => {
             let (bag_clock, done, shutdown) = (bag_clock.clone(), done.clone(), shutdown.clone());
-            Some(std::thread::Builder::new().name("clock".into()).spawn(move || {
-                while !done.requested() && !shutdown.requested() {
-                    let now_bag = bag_clock.lock().ok().and_then(|s| s.map(|s| s.bag_time(Instant::now())));
-                    if let Some(t) = now_bag {
-                        if let Err(e) = publisher.publish(ClockMsg { clock: Time::from_nanos(t as i64) }) {
-                            log::error!(target: "feeding", "/clock: {e:?}");
+            Some(
+                std::thread::Builder::new()
+                    .name("clock".into())
+                    .spawn(move || {
+                        while !done.requested() && !shutdown.requested() {
+                            let now_bag = bag_clock
+                                .lock()
+                                .ok()
+                                .and_then(|s| s.map(|s| s.bag_time(Instant::now())));
+                            if let Some(t) = now_bag {
+                                if let Err(e) = publisher.publish(ClockMsg {
+                                    clock: Time::from_nanos(t as i64),
+                                }) {
+                                    log::error!(target: "feeding", "/clock: {e:?}");
+                                }
+                            }
+                            std::thread::sleep(period);
                         }
-                    }
-                    std::thread::sleep(period);
-                }
-            })?)
+                    })?,
+            )
         }
         None => None,
     };
@@ -380,7 +489,9 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
                 break 'passes;
             }
             let m: BagMessage = next?;
-            let Some(player) = players.get(&m.channel.id) else { continue };
+            let Some(player) = players.get(&m.channel.id) else {
+                continue;
+            };
             let sched = *schedule.get_or_insert_with(|| {
                 let s = Schedule::new(m.log_time, clock.now(), o.rate);
                 if let Ok(mut b) = bag_clock.lock() {
@@ -389,7 +500,11 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
                 s
             });
             let due = if o.step {
-                eprintln!("[{queued}] {} ({} bytes): press Enter", m.channel.topic, m.data.len());
+                eprintln!(
+                    "[{queued}] {} ({} bytes): press Enter",
+                    m.channel.topic,
+                    m.data.len()
+                );
                 let mut line = String::new();
                 if stdin.read_line(&mut line)? == 0 {
                     break 'passes;
@@ -403,7 +518,11 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
             }
             queued += 1;
         }
-        if let Some(EndStatus::Truncated { unreadable_bytes, file_len }) = reader.end_status() {
+        if let Some(EndStatus::Truncated {
+            unreadable_bytes,
+            file_len,
+        }) = reader.end_status()
+        {
             log::warn!(target: "feeding",
                 "{} is truncated (the recorder did not close it): replayed every complete message; {unreadable_bytes} of {file_len} bytes at the end are unreadable",
                 o.file.display());
@@ -427,7 +546,12 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
     Ok(())
 }
 
-fn make_writer(dp: &rustdds::DomainParticipant, config: &NodeConfig, wanted: &BTreeSet<String>, c: &ChannelInfo) -> anyhow::Result<Option<RawWriter>> {
+fn make_writer(
+    dp: &rustdds::DomainParticipant,
+    config: &NodeConfig,
+    wanted: &BTreeSet<String>,
+    c: &ChannelInfo,
+) -> anyhow::Result<Option<RawWriter>> {
     if !wanted.is_empty() && !wanted.contains(&c.topic) {
         return Ok(None);
     }
@@ -436,7 +560,11 @@ fn make_writer(dp: &rustdds::DomainParticipant, config: &NodeConfig, wanted: &BT
         return Ok(None);
     }
     let topic = config.resolve_topic(&c.topic);
-    let qos = c.qos_yaml.as_deref().and_then(qos::from_rosbag2_yaml).unwrap_or_else(qos::default_qos);
+    let qos = c
+        .qos_yaml
+        .as_deref()
+        .and_then(qos::from_rosbag2_yaml)
+        .unwrap_or_else(qos::default_qos);
     // Keep a deep history so a paced replay never overwrites an unsent sample.
     let qos = match qos.durability {
         Durability::TransientLocal => qos,

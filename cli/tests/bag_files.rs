@@ -10,16 +10,30 @@ use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
 
 fn write_bag(path: &Path, compression: Compression, n: u32) -> Vec<Vec<u8>> {
     let mut w = BagWriter::create(path, compression, 4096).unwrap();
-    let (img, status) = w.add_topic("/camera/color/image_raw", "sensor_msgs/msg/Image", "- history: keep_last\n").unwrap();
+    let (img, status) = w
+        .add_topic(
+            "/camera/color/image_raw",
+            "sensor_msgs/msg/Image",
+            "- history: keep_last\n",
+        )
+        .unwrap();
     assert_eq!(status, SchemaStatus::Known);
-    let (odd, status) = w.add_topic("/vendor/thing", "vendor_msgs/msg/Thing", "").unwrap();
+    let (odd, status) = w
+        .add_topic("/vendor/thing", "vendor_msgs/msg/Thing", "")
+        .unwrap();
     assert_eq!(status, SchemaStatus::Unknown);
     let mut sent = Vec::new();
     for i in 0..n {
         let mut data = vec![0u8, 1, 0, 0];
         data.extend((0..(500 + i * 7)).map(|k| (k as u32 * 31 + i) as u8));
         let ch = if i % 5 == 4 { odd } else { img };
-        w.write(ch, 1_000_000_000 + i as u64 * 33_000_000, 1_000_000_000 + i as u64 * 33_000_000, &data).unwrap();
+        w.write(
+            ch,
+            1_000_000_000 + i as u64 * 33_000_000,
+            1_000_000_000 + i as u64 * 33_000_000,
+            &data,
+        )
+        .unwrap();
         sent.push(data);
     }
     w.finish().unwrap();
@@ -59,7 +73,10 @@ fn round_trip_with_each_compression() {
         assert_eq!(s.messages, 200);
         assert_eq!(s.channels.len(), 2);
         assert_eq!(s.channels[0].type_name, "sensor_msgs/msg/Image");
-        assert_eq!(s.time_range, Some((1_000_000_000, 1_000_000_000 + 199 * 33_000_000)));
+        assert_eq!(
+            s.time_range,
+            Some((1_000_000_000, 1_000_000_000 + 199 * 33_000_000))
+        );
     }
 }
 
@@ -75,17 +92,30 @@ fn every_cut_yields_a_prefix_of_the_messages() {
         std::fs::write(&cut_path, &full[..cut]).unwrap();
         let (got, end, err) = read_all(&cut_path);
         if cut < 8 {
-            assert!(matches!(err, Some(ReadError::NotMcap { .. })), "cut {cut}: {err:?}");
+            assert!(
+                matches!(err, Some(ReadError::NotMcap { .. })),
+                "cut {cut}: {err:?}"
+            );
             continue;
         }
         assert!(err.is_none(), "cut at {cut}: {err:?}");
-        assert!(matches!(end, Some(EndStatus::Truncated { .. })), "cut at {cut}: {end:?}");
+        assert!(
+            matches!(end, Some(EndStatus::Truncated { .. })),
+            "cut at {cut}: {end:?}"
+        );
         assert_eq!(got[..], sent[..got.len()], "cut at {cut}: not a prefix");
-        assert!(got.len() >= last, "cut at {cut}: fewer messages than a shorter cut");
+        assert!(
+            got.len() >= last,
+            "cut at {cut}: fewer messages than a shorter cut"
+        );
         last = got.len();
     }
     // Near the end, all but the last chunk's messages come back.
-    assert!(last + 20 >= sent.len(), "only {last} of {} messages before the footer", sent.len());
+    assert!(
+        last + 20 >= sent.len(),
+        "only {last} of {} messages before the footer",
+        sent.len()
+    );
 }
 
 #[test]
@@ -109,7 +139,11 @@ fn damage_is_an_error_or_a_prefix_never_a_panic() {
         std::fs::write(&bad, &data).unwrap();
         let (got, _, _) = read_all(&bad);
         // Whatever the damage, what does come back was really sent (or the damage hit a payload).
-        assert!(got.len() <= sent.len() + 1, "trial {trial}: {} messages from a 60-message bag", got.len());
+        assert!(
+            got.len() <= sent.len() + 1,
+            "trial {trial}: {} messages from a 60-message bag",
+            got.len()
+        );
     }
 }
 
@@ -118,8 +152,14 @@ fn not_an_mcap() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("x.mcap");
     std::fs::write(&p, b"hello, this is text and not a bag at all").unwrap();
-    assert!(matches!(BagReader::open(&p), Err(ReadError::NotMcap { .. })));
-    assert!(matches!(BagReader::open(&dir.path().join("missing.mcap")), Err(ReadError::Io { .. })));
+    assert!(matches!(
+        BagReader::open(&p),
+        Err(ReadError::NotMcap { .. })
+    ));
+    assert!(matches!(
+        BagReader::open(&dir.path().join("missing.mcap")),
+        Err(ReadError::Io { .. })
+    ));
 }
 
 #[test]

@@ -277,11 +277,31 @@ fn constants_match_their_definition_files() {
             "NO_FOOD",
             fm::AcquireFoodResult::NO_FOOD as i64,
         ),
-        ("rcl_interfaces/msg/Log", "DEBUG", feeding_msgs::rcl_interfaces::Log::DEBUG as i64),
-        ("rcl_interfaces/msg/Log", "INFO", feeding_msgs::rcl_interfaces::Log::INFO as i64),
-        ("rcl_interfaces/msg/Log", "WARN", feeding_msgs::rcl_interfaces::Log::WARN as i64),
-        ("rcl_interfaces/msg/Log", "ERROR", feeding_msgs::rcl_interfaces::Log::ERROR as i64),
-        ("rcl_interfaces/msg/Log", "FATAL", feeding_msgs::rcl_interfaces::Log::FATAL as i64),
+        (
+            "rcl_interfaces/msg/Log",
+            "DEBUG",
+            feeding_msgs::rcl_interfaces::Log::DEBUG as i64,
+        ),
+        (
+            "rcl_interfaces/msg/Log",
+            "INFO",
+            feeding_msgs::rcl_interfaces::Log::INFO as i64,
+        ),
+        (
+            "rcl_interfaces/msg/Log",
+            "WARN",
+            feeding_msgs::rcl_interfaces::Log::WARN as i64,
+        ),
+        (
+            "rcl_interfaces/msg/Log",
+            "ERROR",
+            feeding_msgs::rcl_interfaces::Log::ERROR as i64,
+        ),
+        (
+            "rcl_interfaces/msg/Log",
+            "FATAL",
+            feeding_msgs::rcl_interfaces::Log::FATAL as i64,
+        ),
         (
             "diagnostic_msgs/msg/DiagnosticStatus",
             "OK",

@@ -39,7 +39,8 @@ impl log::Log for ShellLogger {
         // Libraries (RustDDS) warn about routine events (socket sizes, message sizes);
         // their lines show at error, or at everything with `--log-level debug`.
         let ours = record.target().starts_with("feeding");
-        if !ours && record.level() > log::Level::Error && log::max_level() < log::LevelFilter::Debug {
+        if !ours && record.level() > log::Level::Error && log::max_level() < log::LevelFilter::Debug
+        {
             return;
         }
         let now = feeding_msgs::builtin_interfaces::Time::now();

@@ -17,7 +17,7 @@ use super::QOS_METADATA_KEY;
 /// No record (or decompressed chunk) larger than this is accepted: 1 GiB.
 pub const RECORD_LIMIT: usize = 1 << 30;
 /// Bytes read from the file at a time, whatever the reader asks for.
-const READ_CAP: usize = 4 << 20;
+const READ_CAP: usize = 1 << 20;
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// Why a bag could not be read (past the messages already returned).
@@ -116,17 +116,24 @@ pub struct BagReader {
 impl BagReader {
     /// Opens `path` and checks the magic.
     pub fn open(path: &Path) -> Result<Self, ReadError> {
-        let io = |source| ReadError::Io { path: path.to_owned(), source };
+        let io = |source| ReadError::Io {
+            path: path.to_owned(),
+            source,
+        };
         let mut file = File::open(path).map_err(io)?;
         let mut magic = [0u8; 8];
         let n = read_full(&mut file, &mut magic).map_err(io)?;
         if n < 8 || &magic != MAGIC {
-            return Err(ReadError::NotMcap { path: path.to_owned() });
+            return Err(ReadError::NotMcap {
+                path: path.to_owned(),
+            });
         }
         let file_len = file.metadata().map_err(io)?.len();
         let mut tail = [0u8; 8];
-        file.seek(SeekFrom::Start(file_len.saturating_sub(8))).map_err(io)?;
-        let closed = file_len >= 16 && read_full(&mut file, &mut tail).map_err(io)? == 8 && &tail == MAGIC;
+        file.seek(SeekFrom::Start(file_len.saturating_sub(8)))
+            .map_err(io)?;
+        let closed =
+            file_len >= 16 && read_full(&mut file, &mut tail).map_err(io)? == 8 && &tail == MAGIC;
         let truncated_at = if closed {
             None
         } else {
@@ -175,7 +182,10 @@ impl BagReader {
                 Some(Err(e)) => {
                     if self.sent_eof {
                         if let Some((complete, file_len)) = self.truncated_at {
-                            self.end = Some(EndStatus::Truncated { unreadable_bytes: file_len - complete, file_len });
+                            self.end = Some(EndStatus::Truncated {
+                                unreadable_bytes: file_len - complete,
+                                file_len,
+                            });
                             return None;
                         }
                     }
@@ -190,7 +200,11 @@ impl BagReader {
                         want = want.min(complete.saturating_sub(self.fed));
                     }
                     let buf = self.reader.insert(want as usize);
-                    let read = if want == 0 { Ok(0) } else { read_full(&mut self.file, buf) };
+                    let read = if want == 0 {
+                        Ok(0)
+                    } else {
+                        read_full(&mut self.file, buf)
+                    };
                     match read {
                         Ok(read) => {
                             if read == 0 {
@@ -201,7 +215,10 @@ impl BagReader {
                         }
                         Err(source) => {
                             self.failed = true;
-                            return Some(Err(ReadError::Io { path: self.path.clone(), source }));
+                            return Some(Err(ReadError::Io {
+                                path: self.path.clone(),
+                                source,
+                            }));
                         }
                     }
                 }
@@ -216,10 +233,12 @@ impl BagReader {
                     };
                     match record {
                         Record::Schema { header, data: _ } => {
-                            self.schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+                            self.schemas
+                                .insert(header.id, (header.name.clone(), header.encoding.clone()));
                         }
                         Record::Channel(c) => {
-                            let (type_name, schema_encoding) = self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                            let (type_name, schema_encoding) =
+                                self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
                             let info = ChannelInfo {
                                 id: c.id,
                                 topic: c.topic.clone(),
@@ -231,8 +250,12 @@ impl BagReader {
                             self.channels.insert(c.id, Arc::new(info));
                         }
                         Record::Message { header, data } => {
-                            let Some(channel) = self.channels.get(&header.channel_id).cloned() else {
-                                let reason = format!("message on channel {} which was never declared", header.channel_id);
+                            let Some(channel) = self.channels.get(&header.channel_id).cloned()
+                            else {
+                                let reason = format!(
+                                    "message on channel {} which was never declared",
+                                    header.channel_id
+                                );
                                 self.failed = true;
                                 return Some(Err(self.corrupt(reason)));
                             };
@@ -253,7 +276,11 @@ impl BagReader {
     }
 
     fn corrupt(&self, reason: String) -> ReadError {
-        ReadError::Corrupt { path: self.path.clone(), messages: self.messages, reason }
+        ReadError::Corrupt {
+            path: self.path.clone(),
+            messages: self.messages,
+            reason,
+        }
     }
 }
 
@@ -325,7 +352,9 @@ pub fn complete_prefix_len(path: &Path) -> std::io::Result<(u64, u64)> {
         if read_full(&mut f, &mut head)? < 9 {
             return Ok((offset, file_len));
         }
-        let len = u64::from_le_bytes([head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8]]);
+        let len = u64::from_le_bytes([
+            head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8],
+        ]);
         let Some(end) = offset.checked_add(9).and_then(|o| o.checked_add(len)) else {
             return Ok((offset, file_len));
         };

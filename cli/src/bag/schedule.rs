@@ -48,13 +48,22 @@ pub struct Schedule {
 impl Schedule {
     /// Bag time `bag_start_ns` plays at `wall_start`; `rate` 2.0 is twice as fast.
     pub fn new(bag_start_ns: u64, wall_start: Instant, rate: f64) -> Self {
-        Self { bag_start_ns, wall_start, rate: if rate.is_finite() && rate > 0.0 { rate } else { 1.0 } }
+        Self {
+            bag_start_ns,
+            wall_start,
+            rate: if rate.is_finite() && rate > 0.0 {
+                rate
+            } else {
+                1.0
+            },
+        }
     }
 
     /// The bag time (ns) that plays at wall time `t`.
     pub fn bag_time(&self, t: Instant) -> u64 {
         let elapsed = t.saturating_duration_since(self.wall_start).as_nanos() as f64 * self.rate;
-        self.bag_start_ns.saturating_add(elapsed.min(u64::MAX as f64 / 2.0) as u64)
+        self.bag_start_ns
+            .saturating_add(elapsed.min(u64::MAX as f64 / 2.0) as u64)
     }
 
     /// When a message logged at `log_time_ns` is due. Messages before the start (out of

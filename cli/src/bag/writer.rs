@@ -64,12 +64,19 @@ pub enum SchemaStatus {
 
 impl BagWriter {
     /// Creates `path` (overwriting nothing: an existing file is an error).
-    pub fn create(path: &Path, compression: Compression, chunk_size: u64) -> Result<Self, WriteError> {
+    pub fn create(
+        path: &Path,
+        compression: Compression,
+        chunk_size: u64,
+    ) -> Result<Self, WriteError> {
         let file = File::options()
             .write(true)
             .create_new(true)
             .open(path)
-            .map_err(|source| WriteError::Create { path: path.to_owned(), source })?;
+            .map_err(|source| WriteError::Create {
+                path: path.to_owned(),
+                source,
+            })?;
         let writer = mcap::WriteOptions::new()
             .profile("ros2")
             .library("feeding bag (mcap-rs)")
@@ -80,7 +87,10 @@ impl BagWriter {
             })
             .chunk_size(Some(chunk_size))
             .create(file)
-            .map_err(|source| WriteError::Write { path: path.to_owned(), source })?;
+            .map_err(|source| WriteError::Write {
+                path: path.to_owned(),
+                source,
+            })?;
         Ok(Self {
             path: path.to_owned(),
             writer,
@@ -93,12 +103,20 @@ impl BagWriter {
     }
 
     fn err(&self, source: mcap::McapError) -> WriteError {
-        WriteError::Write { path: self.path.clone(), source }
+        WriteError::Write {
+            path: self.path.clone(),
+            source,
+        }
     }
 
     /// Adds a channel for `topic` of ROS type `ros_type` (`pkg/msg/Name`) with the
     /// publisher's QoS as rosbag2 YAML.
-    pub fn add_topic(&mut self, topic: &str, ros_type: &str, qos_yaml: &str) -> Result<(u16, SchemaStatus), WriteError> {
+    pub fn add_topic(
+        &mut self,
+        topic: &str,
+        ros_type: &str,
+        qos_yaml: &str,
+    ) -> Result<(u16, SchemaStatus), WriteError> {
         let (schema_id, status) = match self.schemas.get(ros_type) {
             Some(id) => (*id, SchemaStatus::Known),
             None => {
@@ -106,23 +124,42 @@ impl BagWriter {
                     Ok(t) => (t, SchemaStatus::Known),
                     Err(_) => (String::new(), SchemaStatus::Unknown),
                 };
-                let id = self.writer.add_schema(ros_type, "ros2msg", text.as_bytes()).map_err(|e| self.err(e))?;
+                let id = self
+                    .writer
+                    .add_schema(ros_type, "ros2msg", text.as_bytes())
+                    .map_err(|e| self.err(e))?;
                 self.schemas.insert(ros_type.to_owned(), id);
                 (id, status)
             }
         };
         let mut metadata = BTreeMap::new();
         metadata.insert(QOS_METADATA_KEY.to_owned(), qos_yaml.to_owned());
-        let id = self.writer.add_channel(schema_id, topic, "cdr", &metadata).map_err(|e| self.err(e))?;
+        let id = self
+            .writer
+            .add_channel(schema_id, topic, "cdr", &metadata)
+            .map_err(|e| self.err(e))?;
         Ok((id, status))
     }
 
     /// Writes one message (CDR with its encapsulation header).
-    pub fn write(&mut self, channel: u16, log_time_ns: u64, publish_time_ns: u64, data: &[u8]) -> Result<(), WriteError> {
+    pub fn write(
+        &mut self,
+        channel: u16,
+        log_time_ns: u64,
+        publish_time_ns: u64,
+        data: &[u8],
+    ) -> Result<(), WriteError> {
         let seq = self.sequence.entry(channel).or_insert(0);
         *seq = seq.wrapping_add(1);
-        let header = mcap::records::MessageHeader { channel_id: channel, sequence: *seq, log_time: log_time_ns, publish_time: publish_time_ns };
-        self.writer.write_to_known_channel(&header, data).map_err(|e| self.err(e))?;
+        let header = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: *seq,
+            log_time: log_time_ns,
+            publish_time: publish_time_ns,
+        };
+        self.writer
+            .write_to_known_channel(&header, data)
+            .map_err(|e| self.err(e))?;
         self.messages += 1;
         if self.last_flush.elapsed() >= self.flush_every {
             self.flush()?;
@@ -143,7 +180,10 @@ impl BagWriter {
 
     /// Writes the summary and footer.
     pub fn finish(mut self) -> Result<u64, WriteError> {
-        self.writer.finish().map_err(|e| WriteError::Write { path: self.path.clone(), source: e })?;
+        self.writer.finish().map_err(|e| WriteError::Write {
+            path: self.path.clone(),
+            source: e,
+        })?;
         Ok(self.messages)
     }
 }

@@ -87,7 +87,9 @@ pub enum FrameError {
         stamp_ns: i64,
     },
     /// Stamp earlier than the last published frame's.
-    #[error("{which} image stamp {stamp_ns} ns is older than the last frame published ({last_ns} ns)")]
+    #[error(
+        "{which} image stamp {stamp_ns} ns is older than the last frame published ({last_ns} ns)"
+    )]
     OutOfOrder {
         /// colour or depth.
         which: &'static str,
@@ -117,15 +119,30 @@ impl FrameError {
 
 fn check_layout(img: &Image, which: &'static str, bytes_per_pixel: u32) -> Result<(), FrameError> {
     if img.width == 0 || img.height == 0 {
-        return Err(FrameError::Empty { which, width: img.width, height: img.height });
+        return Err(FrameError::Empty {
+            which,
+            width: img.width,
+            height: img.height,
+        });
     }
     let row = img.width as u64 * bytes_per_pixel as u64;
     if (img.step as u64) < row {
-        return Err(FrameError::Step { which, step: img.step, width: img.width, bytes_per_pixel });
+        return Err(FrameError::Step {
+            which,
+            step: img.step,
+            width: img.width,
+            bytes_per_pixel,
+        });
     }
     let expected = img.height as u64 * img.step as u64;
     if img.data.len() as u64 != expected {
-        return Err(FrameError::DataLength { which, len: img.data.len(), height: img.height, step: img.step, expected });
+        return Err(FrameError::DataLength {
+            which,
+            len: img.data.len(),
+            height: img.height,
+            step: img.step,
+            expected,
+        });
     }
     Ok(())
 }
@@ -137,7 +154,12 @@ pub fn normalize_color(img: &Image) -> Result<Image, FrameError> {
         "bgr8" => (3, [2, 1, 0]),
         "rgba8" => (4, [0, 1, 2]),
         "bgra8" => (4, [2, 1, 0]),
-        other => return Err(FrameError::Encoding { which: "colour", encoding: other.to_owned() }),
+        other => {
+            return Err(FrameError::Encoding {
+                which: "colour",
+                encoding: other.to_owned(),
+            })
+        }
     };
     check_layout(img, "colour", bpp)?;
     let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
@@ -173,7 +195,11 @@ pub fn normalize_depth(img: &Image) -> Result<Image, FrameError> {
             check_layout(img, "depth", 2)?;
             for row in img.data.chunks_exact(img.step as usize).take(h) {
                 for px in row[..w * 2].chunks_exact(2) {
-                    let v = if img.is_bigendian != 0 { u16::from_be_bytes([px[0], px[1]]) } else { u16::from_le_bytes([px[0], px[1]]) };
+                    let v = if img.is_bigendian != 0 {
+                        u16::from_be_bytes([px[0], px[1]])
+                    } else {
+                        u16::from_le_bytes([px[0], px[1]])
+                    };
                     out.extend_from_slice(&v.to_le_bytes());
                 }
             }
@@ -183,14 +209,27 @@ pub fn normalize_depth(img: &Image) -> Result<Image, FrameError> {
             for row in img.data.chunks_exact(img.step as usize).take(h) {
                 for px in row[..w * 4].chunks_exact(4) {
                     let b = [px[0], px[1], px[2], px[3]];
-                    let m = if img.is_bigendian != 0 { f32::from_be_bytes(b) } else { f32::from_le_bytes(b) };
+                    let m = if img.is_bigendian != 0 {
+                        f32::from_be_bytes(b)
+                    } else {
+                        f32::from_le_bytes(b)
+                    };
                     let mm = (m as f64 * 1000.0).round();
-                    let v = if mm.is_finite() && mm > 0.0 && mm <= u16::MAX as f64 { mm as u16 } else { 0 };
+                    let v = if mm.is_finite() && mm > 0.0 && mm <= u16::MAX as f64 {
+                        mm as u16
+                    } else {
+                        0
+                    };
                     out.extend_from_slice(&v.to_le_bytes());
                 }
             }
         }
-        other => return Err(FrameError::Encoding { which: "depth", encoding: other.to_owned() }),
+        other => {
+            return Err(FrameError::Encoding {
+                which: "depth",
+                encoding: other.to_owned(),
+            })
+        }
     }
     Ok(Image {
         header: img.header.clone(),
@@ -213,13 +252,21 @@ pub fn check_camera_info(info: &CameraInfo, color: &Image) -> Result<(), FrameEr
     }
     let k = &info.k;
     if k.iter().any(|v| !v.is_finite()) {
-        return Err(FrameError::CameraInfo("K has NaN or infinite entries".into()));
+        return Err(FrameError::CameraInfo(
+            "K has NaN or infinite entries".into(),
+        ));
     }
     if k[0] <= 0.0 || k[4] <= 0.0 {
-        return Err(FrameError::CameraInfo(format!("focal lengths fx={} fy={} must be positive (K all zeros?)", k[0], k[4])));
+        return Err(FrameError::CameraInfo(format!(
+            "focal lengths fx={} fy={} must be positive (K all zeros?)",
+            k[0], k[4]
+        )));
     }
     if k[2] < 0.0 || k[2] > info.width as f64 || k[5] < 0.0 || k[5] > info.height as f64 {
-        return Err(FrameError::CameraInfo(format!("principal point ({}, {}) outside the image", k[2], k[5])));
+        return Err(FrameError::CameraInfo(format!(
+            "principal point ({}, {}) outside the image",
+            k[2], k[5]
+        )));
     }
     Ok(())
 }
@@ -242,7 +289,11 @@ pub struct PairerConfig {
 
 impl Default for PairerConfig {
     fn default() -> Self {
-        Self { slop_ns: 0, queue_size: 5, min_interval_ns: 0 }
+        Self {
+            slop_ns: 0,
+            queue_size: 5,
+            min_interval_ns: 0,
+        }
     }
 }
 
@@ -270,7 +321,13 @@ pub struct FramePairer {
 impl FramePairer {
     /// A pairer with these settings.
     pub fn new(config: PairerConfig) -> Self {
-        Self { config, colors: VecDeque::new(), depths: VecDeque::new(), info: None, last_out_ns: None }
+        Self {
+            config,
+            colors: VecDeque::new(),
+            depths: VecDeque::new(),
+            info: None,
+            last_out_ns: None,
+        }
     }
 
     /// A camera_info arrived (kept until the next one).
@@ -300,11 +357,19 @@ impl FramePairer {
         let which = if is_color { "colour" } else { "depth" };
         if let Some(last) = self.last_out_ns {
             if t <= last {
-                events.push(Event::Dropped(FrameError::OutOfOrder { which, stamp_ns: t, last_ns: last }));
+                events.push(Event::Dropped(FrameError::OutOfOrder {
+                    which,
+                    stamp_ns: t,
+                    last_ns: last,
+                }));
                 return events;
             }
         }
-        let (mine, theirs) = if is_color { (&mut self.colors, &mut self.depths) } else { (&mut self.depths, &mut self.colors) };
+        let (mine, theirs) = if is_color {
+            (&mut self.colors, &mut self.depths)
+        } else {
+            (&mut self.depths, &mut self.colors)
+        };
         // The partner with the closest stamp within the slop.
         let best = theirs
             .iter()
@@ -318,19 +383,34 @@ impl FramePairer {
             if mine.len() > self.config.queue_size {
                 if let Some(old) = mine.pop_front() {
                     let other = if is_color { "depth" } else { "colour" };
-                    events.push(Event::Dropped(FrameError::Unmatched { which, other, stamp_ns: stamp_ns(&old.header) }));
+                    events.push(Event::Dropped(FrameError::Unmatched {
+                        which,
+                        other,
+                        stamp_ns: stamp_ns(&old.header),
+                    }));
                 }
             }
             return events;
         };
         let partner = theirs.remove(i).unwrap_or_default();
         // Older images on either side can no longer be paired: frames go out in stamp order.
-        let (color, depth) = if is_color { (img, partner) } else { (partner, img) };
+        let (color, depth) = if is_color {
+            (img, partner)
+        } else {
+            (partner, img)
+        };
         let ct = stamp_ns(&color.header);
-        let drain = |q: &mut VecDeque<Image>, which: &'static str, other: &'static str, events: &mut Vec<Event>| {
+        let drain = |q: &mut VecDeque<Image>,
+                     which: &'static str,
+                     other: &'static str,
+                     events: &mut Vec<Event>| {
             while q.front().is_some_and(|f| stamp_ns(&f.header) < ct) {
                 if let Some(old) = q.pop_front() {
-                    events.push(Event::Dropped(FrameError::Unmatched { which, other, stamp_ns: stamp_ns(&old.header) }));
+                    events.push(Event::Dropped(FrameError::Unmatched {
+                        which,
+                        other,
+                        stamp_ns: stamp_ns(&old.header),
+                    }));
                 }
             }
         };
@@ -342,9 +422,16 @@ impl FramePairer {
 
     fn complete(&mut self, color: Image, depth: Image) -> Event {
         if depth.width != color.width || depth.height != color.height {
-            return Event::Dropped(FrameError::SizeMismatch { cw: color.width, ch: color.height, dw: depth.width, dh: depth.height });
+            return Event::Dropped(FrameError::SizeMismatch {
+                cw: color.width,
+                ch: color.height,
+                dw: depth.width,
+                dh: depth.height,
+            });
         }
-        let Some(info) = self.info.clone() else { return Event::Dropped(FrameError::NoCameraInfo) };
+        let Some(info) = self.info.clone() else {
+            return Event::Dropped(FrameError::NoCameraInfo);
+        };
         if let Err(e) = check_camera_info(&info, &color) {
             return Event::Dropped(e);
         }
@@ -357,7 +444,12 @@ impl FramePairer {
         self.last_out_ns = Some(t);
         let mut camera_info = info;
         camera_info.header = color.header.clone();
-        Event::Frame(Box::new(RgbdFrame { header: color.header.clone(), color, depth, camera_info }))
+        Event::Frame(Box::new(RgbdFrame {
+            header: color.header.clone(),
+            color,
+            depth,
+            camera_info,
+        }))
     }
 }
 
@@ -367,7 +459,10 @@ mod tests {
     use feeding_msgs::builtin_interfaces::Time;
 
     fn header(ns: i64) -> Header {
-        Header { stamp: Time::from_nanos(ns), frame_id: "camera_color_optical_frame".into() }
+        Header {
+            stamp: Time::from_nanos(ns),
+            frame_id: "camera_color_optical_frame".into(),
+        }
     }
 
     fn color(ns: i64, w: u32, h: u32) -> Image {
@@ -398,13 +493,32 @@ mod tests {
         CameraInfo {
             width: w,
             height: h,
-            k: [615.0, 0.0, w as f64 / 2.0, 0.0, 615.0, h as f64 / 2.0, 0.0, 0.0, 1.0],
+            k: [
+                615.0,
+                0.0,
+                w as f64 / 2.0,
+                0.0,
+                615.0,
+                h as f64 / 2.0,
+                0.0,
+                0.0,
+                1.0,
+            ],
             ..CameraInfo::default()
         }
     }
 
     fn frames(events: &[Event]) -> Vec<&RgbdFrame> {
-        events.iter().filter_map(|e| if let Event::Frame(f) = e { Some(f.as_ref()) } else { None }).collect()
+        events
+            .iter()
+            .filter_map(|e| {
+                if let Event::Frame(f) = e {
+                    Some(f.as_ref())
+                } else {
+                    None
+                }
+            })
+            .collect()
     }
 
     #[test]
@@ -424,7 +538,11 @@ mod tests {
 
     #[test]
     fn slop_pairs_close_stamps_and_ages_out_the_rest() {
-        let mut p = FramePairer::new(PairerConfig { slop_ns: 5_000_000, queue_size: 2, min_interval_ns: 0 });
+        let mut p = FramePairer::new(PairerConfig {
+            slop_ns: 5_000_000,
+            queue_size: 2,
+            min_interval_ns: 0,
+        });
         p.push_info(info(4, 2));
         p.push_color(&color(0, 4, 2));
         assert_eq!(frames(&p.push_depth(&depth(3_000_000, 4, 2))).len(), 1);
@@ -432,7 +550,13 @@ mod tests {
         p.push_color(&color(100_000_000, 4, 2));
         p.push_color(&color(200_000_000, 4, 2));
         let ev = p.push_color(&color(300_000_000, 4, 2));
-        assert!(matches!(ev[0], Event::Dropped(FrameError::Unmatched { which: "colour", .. })));
+        assert!(matches!(
+            ev[0],
+            Event::Dropped(FrameError::Unmatched {
+                which: "colour",
+                ..
+            })
+        ));
     }
 
     #[test]
@@ -444,41 +568,80 @@ mod tests {
         let mut f = depth(0, 4, 1);
         f.encoding = "32FC1".into();
         f.step = 16;
-        f.data = [0.5f32, f32::NAN, -1.0, 0.0012345].iter().flat_map(|v| v.to_le_bytes()).collect();
+        f.data = [0.5f32, f32::NAN, -1.0, 0.0012345]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         let d = normalize_depth(&f).unwrap();
-        let mm: Vec<u16> = d.data.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect();
+        let mm: Vec<u16> = d
+            .data
+            .chunks_exact(2)
+            .map(|c| u16::from_le_bytes([c[0], c[1]]))
+            .collect();
         assert_eq!(mm, vec![500, 0, 0, 1]);
         // Row padding is removed.
         let mut padded = color(0, 2, 2);
         padded.step = 8;
         padded.data = vec![1, 1, 1, 2, 2, 2, 0, 0, 3, 3, 3, 4, 4, 4, 0, 0];
-        assert_eq!(normalize_color(&padded).unwrap().data, vec![1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]);
+        assert_eq!(
+            normalize_color(&padded).unwrap().data,
+            vec![1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]
+        );
     }
 
     #[test]
     fn bad_inputs_are_dropped_with_a_reason() {
         let mut short = color(0, 4, 2);
         short.data.truncate(10);
-        assert!(matches!(normalize_color(&short), Err(FrameError::DataLength { len: 10, expected: 24, .. })));
+        assert!(matches!(
+            normalize_color(&short),
+            Err(FrameError::DataLength {
+                len: 10,
+                expected: 24,
+                ..
+            })
+        ));
         let mut enc = color(0, 4, 2);
         enc.encoding = "yuv422".into();
-        assert!(matches!(normalize_color(&enc), Err(FrameError::Encoding { .. })));
+        assert!(matches!(
+            normalize_color(&enc),
+            Err(FrameError::Encoding { .. })
+        ));
         let mut step = color(0, 4, 2);
         step.step = 2;
-        assert!(matches!(normalize_color(&step), Err(FrameError::Step { .. })));
-        let huge = Image { width: u32::MAX, height: u32::MAX, step: u32::MAX, encoding: "rgb8".into(), ..Image::default() };
+        assert!(matches!(
+            normalize_color(&step),
+            Err(FrameError::Step { .. })
+        ));
+        let huge = Image {
+            width: u32::MAX,
+            height: u32::MAX,
+            step: u32::MAX,
+            encoding: "rgb8".into(),
+            ..Image::default()
+        };
         assert!(normalize_color(&huge).is_err());
 
         let mut p = FramePairer::new(PairerConfig::default());
         p.push_color(&color(0, 4, 2));
-        assert_eq!(p.push_depth(&depth(0, 4, 2)), vec![Event::Dropped(FrameError::NoCameraInfo)]);
-        p.push_info(CameraInfo { width: 4, height: 2, ..CameraInfo::default() });
+        assert_eq!(
+            p.push_depth(&depth(0, 4, 2)),
+            vec![Event::Dropped(FrameError::NoCameraInfo)]
+        );
+        p.push_info(CameraInfo {
+            width: 4,
+            height: 2,
+            ..CameraInfo::default()
+        });
         p.push_color(&color(1, 4, 2));
         let ev = p.push_depth(&depth(1, 4, 2));
         assert!(matches!(&ev[0], Event::Dropped(FrameError::CameraInfo(m)) if m.contains("focal")));
         p.push_info(info(4, 2));
         p.push_color(&color(2, 4, 2));
-        assert!(matches!(p.push_depth(&depth(2, 8, 2))[0], Event::Dropped(FrameError::SizeMismatch { .. })));
+        assert!(matches!(
+            p.push_depth(&depth(2, 8, 2))[0],
+            Event::Dropped(FrameError::SizeMismatch { .. })
+        ));
         // And it keeps working.
         p.push_color(&color(3, 4, 2));
         assert_eq!(frames(&p.push_depth(&depth(3, 4, 2))).len(), 1);
@@ -486,7 +649,10 @@ mod tests {
 
     #[test]
     fn rate_limit_skips_frames_closer_than_the_interval() {
-        let mut p = FramePairer::new(PairerConfig { min_interval_ns: 100, ..PairerConfig::default() });
+        let mut p = FramePairer::new(PairerConfig {
+            min_interval_ns: 100,
+            ..PairerConfig::default()
+        });
         p.push_info(info(4, 2));
         let mut out = 0;
         for t in (0..1000).step_by(10) {

@@ -21,10 +21,29 @@ const INFO: Token = Token(2);
 
 fn params() -> Vec<ParamDecl> {
     vec![
-        ParamDecl::new("sync_slop_ms", ParamValue::Double(0.0), "largest colour/depth stamp difference of a pair (0: exact)").range(0.0, 1000.0),
-        ParamDecl::new("queue_size", ParamValue::Integer(5), "unmatched images of each kind kept waiting for a partner").range(1.0, 100.0),
-        ParamDecl::new("max_rate_hz", ParamValue::Double(0.0), "publish at most this many frames per second (0: no limit)").range(0.0, 1000.0),
-        ParamDecl::new("input_qos", ParamValue::String("sensor_data".into()), "QoS of the camera subscriptions: sensor_data or default"),
+        ParamDecl::new(
+            "sync_slop_ms",
+            ParamValue::Double(0.0),
+            "largest colour/depth stamp difference of a pair (0: exact)",
+        )
+        .range(0.0, 1000.0),
+        ParamDecl::new(
+            "queue_size",
+            ParamValue::Integer(5),
+            "unmatched images of each kind kept waiting for a partner",
+        )
+        .range(1.0, 100.0),
+        ParamDecl::new(
+            "max_rate_hz",
+            ParamValue::Double(0.0),
+            "publish at most this many frames per second (0: no limit)",
+        )
+        .range(0.0, 1000.0),
+        ParamDecl::new(
+            "input_qos",
+            ParamValue::String("sensor_data".into()),
+            "QoS of the camera subscriptions: sensor_data or default",
+        ),
     ]
 }
 
@@ -57,17 +76,24 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         },
     };
     let qos_name = p.string("input_qos")?;
-    let input_qos = qos::by_name(&qos_name).with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
+    let input_qos = qos::by_name(&qos_name)
+        .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
 
-    let mut color: Subscription<Image> = shell.subscription("/camera/color/image_raw", &input_qos)?;
-    let mut depth: Subscription<Image> = shell.subscription("/camera/aligned_depth_to_color/image_raw", &input_qos)?;
-    let mut info: Subscription<CameraInfo> = shell.subscription("/camera/color/camera_info", &input_qos)?;
+    let mut color: Subscription<Image> =
+        shell.subscription("/camera/color/image_raw", &input_qos)?;
+    let mut depth: Subscription<Image> =
+        shell.subscription("/camera/aligned_depth_to_color/image_raw", &input_qos)?;
+    let mut info: Subscription<CameraInfo> =
+        shell.subscription("/camera/color/camera_info", &input_qos)?;
     let out = shell.publisher::<RgbdFrame>("/feeding/rgbd", &qos::default_qos())?;
 
     let mut poll = Poll::new()?;
-    poll.registry().register(&mut color, COLOR, Interest::READABLE)?;
-    poll.registry().register(&mut depth, DEPTH, Interest::READABLE)?;
-    poll.registry().register(&mut info, INFO, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut color, COLOR, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut depth, DEPTH, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut info, INFO, Interest::READABLE)?;
     let mut events = Events::with_capacity(16);
 
     let mut pairer = FramePairer::new(config);
@@ -75,10 +101,16 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut stats = Stats::default();
     let mut last_report = Instant::now();
     while !shutdown.requested() {
-        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, Duration::from_millis(100))?;
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(100),
+        )?;
         for ev in events.iter() {
             let produced = match ev.token() {
-                COLOR => drain(&color, &mut limiter, "colour", |img| pairer.push_color(&img)),
+                COLOR => drain(&color, &mut limiter, "colour", |img| {
+                    pairer.push_color(&img)
+                }),
                 DEPTH => drain(&depth, &mut limiter, "depth", |img| pairer.push_depth(&img)),
                 INFO => drain(&info, &mut limiter, "camera_info", |ci| {
                     pairer.push_info(ci);
@@ -101,7 +133,11 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                     Event::Dropped(reason) => {
                         stats.dropped += 1;
                         if let Some(held) = limiter.allow(reason.kind(), Instant::now()) {
-                            let more = if held > 0 { format!(" ({held} more like it since the last report)") } else { String::new() };
+                            let more = if held > 0 {
+                                format!(" ({held} more like it since the last report)")
+                            } else {
+                                String::new()
+                            };
                             log::error!(target: "feeding", "dropped input: {reason}{more}");
                         }
                     }

@@ -27,7 +27,13 @@ use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::{Publisher, Subscription};
 
 fn header() -> Header {
-    Header { stamp: Time { sec: 1_700_000_123, nanosec: 456_789_012 }, frame_id: "camera_color_optical_frame".into() }
+    Header {
+        stamp: Time {
+            sec: 1_700_000_123,
+            nanosec: 456_789_012,
+        },
+        frame_id: "camera_color_optical_frame".into(),
+    }
 }
 
 fn image() -> Image {
@@ -43,7 +49,13 @@ fn image() -> Image {
 }
 
 fn roi() -> RegionOfInterest {
-    RegionOfInterest { x_offset: 10, y_offset: 20, height: 30, width: 40, do_rectify: true }
+    RegionOfInterest {
+        x_offset: 10,
+        y_offset: 20,
+        height: 30,
+        width: 40,
+        do_rectify: true,
+    }
 }
 
 fn camera_info() -> CameraInfo {
@@ -55,7 +67,9 @@ fn camera_info() -> CameraInfo {
         d: vec![0.1, -0.2, 0.001, 0.002, 0.0],
         k: [615.5, 0.0, 320.25, 0.0, 615.75, 240.5, 0.0, 0.0, 1.0],
         r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [615.5, 0.0, 320.25, 0.0, 0.0, 615.75, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0],
+        p: [
+            615.5, 0.0, 320.25, 0.0, 0.0, 615.75, 240.5, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
         binning_x: 1,
         binning_y: 2,
         roi: roi(),
@@ -63,11 +77,33 @@ fn camera_info() -> CameraInfo {
 }
 
 fn pose() -> Pose {
-    Pose { position: Point { x: 0.1, y: -0.2, z: 0.35 }, orientation: Quaternion { x: 0.0, y: std::f64::consts::FRAC_1_SQRT_2, z: 0.0, w: std::f64::consts::FRAC_1_SQRT_2 } }
+    Pose {
+        position: Point {
+            x: 0.1,
+            y: -0.2,
+            z: 0.35,
+        },
+        orientation: Quaternion {
+            x: 0.0,
+            y: std::f64::consts::FRAC_1_SQRT_2,
+            z: 0.0,
+            w: std::f64::consts::FRAC_1_SQRT_2,
+        },
+    }
 }
 
 fn target() -> AcquisitionTarget {
-    AcquisitionTarget { header: Header { frame_id: "j2n6s200_link_base".into(), ..header() }, item_id: "item-3".into(), action: AcquisitionTarget::TA90, expected_success: 0.8125, food_pose: pose(), skewer_force_n: 22.0 }
+    AcquisitionTarget {
+        header: Header {
+            frame_id: "j2n6s200_link_base".into(),
+            ..header()
+        },
+        item_id: "item-3".into(),
+        action: AcquisitionTarget::TA90,
+        expected_success: 0.8125,
+        food_pose: pose(),
+        skewer_force_n: 22.0,
+    }
 }
 
 fn food_item() -> FoodItem {
@@ -78,48 +114,264 @@ fn food_item() -> FoodItem {
         bbox: roi(),
         environment: FoodItem::WALL,
         success_rates: vec![0.5, 0.25, 0.75, 0.125, 0.875, 0.0625],
-        skewer_axis_px: vec![Point { x: 100.5, y: 200.25, z: 0.0 }, Point { x: 140.0, y: 210.0, z: 0.0 }],
+        skewer_axis_px: vec![
+            Point {
+                x: 100.5,
+                y: 200.25,
+                z: 0.0,
+            },
+            Point {
+                x: 140.0,
+                y: 210.0,
+                z: 0.0,
+            },
+        ],
         pose: pose(),
     }
 }
 
 fn plate() -> Plate {
-    Plate { found: true, center_u: 320.5, center_v: 240.25, radius_px: 130.0, table_plane: [0.0001, -0.0002, 0.42] }
+    Plate {
+        found: true,
+        center_u: 320.5,
+        center_v: 240.25,
+        radius_px: 130.0,
+        table_plane: [0.0001, -0.0002, 0.42],
+    }
 }
 
 /// Calls `$f!(Type, sample)` for every type the graph uses.
 macro_rules! for_each_type {
     ($f:ident) => {
-        $f!(Time, Time { sec: -5, nanosec: 999_999_999 });
-        $f!(RosDuration, RosDuration { sec: 3, nanosec: 250_000_000 });
+        $f!(
+            Time,
+            Time {
+                sec: -5,
+                nanosec: 999_999_999
+            }
+        );
+        $f!(
+            RosDuration,
+            RosDuration {
+                sec: 3,
+                nanosec: 250_000_000
+            }
+        );
         $f!(Header, header());
         $f!(Image, image());
-        $f!(CompressedImage, CompressedImage { header: header(), format: "jpeg".into(), data: vec![0xff, 0xd8, 0xff, 0xe0, 0, 16] });
+        $f!(
+            CompressedImage,
+            CompressedImage {
+                header: header(),
+                format: "jpeg".into(),
+                data: vec![0xff, 0xd8, 0xff, 0xe0, 0, 16]
+            }
+        );
         $f!(CameraInfo, camera_info());
         $f!(RegionOfInterest, roi());
-        $f!(JointState, JointState { header: header(), name: (1..=6).map(|i| format!("j2n6s200_joint_{i}")).collect(), position: vec![0.1, 2.9, 1.3, -2.1, 1.4, 0.0], velocity: vec![0.0; 6], effort: vec![] });
-        $f!(Point, Point { x: 1.5, y: -2.5, z: 3.25 });
-        $f!(Quaternion, Quaternion { x: 0.5, y: 0.5, z: -0.5, w: 0.5 });
+        $f!(
+            JointState,
+            JointState {
+                header: header(),
+                name: (1..=6).map(|i| format!("j2n6s200_joint_{i}")).collect(),
+                position: vec![0.1, 2.9, 1.3, -2.1, 1.4, 0.0],
+                velocity: vec![0.0; 6],
+                effort: vec![]
+            }
+        );
+        $f!(
+            Point,
+            Point {
+                x: 1.5,
+                y: -2.5,
+                z: 3.25
+            }
+        );
+        $f!(
+            Quaternion,
+            Quaternion {
+                x: 0.5,
+                y: 0.5,
+                z: -0.5,
+                w: 0.5
+            }
+        );
         $f!(Pose, pose());
-        $f!(PoseStamped, PoseStamped { header: header(), pose: pose() });
-        $f!(Vector3, Vector3 { x: 0.25, y: -9.81, z: 1e-3 });
-        $f!(Wrench, Wrench { force: Vector3 { x: 1.0, y: 2.0, z: -22.5 }, torque: Vector3 { x: 0.01, y: -0.02, z: 0.03 } });
-        $f!(WrenchStamped, WrenchStamped { header: Header { frame_id: "forque_sensor".into(), ..header() }, wrench: Wrench { force: Vector3 { x: 0.5, y: -0.5, z: 4.0 }, torque: Vector3 { x: 0.1, y: 0.2, z: 0.3 } } });
-        $f!(JointTrajectory, JointTrajectory { header: header(), joint_names: vec!["j2n6s200_joint_1".into(), "j2n6s200_joint_2".into()], points: vec![
-            JointTrajectoryPoint { positions: vec![0.1, 2.0], velocities: vec![0.0, 0.1], accelerations: vec![], effort: vec![], time_from_start: RosDuration { sec: 0, nanosec: 500_000_000 } },
-            JointTrajectoryPoint { positions: vec![0.2, 2.1], velocities: vec![0.0, 0.0], accelerations: vec![], effort: vec![], time_from_start: RosDuration { sec: 1, nanosec: 0 } },
-        ] });
-        $f!(JointTrajectoryPoint, JointTrajectoryPoint { positions: vec![0.3], velocities: vec![0.4], accelerations: vec![0.5], effort: vec![0.6], time_from_start: RosDuration { sec: 2, nanosec: 1 } });
-        $f!(DiagnosticArray, DiagnosticArray { header: header(), status: vec![DiagnosticStatus { level: DiagnosticStatus::WARN, name: "camera".into(), message: "2 frames dropped".into(), hardware_id: "d415".into(), values: vec![KeyValue { key: "dropped".into(), value: "2".into() }] }] });
-        $f!(DiagnosticStatus, DiagnosticStatus { level: DiagnosticStatus::ERROR, name: "forque".into(), message: "no wrench for 0.2 s".into(), hardware_id: "nano25".into(), values: vec![] });
-        $f!(KeyValue, KeyValue { key: "k".into(), value: "v".into() });
-        $f!(Clock, Clock { clock: Time { sec: 12, nanosec: 34 } });
-        $f!(RgbdFrame, RgbdFrame { header: header(), color: image(), depth: Image { encoding: "16UC1".into(), step: 8, data: (0..24u8).collect(), ..image() }, camera_info: camera_info() });
+        $f!(
+            PoseStamped,
+            PoseStamped {
+                header: header(),
+                pose: pose()
+            }
+        );
+        $f!(
+            Vector3,
+            Vector3 {
+                x: 0.25,
+                y: -9.81,
+                z: 1e-3
+            }
+        );
+        $f!(
+            Wrench,
+            Wrench {
+                force: Vector3 {
+                    x: 1.0,
+                    y: 2.0,
+                    z: -22.5
+                },
+                torque: Vector3 {
+                    x: 0.01,
+                    y: -0.02,
+                    z: 0.03
+                }
+            }
+        );
+        $f!(
+            WrenchStamped,
+            WrenchStamped {
+                header: Header {
+                    frame_id: "forque_sensor".into(),
+                    ..header()
+                },
+                wrench: Wrench {
+                    force: Vector3 {
+                        x: 0.5,
+                        y: -0.5,
+                        z: 4.0
+                    },
+                    torque: Vector3 {
+                        x: 0.1,
+                        y: 0.2,
+                        z: 0.3
+                    }
+                }
+            }
+        );
+        $f!(
+            JointTrajectory,
+            JointTrajectory {
+                header: header(),
+                joint_names: vec!["j2n6s200_joint_1".into(), "j2n6s200_joint_2".into()],
+                points: vec![
+                    JointTrajectoryPoint {
+                        positions: vec![0.1, 2.0],
+                        velocities: vec![0.0, 0.1],
+                        accelerations: vec![],
+                        effort: vec![],
+                        time_from_start: RosDuration {
+                            sec: 0,
+                            nanosec: 500_000_000
+                        }
+                    },
+                    JointTrajectoryPoint {
+                        positions: vec![0.2, 2.1],
+                        velocities: vec![0.0, 0.0],
+                        accelerations: vec![],
+                        effort: vec![],
+                        time_from_start: RosDuration { sec: 1, nanosec: 0 }
+                    },
+                ]
+            }
+        );
+        $f!(
+            JointTrajectoryPoint,
+            JointTrajectoryPoint {
+                positions: vec![0.3],
+                velocities: vec![0.4],
+                accelerations: vec![0.5],
+                effort: vec![0.6],
+                time_from_start: RosDuration { sec: 2, nanosec: 1 }
+            }
+        );
+        $f!(
+            DiagnosticArray,
+            DiagnosticArray {
+                header: header(),
+                status: vec![DiagnosticStatus {
+                    level: DiagnosticStatus::WARN,
+                    name: "camera".into(),
+                    message: "2 frames dropped".into(),
+                    hardware_id: "d415".into(),
+                    values: vec![KeyValue {
+                        key: "dropped".into(),
+                        value: "2".into()
+                    }]
+                }]
+            }
+        );
+        $f!(
+            DiagnosticStatus,
+            DiagnosticStatus {
+                level: DiagnosticStatus::ERROR,
+                name: "forque".into(),
+                message: "no wrench for 0.2 s".into(),
+                hardware_id: "nano25".into(),
+                values: vec![]
+            }
+        );
+        $f!(
+            KeyValue,
+            KeyValue {
+                key: "k".into(),
+                value: "v".into()
+            }
+        );
+        $f!(
+            Clock,
+            Clock {
+                clock: Time {
+                    sec: 12,
+                    nanosec: 34
+                }
+            }
+        );
+        $f!(
+            RgbdFrame,
+            RgbdFrame {
+                header: header(),
+                color: image(),
+                depth: Image {
+                    encoding: "16UC1".into(),
+                    step: 8,
+                    data: (0..24u8).collect(),
+                    ..image()
+                },
+                camera_info: camera_info()
+            }
+        );
         $f!(Plate, plate());
         $f!(FoodItem, food_item());
-        $f!(FoodItemArray, FoodItemArray { header: header(), items: vec![food_item(), FoodItem { id: "item-4".into(), label: "grape".into(), ..FoodItem::default() }], plate: plate() });
+        $f!(
+            FoodItemArray,
+            FoodItemArray {
+                header: header(),
+                items: vec![
+                    food_item(),
+                    FoodItem {
+                        id: "item-4".into(),
+                        label: "grape".into(),
+                        ..FoodItem::default()
+                    }
+                ],
+                plate: plate()
+            }
+        );
         $f!(AcquisitionTarget, target());
-        $f!(AcquisitionTrial, AcquisitionTrial { stamp: Time { sec: 100, nanosec: 5 }, food: "carrot".into(), environment: FoodItem::STACK, action: AcquisitionTarget::VS90, success: true, peak_force_n: 21.5 });
+        $f!(
+            AcquisitionTrial,
+            AcquisitionTrial {
+                stamp: Time {
+                    sec: 100,
+                    nanosec: 5
+                },
+                food: "carrot".into(),
+                environment: FoodItem::STACK,
+                action: AcquisitionTarget::VS90,
+                success: true,
+                peak_force_n: 21.5
+            }
+        );
     };
 }
 
@@ -149,7 +401,11 @@ fn run(mut shell: NodeShell, shutdown: &ShutdownFlag) -> anyhow::Result<()> {
     let args = shell.config.own_args.clone();
     let flag = |name: &str, default: f64| -> anyhow::Result<f64> {
         match args.iter().position(|a| a == name) {
-            Some(i) => args.get(i + 1).with_context(|| format!("{name} needs a value"))?.parse::<f64>().with_context(|| format!("{name} needs a number")),
+            Some(i) => args
+                .get(i + 1)
+                .with_context(|| format!("{name} needs a value"))?
+                .parse::<f64>()
+                .with_context(|| format!("{name} needs a number")),
             None => Ok(default),
         }
     };
@@ -242,13 +498,21 @@ pub fn synthetic_frame(i: u32, w: u32, h: u32) -> (Vec<u8>, Vec<u8>) {
     (color, depth)
 }
 
-fn realsense(shell: &mut NodeShell, shutdown: &ShutdownFlag, rate: f64, duration: f64, w: u32, h: u32) -> anyhow::Result<()> {
+fn realsense(
+    shell: &mut NodeShell,
+    shutdown: &ShutdownFlag,
+    rate: f64,
+    duration: f64,
+    w: u32,
+    h: u32,
+) -> anyhow::Result<()> {
     if !(rate > 0.0 && rate.is_finite()) || w == 0 || h == 0 {
         bail!("--rate, --width and --height must be positive");
     }
     let q = qos::default_qos();
     let color_pub: Publisher<Image> = shell.publisher("/camera/color/image_raw", &q)?;
-    let depth_pub: Publisher<Image> = shell.publisher("/camera/aligned_depth_to_color/image_raw", &q)?;
+    let depth_pub: Publisher<Image> =
+        shell.publisher("/camera/aligned_depth_to_color/image_raw", &q)?;
     let info_pub: Publisher<CameraInfo> = shell.publisher("/camera/color/camera_info", &q)?;
     let period = Duration::from_secs_f64(1.0 / rate);
     let frames = (duration * rate).round() as u32;
@@ -263,24 +527,75 @@ fn realsense(shell: &mut NodeShell, shutdown: &ShutdownFlag, rate: f64, duration
         while Instant::now() < due {
             std::thread::sleep((due - Instant::now()).min(Duration::from_millis(2)));
         }
-        let header = Header { stamp: Time::now(), frame_id: "camera_color_optical_frame".into() };
+        let header = Header {
+            stamp: Time::now(),
+            frame_id: "camera_color_optical_frame".into(),
+        };
         let (c, d) = synthetic_frame(i, w, h);
-        let color = Image { header: header.clone(), height: h, width: w, encoding: "rgb8".into(), is_bigendian: 0, step: w * 3, data: c };
-        let depth = Image { header: Header { frame_id: "camera_depth_optical_frame".into(), ..header.clone() }, height: h, width: w, encoding: "16UC1".into(), is_bigendian: 0, step: w * 2, data: d };
+        let color = Image {
+            header: header.clone(),
+            height: h,
+            width: w,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: w * 3,
+            data: c,
+        };
+        let depth = Image {
+            header: Header {
+                frame_id: "camera_depth_optical_frame".into(),
+                ..header.clone()
+            },
+            height: h,
+            width: w,
+            encoding: "16UC1".into(),
+            is_bigendian: 0,
+            step: w * 2,
+            data: d,
+        };
         let info = CameraInfo {
             header,
             height: h,
             width: w,
             distortion_model: "plumb_bob".into(),
             d: vec![0.0; 5],
-            k: [615.0, 0.0, w as f64 / 2.0, 0.0, 615.0, h as f64 / 2.0, 0.0, 0.0, 1.0],
+            k: [
+                615.0,
+                0.0,
+                w as f64 / 2.0,
+                0.0,
+                615.0,
+                h as f64 / 2.0,
+                0.0,
+                0.0,
+                1.0,
+            ],
             r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: [615.0, 0.0, w as f64 / 2.0, 0.0, 0.0, 615.0, h as f64 / 2.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            p: [
+                615.0,
+                0.0,
+                w as f64 / 2.0,
+                0.0,
+                0.0,
+                615.0,
+                h as f64 / 2.0,
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+                0.0,
+            ],
             ..CameraInfo::default()
         };
-        info_pub.publish(info).map_err(|e| anyhow::anyhow!("camera_info: {e:?}"))?;
-        depth_pub.publish(depth).map_err(|e| anyhow::anyhow!("depth: {e:?}"))?;
-        color_pub.publish(color).map_err(|e| anyhow::anyhow!("colour: {e:?}"))?;
+        info_pub
+            .publish(info)
+            .map_err(|e| anyhow::anyhow!("camera_info: {e:?}"))?;
+        depth_pub
+            .publish(depth)
+            .map_err(|e| anyhow::anyhow!("depth: {e:?}"))?;
+        color_pub
+            .publish(color)
+            .map_err(|e| anyhow::anyhow!("colour: {e:?}"))?;
     }
     log::info!(target: "feeding", "published {frames} synthetic RGB-D frames at {rate} Hz");
     // Let reliable readers catch up before the participant leaves.
