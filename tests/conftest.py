@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "nodes" / "mujoco_bridge"))
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RELEASE_DIR = Path(os.environ.get("FEEDING_BIN_DIR") or REPO_ROOT / "target" / "release")
@@ -179,7 +180,7 @@ def wait_until(predicate, timeout: float, interval: float = 0.05, what: str = "c
 def wait_probe_catalogue(proc: Proc, timeout: float = 15.0) -> dict[str, dict]:
     """The JSON lines ``feeding-msg-probe publish`` prints on start, keyed by type name,
     once every type the contract requires is listed (fails after ``timeout`` s)."""
-    import ros2_types as rt
+    from mujoco_bridge import ros2_types as rt
 
     def ready():
         if not proc.running():

@@ -92,7 +92,7 @@ def test_params_file_is_used(bin_path, launch, tmp_path):
 
 # --- Bad camera frames over Cyclone DDS --------------------------------------------------
 
-import ros2_types as rt  # noqa: E402
+from mujoco_bridge import ros2_types as rt
 from test_cyclone_interop import FIRST_FRAME_TIMEOUT, H, W, CameraRig  # noqa: E402
 
 

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-import ros2_types as rt
+from mujoco_bridge import ros2_types as rt
 from conftest import wait_probe_catalogue
 
 W, H = 640, 480

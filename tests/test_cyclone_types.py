@@ -11,7 +11,7 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
-import ros2_types as rt
+from mujoco_bridge import ros2_types as rt
 from conftest import REPO_ROOT, wait_until
 
 NUMPY_DTYPES = {

@@ -17,7 +17,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2.metadata import parse_qos
 
-import ros2_types as rt
+from mujoco_bridge import ros2_types as rt
 from conftest import wait_probe_catalogue
 
 RECORD_SECONDS = 5.0

@@ -25,7 +25,7 @@ fn write_bag(path: &Path, compression: Compression, n: u32) -> Vec<Vec<u8>> {
     let mut sent = Vec::new();
     for i in 0..n {
         let mut data = vec![0u8, 1, 0, 0];
-        data.extend((0..(500 + i * 7)).map(|k| (k as u32 * 31 + i) as u8));
+        data.extend((0..(500 + i * 7)).map(|k| (k * 31 + i) as u8));
         let ch = if i % 5 == 4 { odd } else { img };
         w.write(
             ch,

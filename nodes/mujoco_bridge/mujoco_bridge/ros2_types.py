@@ -311,6 +311,31 @@ class AcquisitionTrial(IdlStruct, typename=_ros("feeding_msgs", "AcquisitionTria
     peak_force_n: t.float32 = 0.0
 
 
+@dataclass
+class String(IdlStruct, typename=_ros("std_msgs", "String")):
+    data: str = ""
+
+
+# --- services in rmw_cyclonedds' request/reply layout -------------------------------------
+# rmw_cyclonedds puts a header before each request and echoes it in the reply: the
+# client's 64-bit instance id and a sequence number (rq/<service>Request, rr/<service>Reply).
+
+
+@dataclass
+class SetBoolRequest(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Request_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    data: bool = False
+
+
+@dataclass
+class SetBoolResponse(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Response_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    success: bool = False
+    message: str = ""
+
+
 TYPES: dict[str, type[IdlStruct]] = {
     "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,
@@ -333,6 +358,7 @@ TYPES: dict[str, type[IdlStruct]] = {
     "diagnostic_msgs/msg/DiagnosticArray": DiagnosticArray,
     "diagnostic_msgs/msg/DiagnosticStatus": DiagnosticStatus,
     "diagnostic_msgs/msg/KeyValue": KeyValue,
+    "std_msgs/msg/String": String,
     "feeding_msgs/msg/RgbdFrame": RgbdFrame,
     "feeding_msgs/msg/Plate": Plate,
     "feeding_msgs/msg/FoodItem": FoodItem,
@@ -343,7 +369,7 @@ TYPES: dict[str, type[IdlStruct]] = {
 STANDARD_TYPES = [n for n in TYPES if not n.startswith("feeding_msgs/")]
 # The types the interop contract names; the others (CompressedImage, Clock) are checked
 # whenever a Rust binary offers them.
-EXTRA_TYPES = ["sensor_msgs/msg/CompressedImage", "rosgraph_msgs/msg/Clock"]
+EXTRA_TYPES = ["sensor_msgs/msg/CompressedImage", "rosgraph_msgs/msg/Clock", "std_msgs/msg/String"]
 REQUIRED_TYPES = [n for n in TYPES if n not in EXTRA_TYPES]
 
 
@@ -600,6 +626,7 @@ _SAMPLES = {
         "header": _header("camera_color_optical_frame"), "format": "jpeg",
         "data": [0xFF, 0xD8, 0xFF, 0xE0, 0, 16, 0x4A, 0x46, 0x49, 0x46, 0, 0xFF, 0xD9]},
     "rosgraph_msgs/msg/Clock": lambda: {"clock": {"sec": 12, "nanosec": 345_000_000}},
+    "std_msgs/msg/String": lambda: {"data": "{\"json\": [1, 2.5]} and unicode: \u00e9\u00e8"},
     "sensor_msgs/msg/RegionOfInterest": lambda: {
         "x_offset": 10, "y_offset": 20, "height": 30, "width": 40, "do_rectify": True},
     "sensor_msgs/msg/JointState": lambda: {
@@ -701,6 +728,12 @@ def reader(participant, ros_type: str, ros_topic: str, qos_=None):
 
     topic = Topic(participant, dds_topic(ros_topic), TYPES[ros_type])
     return DataReader(participant, topic, qos=qos_ or qos())
+
+
+def service_topics(service: str) -> tuple[str, str]:
+    """DDS request and reply topic names of a ROS 2 service (rmw_cyclonedds / rmw_fastrtps)."""
+    name = service.lstrip("/")
+    return f"rq/{name}Request", f"rr/{name}Reply"
 
 
 def take_all(rd) -> list:

@@ -1,0 +1,176 @@
+"""The MuJoCo bridge node: ``python -m mujoco_bridge [--scene FILE | --seed N] ...``.
+
+Runs the simulation in real time (or at ``--real-time-factor``), renders the wrist camera
+at ``--camera-rate`` Hz, publishes joint states and the forque wrench, follows joint
+trajectories, serves the F/T tare, and publishes ground truth under ``/sim/``. Bad
+commands are refused with one rate-limited log line; the arm holds its position.
+"""
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[3]
+
+
+def parse_args(argv):
+    p = argparse.ArgumentParser(prog="mujoco_bridge", description=__doc__.split("\n\n")[0])
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--scene", type=Path, help="scene YAML (config/scenes/*.yaml)")
+    g.add_argument("--seed", type=int, help="generate a random plate with this seed")
+    p.add_argument("--items", type=int, default=None, help="items on a random plate (default 3..8)")
+    p.add_argument("--urdf", type=Path, default=ROOT / "urdf" / "jaco_forque.urdf")
+    p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
+    p.add_argument("--camera-rate", type=float, default=15.0, help="camera frames per second (0: none)")
+    p.add_argument("--wrench-rate", type=float, default=125.0)
+    p.add_argument("--joint-rate", type=float, default=100.0)
+    p.add_argument("--real-time-factor", type=float, default=1.0)
+    p.add_argument("--clock", action="store_true", help="publish /clock and stamp with sim time")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    p.add_argument("--outcome-seed", type=int, default=0, help="seed of the success draws and sensor noise")
+    p.add_argument("--home-height", type=float, default=0.22, help="fork tip height above the plate at start (m)")
+    a = p.parse_args(argv)
+    for name in ("camera_rate", "wrench_rate", "joint_rate", "real_time_factor"):
+        v = getattr(a, name)
+        if not math.isfinite(v) or v < 0 or (name != "camera_rate" and v == 0):
+            p.error(f"--{name.replace('_', '-')} must be a positive number, got {v}")
+    return a
+
+
+def home_pose(sim, height):
+    """Fork tip ``height`` above the plate centre, tines straight down."""
+    cx, cy = sim.scene.plate_center
+    from .sim import PLATE_TOP
+
+    rot = sim.fork_frame_rotation((0, 0, -1), (0, 1, 0))
+    best = None
+    for q0 in ([0, 3.0, 1.5, -2.0, 1.4, 0], [0, 2.9, 1.3, 4.2, 1.4, 1.4], [np.pi, 3.1, 1.0, 0, 1.0, 0]):
+        q, ep, er = sim.ik((cx, cy, PLATE_TOP + height), rot, q0=np.array(q0, float))
+        if best is None or ep + er < best[1] + best[2]:
+            best = (q, ep, er)
+    return best
+
+
+def main(argv=None):
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    from . import scene as scene_mod
+    from .sim import ARM_JOINTS, BridgeError, Sim, load_success_table
+    from .transport import RateLimitedLog, Transport
+
+    try:
+        if args.scene:
+            scene = scene_mod.load(args.scene)
+        else:
+            scene = scene_mod.random_scene(args.seed if args.seed is not None else 0, args.items)
+        table = load_success_table(args.success_table)
+    except (scene_mod.SceneError, OSError, KeyError) as e:
+        print(f"mujoco_bridge: {e}", file=sys.stderr)
+        return 2
+    domain = os.environ.get("ROS_DOMAIN_ID", "0").strip() or "0"
+    if not domain.isdigit() or int(domain) > 232:
+        print(f"mujoco_bridge: ROS_DOMAIN_ID={domain!r} is not a domain id (0..232)", file=sys.stderr)
+        return 2
+    sim = Sim(scene, args.urdf, table, seed=args.outcome_seed)
+    q, ep, er = home_pose(sim, args.home_height)
+    sim.set_arm(q)
+    sim.step(200)
+    sim.tare()
+    log = RateLimitedLog()
+    tx = Transport(int(domain), clock=args.clock)
+    print(f"[INFO] [mujoco_bridge]: {len(scene.items)} items on the plate "
+          f"({', '.join(f'{i.food}/{i.placement}' for i in scene.items)}); home pose error "
+          f"{ep * 1000:.1f} mm; ROS domain {domain}", file=sys.stderr, flush=True)
+
+    stop = {"flag": False}
+    signal.signal(signal.SIGINT, lambda *_: stop.update(flag=True))
+    signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
+    wall0 = time.monotonic()
+    epoch_ns = time.time_ns()
+    sim0 = sim.time
+    periods = {"cam": 1.0 / args.camera_rate if args.camera_rate > 0 else math.inf,
+               "ft": 1.0 / args.wrench_rate, "js": 1.0 / args.joint_rate, "gt": 0.1, "clock": 0.01}
+    due = {k: sim.time for k in periods}
+    sent_attempts = 0
+    frames = 0
+
+    def now_ns():
+        if args.clock:
+            return int(round(sim.time * 1e9))
+        return epoch_ns + int(round((sim.time - sim0) / args.real_time_factor * 1e9))
+
+    while not stop["flag"]:
+        if args.duration is not None and sim.time - sim0 >= args.duration:
+            break
+        for msg in tx.trajectories():
+            pts = [(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, list(p.positions)) for p in msg.points]
+            start = None
+            st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            if st > 0 and args.clock:
+                start = st
+            try:
+                sim.set_trajectory(list(msg.joint_names), pts, start)
+            except BridgeError as e:
+                log("trajectory", f"trajectory refused, arm holds: {e}")
+        for req in tx.tare_requests():
+            if req.data:
+                sim.tare()
+                tx.reply_tare(req, True, "F/T sensor tared")
+            else:
+                tx.reply_tare(req, True, "bias kept")
+        target = sim0 + (time.monotonic() - wall0) * args.real_time_factor
+        if sim.time >= target:
+            time.sleep(min(0.002, sim.model.opt.timestep))
+            continue
+        steps = 0
+        while sim.time < target and steps < 200:
+            sim.step(1)
+            steps += 1
+            if sim.time >= due["ft"]:
+                tx.publish_wrench(now_ns(), sim.wrench())
+                due["ft"] += periods["ft"]
+            if sim.time >= due["js"]:
+                tx.publish_joints(now_ns(), ARM_JOINTS, sim.q(), sim.qd())
+                due["js"] += periods["js"]
+            if args.clock and sim.time >= due["clock"]:
+                tx.publish_clock(now_ns())
+                due["clock"] += periods["clock"]
+        if sim.time >= due["cam"]:
+            rgb, mm = sim.render()
+            tx.publish_camera(now_ns(), rgb, mm, sim.intr)
+            frames += 1
+            # Never queue frames: the next one is due a period after this one, not before.
+            due["cam"] = max(due["cam"] + periods["cam"], sim.time)
+        while sent_attempts < len(sim.attempts):
+            tx.publish_attempt(dataclasses.asdict(sim.attempts[sent_attempts]))
+            sent_attempts += 1
+        if sim.time >= due["gt"]:
+            tx.publish_truth(ground_truth(sim))
+            due["gt"] += periods["gt"]
+    wall = time.monotonic() - wall0
+    print(f"[INFO] [mujoco_bridge]: stopped: {sim.time - sim0:.1f} s simulated in {wall:.1f} s, "
+          f"{frames} camera frames, {len(sim.attempts)} skewering attempts", file=sys.stderr, flush=True)
+    return 0
+
+
+def ground_truth(sim) -> dict:
+    items = []
+    for i, spec in enumerate(sim.scene.items):
+        p, r = sim.body_pose(sim.item_body[i])
+        yaw = math.degrees(math.atan2(r[1, 0], r[0, 0]))
+        items.append({"id": f"item_{i}", "food": spec.food, "placement": spec.placement,
+                      "position": [round(float(x), 5) for x in p], "yaw_deg": round(yaw, 2),
+                      "environment": sim.environment(i), "attached": i in sim.attached})
+    return {"time": round(sim.time, 4), "items": items, "attempts": len(sim.attempts)}
+
+
+if __name__ == "__main__":
+    sys.exit(main())

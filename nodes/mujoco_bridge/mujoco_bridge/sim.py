@@ -1,0 +1,566 @@
+"""The simulated robot: the JACO + forque URDF in MuJoCo on a table with a plate and food,
+a wrist camera with the D415's intrinsics, a 6-axis F/T sensor at the forque, position
+servos that follow joint trajectories within the joint and speed limits, and skewering.
+
+Skewering: contact forces come from MuJoCo. When the fork presses on an item with at least
+that food's skewering force, the attempt is decided: the fork's actual tilt and roll
+against the item's axis at contact are mapped to the nearest of the six actions, the
+item's actual environment is measured from the scene geometry, and success is drawn from
+the measured success rate of (food, environment, action). Success welds the item to the
+fork (it lifts with it); failure pushes it aside. Nothing of this is told to the robot
+side: it sees only the camera and the wrench. ``attempts`` records every decision.
+
+Action conventions (shared with arm control): the sim's forque has straight tines; an
+action is known by the tines' tilt from vertical, VS 0, TV 0.5 rad (the lab's extra 0.5 rad
+about the fork's x axis), TA 1.1 rad (tines nearly horizontal on a diagonal approach), and
+by the roll of the tine row against the item's major axis (0 or 90 deg).
+"""
+
+import math
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from . import foods
+from .scene import Scene
+
+ARM_JOINTS = [f"j2n6s200_joint_{i}" for i in range(1, 7)]
+ACTIONS = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"]
+TILTS = {"VS": 0.0, "TV": 0.5, "TA": 1.1}
+ENVIRONMENTS = {1: "isolated", 2: "wall", 3: "stack"}
+PLATE_TOP = 0.010  # plate surface height above the table (m)
+BED_HALF = 0.003  # lettuce bed half-thickness (m)
+RIM_HEIGHT = 0.018
+RIM_WIDTH = 0.02
+FT_BODY = "forque_ft_sensor"
+TIP_BODY = "forkTip"
+CAMERA_BODY = "camera_color_optical_frame"
+
+
+class BridgeError(ValueError):
+    """A command the simulated robot refuses (the message says why; the arm holds)."""
+
+
+@dataclass
+class Intrinsics:
+    width: int = 640
+    height: int = 480
+    fx: float = 615.0
+
+    @property
+    def fy(self) -> float:
+        return self.fx
+
+    @property
+    def cx(self) -> float:
+        return (self.width - 1) / 2.0
+
+    @property
+    def cy(self) -> float:
+        return (self.height - 1) / 2.0
+
+    @property
+    def fovy_deg(self) -> float:
+        return math.degrees(2 * math.atan(self.height / 2.0 / self.fx))
+
+
+@dataclass
+class Attempt:
+    """One decided skewering attempt (ground truth for tests and reports)."""
+
+    time: float
+    item: int
+    food: str
+    environment: str
+    action: str
+    tilt_rad: float
+    roll_deg: float
+    rate: float
+    success: bool
+    force_n: float
+
+
+@dataclass
+class Trajectory:
+    start: float
+    times: np.ndarray  # absolute sim times of the points
+    points: np.ndarray  # (n, 6) in ARM_JOINTS order
+    q0: np.ndarray  # command at the start
+
+
+def _sub(parent, tag, **attrs):
+    e = ET.SubElement(parent, tag)
+    for k, v in attrs.items():
+        e.set(k, v if isinstance(v, str) else " ".join(f"{x:.6g}" for x in np.ravel(v)))
+    return e
+
+
+def load_success_table(path) -> dict:
+    """food -> environment -> action -> rate, from config/food_success_rates.yaml."""
+    import yaml
+
+    doc = yaml.safe_load(Path(path).read_text())
+    table = {}
+    for food, envs in doc["foods"].items():
+        table[food] = {}
+        for env, actions in envs.items():
+            table[food][env] = {a: float(actions[a]["rate"]) for a in ACTIONS}
+    return table
+
+
+class Sim:
+    def __init__(self, scene: Scene, urdf: str | Path, success_table: dict, seed: int = 0,
+                 timestep: float = 0.002, intrinsics: Intrinsics | None = None,
+                 ft_noise: tuple = (0.03, 0.0015)):
+        self.scene = scene
+        self.rng = np.random.default_rng(seed)
+        self.table = success_table
+        self.intr = intrinsics or Intrinsics()
+        self.ft_noise = ft_noise
+        item_rng = np.random.default_rng(scene.seed * 7919 + 1)
+        self.items = [foods.make_item(it.food, item_rng) for it in scene.items]
+        self.xml = self._build_xml(Path(urdf), timestep)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.qadr = np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
+        self.dadr = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
+        jids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) for j in ARM_JOINTS]
+        self.limited = np.array([bool(m.jnt_limited[j]) for j in jids])
+        self.lower = np.array([m.jnt_range[j][0] if m.jnt_limited[j] else -np.inf for j in jids])
+        self.upper = np.array([m.jnt_range[j][1] if m.jnt_limited[j] else np.inf for j in jids])
+        self.vmax = np.array(self._velocity_limits)
+        self.ft_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, FT_BODY)
+        self.tip_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, TIP_BODY)
+        self.cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "wrist")
+        self.item_body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"item_{i}") for i in range(len(self.items))]
+        self.item_weld = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"grasp_{i}") for i in range(len(self.items))]
+        self.fork_bodies = self._subtree(self.ft_body)
+        self.fork_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in self.fork_bodies}
+        self.geom_item = {g: self.item_body.index(m.geom_bodyid[g]) for g in range(m.ngeom) if m.geom_bodyid[g] in self.item_body}
+        self.f_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
+        self.t_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
+        self.cmd = np.zeros(6)
+        self.traj: Trajectory | None = None
+        self.attached: set[int] = set()
+        self.decided: dict[int, float] = {}  # item -> time of its last decision
+        self.attempts: list[Attempt] = []
+        self.press: dict[int, float] = {}  # item -> fork contact normal force this step
+        self.bias = np.zeros(6)
+        self._renderer = None
+        self._depth_renderer = None
+        mujoco.mj_forward(m, self.data)
+
+    # --- model ---------------------------------------------------------------------------
+
+    def _build_xml(self, urdf: Path, timestep: float) -> str:
+        base = mujoco.MjModel.from_xml_path(str(urdf))
+        self._velocity_limits = self._urdf_velocity_limits(urdf)
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "arm.xml"
+            mujoco.mj_saveLastXML(str(p), base)
+            root = ET.fromstring(p.read_text())
+        for tag in ("option", "visual"):
+            for e in root.findall(tag):
+                root.remove(e)
+        opt = ET.Element("option", timestep=f"{timestep}", integrator="implicitfast", cone="elliptic")
+        root.insert(0, opt)
+        vis = ET.Element("visual")
+        _sub(vis, "quality", shadowsize="0", offsamples="0")
+        _sub(vis, "global", offwidth=str(self.intr.width), offheight=str(self.intr.height))
+        _sub(vis, "headlight", ambient="0.35 0.35 0.35", diffuse="0.55 0.55 0.55", specular="0.05 0.05 0.05")
+        _sub(vis, "map", znear="0.01", zfar="50")
+        root.insert(1, vis)
+        world = root.find("worldbody")
+        # Gravity compensation on the arm (the JACO's controller compensates gravity).
+        for b in world.iter("body"):
+            b.set("gravcomp", "1")
+        fork_names = set()
+        for b in world.iter("body"):
+            if b.get("name") == FT_BODY:
+                for c in b.iter("body"):
+                    fork_names.add(c.get("name"))
+                fork_names.add(FT_BODY)
+        for b in world.iter("body"):
+            n = b.get("name")
+            if n == CAMERA_BODY:
+                _sub(b, "camera", name="wrist", pos="0 0 0", quat="0 1 0 0", fovy=f"{self.intr.fovy_deg:.6f}")
+            if n == FT_BODY:
+                _sub(b, "site", name="ft_site", pos="0 0 0", size="0.005")
+        _sub(world, "light", pos="0.45 0 1.5", dir="0 0 -1", castshadow="false", diffuse="0.5 0.5 0.5")
+        # Table (top at z = 0) and plate.
+        _sub(world, "geom", name="table", type="box", pos="0.45 0 -0.02", size="0.7 0.7 0.02", rgba="0.55 0.42 0.30 1")
+        cx, cy = self.scene.plate_center
+        R = self.scene.plate_radius
+        plate = _sub(world, "body", name="plate", pos=f"{cx} {cy} 0")
+        _sub(plate, "geom", name="plate_base", type="cylinder", size=f"{R + RIM_WIDTH} {PLATE_TOP / 2}",
+             pos=f"0 0 {PLATE_TOP / 2}", rgba="0.96 0.96 0.94 1")
+        n_rim = 48
+        for k in range(n_rim):
+            a = 2 * math.pi * k / n_rim
+            seg = (R + RIM_WIDTH / 2) * math.pi / n_rim * 1.05
+            _sub(plate, "geom", name=f"rim_{k}", type="box",
+                 size=f"{RIM_WIDTH / 2} {seg:.5f} {RIM_HEIGHT / 2}",
+                 pos=f"{(R + RIM_WIDTH / 2) * math.cos(a):.5f} {(R + RIM_WIDTH / 2) * math.sin(a):.5f} {PLATE_TOP + RIM_HEIGHT / 2 - 0.002}",
+                 euler=f"0 0 {a:.5f}", rgba="0.93 0.93 0.91 1")
+        asset = root.find("asset")
+        if asset is None:
+            asset = ET.SubElement(root, "asset")
+        equality = root.find("equality")
+        if equality is None:
+            equality = ET.SubElement(root, "equality")
+        for i, (spec, item) in enumerate(zip(self.scene.items, self.items)):
+            hx, hy, hz = item.half_extents
+            z = PLATE_TOP + hz + 0.0005
+            if spec.placement == "stack":
+                bed = foods.make_item("lettuce", np.random.default_rng(i + 100))
+                bx, by = max(hx, hy) * 1.6 + 0.01, max(hx, hy) * 1.3 + 0.008
+                _sub(plate, "geom", name=f"bed_{i}", type="ellipsoid", size=f"{bx} {by} {BED_HALF}",
+                     pos=f"{spec.x} {spec.y} {PLATE_TOP + BED_HALF * 0.6}",
+                     euler=f"0 0 {math.radians(spec.yaw_deg + 20):.4f}", rgba=" ".join(f"{c:.3f}" for c in bed.parts[0].rgba))
+                z += BED_HALF * 1.6
+            body = _sub(world, "body", name=f"item_{i}", pos=f"{cx + spec.x} {cy + spec.y} {z}",
+                        euler=f"0 0 {math.radians(spec.yaw_deg):.5f}")
+            _sub(body, "freejoint", name=f"item_{i}_free")
+            _sub(body, "inertial", pos="0 0 0", mass=f"{item.mass:.5f}",
+                 diaginertia=" ".join(f"{item.mass / 3 * (a * a + b * b):.3e}" for a, b in ((hy, hz), (hx, hz), (hx, hy))))
+            for j, part in enumerate(item.parts):
+                _sub(body, "geom", name=f"item_{i}_{j}", type=part.kind,
+                     size=" ".join(f"{s:.5f}" for s in part.size), pos=" ".join(f"{p:.5f}" for p in part.pos),
+                     euler=" ".join(f"{math.radians(e):.5f}" for e in part.euler),
+                     rgba=" ".join(f"{c:.3f}" for c in part.rgba), friction="0.8 0.02 0.001",
+                     mass="0" if j else "0", condim="4", solref="0.004 1")
+            _sub(equality, "weld", name=f"grasp_{i}", body1=TIP_BODY, body2=f"item_{i}", active="false",
+                 solref="0.01 1")
+        actuator = root.find("actuator")
+        if actuator is None:
+            actuator = ET.SubElement(root, "actuator")
+        for j in ARM_JOINTS:
+            _sub(actuator, "position", name=f"servo_{j}", joint=j, kp="400", kv="30")
+        sensor = root.find("sensor")
+        if sensor is None:
+            sensor = ET.SubElement(root, "sensor")
+        _sub(sensor, "force", name="ft_force", site="ft_site")
+        _sub(sensor, "torque", name="ft_torque", site="ft_site")
+        # Joint damping and armature for stable servos.
+        for jn in world.iter("joint"):
+            if jn.get("name") in ARM_JOINTS:
+                jn.set("damping", "2")
+                jn.set("armature", "0.05")
+        return ET.tostring(root, encoding="unicode")
+
+    @staticmethod
+    def _urdf_velocity_limits(urdf: Path) -> list:
+        root = ET.parse(urdf).getroot()
+        out = []
+        for name in ARM_JOINTS:
+            j = root.find(f"joint[@name='{name}']")
+            lim = j.find("limit") if j is not None else None
+            if lim is None or lim.get("velocity") is None:
+                raise BridgeError(f"{urdf}: joint {name} has no velocity limit")
+            out.append(float(lim.get("velocity")))
+        return out
+
+    def _subtree(self, root_body: int) -> set:
+        m = self.model
+        out = {root_body}
+        for b in range(m.nbody):
+            p = b
+            while p > 0:
+                if p == root_body:
+                    out.add(b)
+                    break
+                p = m.body_parentid[p]
+        return out
+
+    # --- state ---------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.qadr].copy()
+
+    def qd(self) -> np.ndarray:
+        return self.data.qvel[self.dadr].copy()
+
+    def set_arm(self, q) -> None:
+        """Teleport the arm (setup and tests only) and hold it there."""
+        q = np.asarray(q, float)
+        self.data.qpos[self.qadr] = q
+        self.data.qvel[self.dadr] = 0
+        self.cmd = q.copy()
+        self.data.ctrl[:6] = q
+        self.traj = None
+        mujoco.mj_forward(self.model, self.data)
+
+    def body_pose(self, body: int):
+        return self.data.xpos[body].copy(), self.data.xmat[body].reshape(3, 3).copy()
+
+    # --- trajectories --------------------------------------------------------------------
+
+    def set_trajectory(self, joint_names, points, start_time: float | None = None) -> None:
+        """Replace the current trajectory. ``points``: [(time_from_start s, positions)].
+        Raises BridgeError (and keeps the arm where it is) when the command is invalid."""
+        names = list(joint_names)
+        if sorted(names) != sorted(ARM_JOINTS):
+            unknown = sorted(set(names) - set(ARM_JOINTS))
+            missing = sorted(set(ARM_JOINTS) - set(names))
+            raise BridgeError(f"trajectory joint names {names} do not match the arm's "
+                              f"(unknown {unknown}, missing {missing})")
+        if not points:
+            raise BridgeError("empty trajectory rejected (it does not stop the arm; send a one-point "
+                              "trajectory at the current position to stop)")
+        order = [names.index(j) for j in ARM_JOINTS]
+        times, qs = [], []
+        last = -1.0
+        for k, (t, pos) in enumerate(points):
+            if not math.isfinite(t) or t <= last or t < 0:
+                raise BridgeError(f"point {k}: time_from_start {t} s is not after the previous point's")
+            if len(pos) != len(names):
+                raise BridgeError(f"point {k}: {len(pos)} positions for {len(names)} joints")
+            q = np.array([pos[i] for i in order], float)
+            if not np.all(np.isfinite(q)):
+                raise BridgeError(f"point {k}: positions contain NaN or infinity")
+            bad = [ARM_JOINTS[j] for j in range(6) if self.limited[j] and not (self.lower[j] - 1e-9 <= q[j] <= self.upper[j] + 1e-9)]
+            if bad:
+                raise BridgeError(f"point {k}: {', '.join(bad)} outside the joint limits")
+            times.append(t)
+            qs.append(q)
+            last = t
+        start = self.time if start_time is None or start_time < self.time else start_time
+        self.traj = Trajectory(start, start + np.array(times), np.array(qs), self.cmd.copy())
+
+    def _desired(self) -> np.ndarray:
+        tr = self.traj
+        if tr is None:
+            return self.cmd
+        t = self.time
+        if t <= tr.start:
+            return tr.q0
+        ts = np.concatenate([[tr.start], tr.times])
+        qs = np.vstack([tr.q0, tr.points])
+        if t >= ts[-1]:
+            return qs[-1]
+        k = int(np.searchsorted(ts, t, side="right")) - 1
+        a = (t - ts[k]) / (ts[k + 1] - ts[k])
+        return qs[k] + a * (qs[k + 1] - qs[k])
+
+    # --- stepping ------------------------------------------------------------------------
+
+    def step(self, n: int = 1) -> None:
+        m, d = self.model, self.data
+        dt = m.opt.timestep
+        for _ in range(n):
+            want = self._desired()
+            step_max = self.vmax * dt * 0.98
+            self.cmd = self.cmd + np.clip(want - self.cmd, -step_max, step_max)
+            d.ctrl[:6] = self.cmd
+            mujoco.mj_step(m, d)
+            self._check_skewer()
+
+    def _check_skewer(self) -> None:
+        m, d = self.model, self.data
+        press: dict[int, float] = {}
+        f6 = np.zeros(6)
+        for c in range(d.ncon):
+            con = d.contact[c]
+            g1, g2 = con.geom1, con.geom2
+            if g1 in self.fork_geoms and g2 in self.geom_item:
+                item = self.geom_item[g2]
+            elif g2 in self.fork_geoms and g1 in self.geom_item:
+                item = self.geom_item[g1]
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, c, f6)
+            press[item] = press.get(item, 0.0) + abs(f6[0])
+        self.press = press
+        for item, force in press.items():
+            if item in self.attached:
+                continue
+            last = self.decided.get(item)
+            if last is not None and self.time - last < 1.0:
+                continue
+            if force >= self.items[item].kind.skewer_force_n:
+                self._decide(item, force)
+
+    # --- skewering -----------------------------------------------------------------------
+
+    def fork_axes(self):
+        """(tine direction, tine-row direction) in the world frame."""
+        p_ft, _ = self.body_pose(self.ft_body)
+        p_tip, r_tip = self.body_pose(self.tip_body)
+        tine = p_tip - p_ft
+        tine /= np.linalg.norm(tine)
+        # The tine row: spread of the fork geoms near the tip, perpendicular to the tines.
+        centers = np.array([self.data.geom_xpos[g] for g in self.fork_geoms
+                            if np.linalg.norm(self.data.geom_xpos[g] - p_tip) < 0.04])
+        if len(centers) >= 2:
+            c = centers - centers.mean(axis=0)
+            c -= np.outer(c @ tine, tine)
+            row = np.linalg.svd(c)[2][0]
+        else:
+            row = r_tip[:, 0]
+        row -= tine * (row @ tine)
+        return tine, row / np.linalg.norm(row)
+
+    def classify(self, item: int):
+        """(action, tilt rad, roll deg) of the fork against ``item`` now."""
+        tine, row = self.fork_axes()
+        tilt = math.acos(float(np.clip(-tine[2], -1, 1)))
+        base = min(TILTS, key=lambda k: abs(TILTS[k] - tilt))
+        _, r_item = self.body_pose(self.item_body[item])
+        axis = r_item[:, 0]
+        a = np.array([axis[0], axis[1]])
+        b = np.array([row[0], row[1]])
+        if np.linalg.norm(a) < 1e-6 or np.linalg.norm(b) < 1e-6:
+            roll = 0.0
+        else:
+            cosang = abs(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))
+            roll = math.degrees(math.acos(float(np.clip(cosang, 0, 1))))
+        return f"{base}{0 if roll < 45 else 90}", tilt, roll
+
+    def environment(self, item: int) -> str:
+        """Where the item actually is: stack (on lettuce or food), wall (rim or touching food), isolated."""
+        hx, hy, hz = self.items[item].half_extents
+        p, _ = self.body_pose(self.item_body[item])
+        cx, cy = self.scene.plate_center
+        bottom = p[2] - hz
+        if bottom > PLATE_TOP + 0.003:
+            return "stack"
+        if math.hypot(p[0] - cx, p[1] - cy) + max(hx, hy) >= self.scene.plate_radius - 0.01:
+            return "wall"
+        for j, other in enumerate(self.items):
+            if j == item or j in self.attached:
+                continue
+            q, _ = self.body_pose(self.item_body[j])
+            gap = math.hypot(q[0] - p[0], q[1] - p[1]) - max(hx, hy) - max(other.half_extents[:2])
+            if gap < 0.005 and abs(q[2] - p[2]) < 0.03:
+                return "wall"
+        return "isolated"
+
+    def _decide(self, item: int, force: float) -> None:
+        action, tilt, roll = self.classify(item)
+        env = self.environment(item)
+        food = self.items[item].kind.name
+        rate = self.table[food][env][action]
+        success = bool(self.rng.random() < rate)
+        self.decided[item] = self.time
+        self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force))
+        if success:
+            self.attach(item)
+        else:
+            # Pushed aside: a shove across the fork's tine row.
+            _, row = self.fork_axes()
+            adr = self.model.jnt_dofadr[self.model.body_jntadr[self.item_body[item]]]
+            v = row * (0.15 if self.rng.random() < 0.5 else -0.15)
+            self.data.qvel[adr:adr + 3] += v
+
+    def attach(self, item: int) -> None:
+        m, d = self.model, self.data
+        eq = self.item_weld[item]
+        p1, r1 = self.body_pose(self.tip_body)
+        p2, r2 = self.body_pose(self.item_body[item])
+        rel_p = r1.T @ (p2 - p1)
+        rel_r = r1.T @ r2
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, rel_r.ravel())
+        # weld eq_data: anchor(3), relpose position(3), relpose quaternion(4), torquescale.
+        m.eq_data[eq][0:3] = 0
+        m.eq_data[eq][3:6] = rel_p
+        m.eq_data[eq][6:10] = quat
+        m.eq_data[eq][10] = 1
+        d.eq_active[eq] = 1
+        self.attached.add(item)
+        # The skewered item no longer collides with the fork.
+        for g, it in self.geom_item.items():
+            if it == item:
+                m.geom_contype[g] = 0
+                m.geom_conaffinity[g] = 0
+
+    # --- sensors -------------------------------------------------------------------------
+
+    def wrench_raw(self) -> np.ndarray:
+        """External force and torque on the forque in the sensor frame (N, Nm), noiseless,
+        untared: what the tool pushes into the sensor, gravity of the tool included."""
+        f = self.data.sensordata[self.f_sensor:self.f_sensor + 3]
+        t = self.data.sensordata[self.t_sensor:self.t_sensor + 3]
+        return -np.concatenate([f, t])
+
+    def wrench(self) -> np.ndarray:
+        noise = np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
+        return self.wrench_raw() - self.bias + noise
+
+    def tare(self) -> None:
+        self.bias = self.wrench_raw().copy()
+
+    # --- camera --------------------------------------------------------------------------
+
+    def render(self):
+        """(rgb uint8 HxWx3, depth uint16 mm HxW) from the wrist camera."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.intr.height, self.intr.width)
+            self._depth_renderer = mujoco.Renderer(self.model, self.intr.height, self.intr.width)
+            self._depth_renderer.enable_depth_rendering()
+        self._renderer.update_scene(self.data, camera=self.cam_id)
+        rgb = self._renderer.render()
+        self._depth_renderer.update_scene(self.data, camera=self.cam_id)
+        depth_m = self._depth_renderer.render()
+        mm = np.where((depth_m > 0.1) & (depth_m < 10.0), np.rint(depth_m * 1000.0), 0).astype(np.uint16)
+        return rgb, mm
+
+    def camera_pose(self):
+        """Optical frame pose in the world (z forward, x right, y down)."""
+        return self.body_pose(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, CAMERA_BODY))
+
+    # --- kinematics helpers --------------------------------------------------------------
+
+    def fork_frame_rotation(self, tine, row) -> np.ndarray:
+        """The forkTip body rotation that points the tines along ``tine`` with the tine row
+        along ``row`` (both world vectors; row is made perpendicular to tine)."""
+        if not hasattr(self, "_local_axes"):
+            t_w, r_w = self.fork_axes()
+            _, r_tip = self.body_pose(self.tip_body)
+            t_l, r_l = r_tip.T @ t_w, r_tip.T @ r_w
+            self._local_axes = np.column_stack([t_l, r_l, np.cross(t_l, r_l)])
+        t = np.asarray(tine, float) / np.linalg.norm(tine)
+        r = np.asarray(row, float) - t * (np.asarray(row, float) @ t)
+        r /= np.linalg.norm(r)
+        return np.column_stack([t, r, np.cross(t, r)]) @ self._local_axes.T
+
+    def ik(self, target_pos, target_rot, iters=400, q0=None):
+        """Joint angles that put the forkTip body at ``target_pos`` with rotation
+        ``target_rot`` (damped least squares on MuJoCo's Jacobian; setup and tests only).
+        Returns (q, position error m, orientation error rad)."""
+        m = self.model
+        d = mujoco.MjData(m)
+        d.qpos[:] = self.data.qpos
+        if q0 is not None:
+            d.qpos[self.qadr] = q0
+        target_pos = np.asarray(target_pos, float)
+        jacp = np.zeros((3, m.nv))
+        jacr = np.zeros((3, m.nv))
+        e = np.ones(6)
+        for _ in range(iters):
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            p_tip = d.xpos[self.tip_body]
+            r_cur = d.xmat[self.tip_body].reshape(3, 3)
+            e_p = target_pos - p_tip
+            e_r = 0.5 * sum(np.cross(r_cur[:, i], target_rot[:, i]) for i in range(3))
+            e = np.concatenate([e_p, e_r])
+            if np.linalg.norm(e_p) < 1e-5 and np.linalg.norm(e_r) < 1e-5:
+                break
+            mujoco.mj_jacBody(m, d, jacp, jacr, self.tip_body)
+            J = np.vstack([jacp[:, self.dadr], jacr[:, self.dadr]])
+            dq = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(6), e)
+            d.qpos[self.qadr] += np.clip(dq, -0.2, 0.2)
+            for j in range(6):
+                if self.limited[j]:
+                    d.qpos[self.qadr[j]] = np.clip(d.qpos[self.qadr[j]], self.lower[j], self.upper[j])
+        return d.qpos[self.qadr].copy(), float(np.linalg.norm(e[:3])), float(np.linalg.norm(e[3:]))

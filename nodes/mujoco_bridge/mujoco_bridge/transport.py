@@ -1,0 +1,124 @@
+"""The bridge's ROS 2 side over the Eclipse Cyclone DDS Python binding, with ROS 2's
+naming (``rt/`` topics, ``pkg::msg::dds_::Name_`` types, CDR) and the real drivers' topic
+names: realsense2_camera's colour, aligned depth and camera_info; ``/joint_states``; the
+forque on ``/wireless_ft/ftSensor3`` (best effort) with its tare service
+``/wireless_ft/set_bias`` (std_srvs/SetBool, rmw_cyclonedds request/reply layout); the
+ros2_control trajectory topic; ``/clock``; ground truth under ``/sim/``.
+
+Where ``rclpy`` exists a thin adapter could publish the same values; CI has no ROS 2, so
+this module is the transport used.
+"""
+
+import json
+import time
+from dataclasses import dataclass
+
+from . import ros2_types as rt
+
+
+@dataclass
+class Topics:
+    color: str = "/camera/color/image_raw"
+    depth: str = "/camera/aligned_depth_to_color/image_raw"
+    camera_info: str = "/camera/color/camera_info"
+    joint_states: str = "/joint_states"
+    wrench: str = "/wireless_ft/ftSensor3"
+    tare_service: str = "/wireless_ft/set_bias"
+    trajectory: str = "/jaco_arm_controller/joint_trajectory"
+    clock: str = "/clock"
+    ground_truth: str = "/sim/ground_truth"
+    attempts: str = "/sim/skewer_attempts"
+
+
+def stamp(t_ns: int) -> "rt.Time":
+    return rt.Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+class Transport:
+    def __init__(self, domain_id: int, topics: Topics | None = None, clock: bool = False):
+        from cyclonedds.domain import DomainParticipant
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.sub import DataReader
+        from cyclonedds.topic import Topic
+
+        self.t = topics or Topics()
+        self.dp = DomainParticipant(domain_id)
+        reliable = rt.qos(reliable=True, depth=2)
+        self.w_color = rt.writer(self.dp, "sensor_msgs/msg/Image", self.t.color, reliable)
+        self.w_depth = rt.writer(self.dp, "sensor_msgs/msg/Image", self.t.depth, reliable)
+        self.w_info = rt.writer(self.dp, "sensor_msgs/msg/CameraInfo", self.t.camera_info, reliable)
+        self.w_joints = rt.writer(self.dp, "sensor_msgs/msg/JointState", self.t.joint_states, rt.qos(depth=10))
+        self.w_wrench = rt.writer(self.dp, "geometry_msgs/msg/WrenchStamped", self.t.wrench,
+                                  rt.qos(reliable=False, depth=5))
+        self.w_clock = rt.writer(self.dp, "rosgraph_msgs/msg/Clock", self.t.clock, rt.qos(depth=1)) if clock else None
+        self.w_truth = rt.writer(self.dp, "std_msgs/msg/String", self.t.ground_truth,
+                                 rt.qos(transient_local=True, depth=1))
+        self.w_attempts = rt.writer(self.dp, "std_msgs/msg/String", self.t.attempts,
+                                    rt.qos(transient_local=True, depth=1000))
+        self.r_traj = rt.reader(self.dp, "trajectory_msgs/msg/JointTrajectory", self.t.trajectory, rt.qos(depth=10))
+        rq, rr = rt.service_topics(self.t.tare_service)
+        self.r_tare = DataReader(self.dp, Topic(self.dp, rq, rt.SetBoolRequest), qos=rt.qos(depth=10))
+        self.w_tare = DataWriter(self.dp, Topic(self.dp, rr, rt.SetBoolResponse), qos=rt.qos(depth=10))
+
+    def publish_camera(self, t_ns: int, rgb, depth_mm, intr, frame_id="camera_color_optical_frame"):
+        h, w = depth_mm.shape
+        header = rt.Header(stamp=stamp(t_ns), frame_id=frame_id)
+        k = [intr.fx, 0.0, intr.cx, 0.0, intr.fy, intr.cy, 0.0, 0.0, 1.0]
+        info = rt.CameraInfo(header=header, height=h, width=w, distortion_model="plumb_bob", d=[0.0] * 5,
+                             k=k, r=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+                             p=[intr.fx, 0, intr.cx, 0, 0, intr.fy, intr.cy, 0, 0, 0, 1.0, 0])
+        self.w_info.write(info)
+        self.w_depth.write(rt.Image(header=header, height=h, width=w, encoding="16UC1", is_bigendian=0,
+                                    step=w * 2, data=depth_mm.astype("<u2").tobytes()))
+        self.w_color.write(rt.Image(header=header, height=h, width=w, encoding="rgb8", is_bigendian=0,
+                                    step=w * 3, data=rgb.tobytes()))
+
+    def publish_joints(self, t_ns: int, names, q, qd):
+        self.w_joints.write(rt.JointState(header=rt.Header(stamp=stamp(t_ns), frame_id=""), name=list(names),
+                                          position=[float(x) for x in q], velocity=[float(x) for x in qd],
+                                          effort=[]))
+
+    def publish_wrench(self, t_ns: int, w6, frame_id="forque_ft_sensor"):
+        self.w_wrench.write(rt.WrenchStamped(
+            header=rt.Header(stamp=stamp(t_ns), frame_id=frame_id),
+            wrench=rt.Wrench(force=rt.Vector3(*map(float, w6[:3])), torque=rt.Vector3(*map(float, w6[3:])))))
+
+    def publish_clock(self, t_ns: int):
+        if self.w_clock is not None:
+            self.w_clock.write(rt.Clock(clock=stamp(t_ns)))
+
+    def publish_truth(self, doc: dict):
+        self.w_truth.write(rt.String(data=json.dumps(doc)))
+
+    def publish_attempt(self, doc: dict):
+        self.w_attempts.write(rt.String(data=json.dumps(doc)))
+
+    def trajectories(self) -> list:
+        return rt.take_all(self.r_traj)
+
+    def tare_requests(self) -> list:
+        return rt.take_all(self.r_tare)
+
+    def reply_tare(self, req, success: bool, message: str):
+        self.w_tare.write(rt.SetBoolResponse(client_guid=req.client_guid, sequence_number=req.sequence_number,
+                                             success=success, message=message))
+
+
+class RateLimitedLog:
+    """One stderr line per key per period, with the count held back."""
+
+    def __init__(self, period: float = 1.0):
+        self.period = period
+        self.last: dict[str, tuple[float, int]] = {}
+
+    def __call__(self, key: str, text: str) -> None:
+        import sys
+
+        now = time.monotonic()
+        t, held = self.last.get(key, (-1e9, 0))
+        if now - t < self.period:
+            self.last[key] = (t, held + 1)
+            return
+        more = f" ({held} more since the last report)" if held else ""
+        print(f"[ERROR] [mujoco_bridge]: {text}{more}", file=sys.stderr, flush=True)
+        self.last[key] = (now, 0)

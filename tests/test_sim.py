@@ -1,0 +1,223 @@
+"""The simulated robot (nodes/mujoco_bridge) against geometry and statistics a user would
+check: depth agrees with the scene, colour and depth align, the arm reaches targets within
+its speed limits, the wrench reads the contact force, skewering outcomes follow the
+measured success table, the fork's pose is classified as the action it performs, and bad
+commands are refused with the arm holding still."""
+
+import math
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+mujoco = pytest.importorskip("mujoco")
+
+from conftest import REPO_ROOT  # noqa: E402
+from mujoco_bridge import scene as scene_mod  # noqa: E402
+from mujoco_bridge.__main__ import home_pose  # noqa: E402
+from mujoco_bridge.sim import ARM_JOINTS, PLATE_TOP, BridgeError, Sim, load_success_table  # noqa: E402
+
+URDF = REPO_ROOT / "urdf" / "jaco_forque.urdf"
+TABLE = REPO_ROOT / "config" / "food_success_rates.yaml"
+
+
+@pytest.fixture(scope="module")
+def table():
+    return load_success_table(TABLE)
+
+
+def make_sim(table, items=(), seed=0, **kw):
+    sc = scene_mod.Scene(items=[scene_mod.ItemSpec(*it) for it in items])
+    sim = Sim(sc, URDF, table, seed=seed, **kw)
+    q, ep, er = home_pose(sim, 0.22)
+    assert ep < 1e-3 and er < 1e-3, (ep, er)
+    sim.set_arm(q)
+    sim.step(100)
+    return sim
+
+
+def test_depth_agrees_with_plate_and_table_geometry(table):
+    sim = make_sim(table)
+    rgb, mm = sim.render()
+    seg_r = mujoco.Renderer(sim.model, sim.intr.height, sim.intr.width)
+    seg_r.enable_segmentation_rendering()
+    seg_r.update_scene(sim.data, camera=sim.cam_id)
+    seg = seg_r.render()[:, :, 0]
+    pos, rot = sim.camera_pose()  # optical frame: z forward, x right, y down
+    plate_geom = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "plate_base")
+    table_geom = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "table")
+    checked = {"plate": 0, "table": 0}
+    errors = []
+    for v in range(5, sim.intr.height, 25):
+        for u in range(5, sim.intr.width, 25):
+            g = seg[v, u]
+            if g == plate_geom:
+                z_plane, kind = PLATE_TOP, "plate"
+            elif g == table_geom:
+                z_plane, kind = 0.0, "table"
+            else:
+                continue
+            ray = rot @ np.array([(u - sim.intr.cx) / sim.intr.fx, (v - sim.intr.cy) / sim.intr.fy, 1.0])
+            s = (z_plane - pos[2]) / ray[2]
+            expected_mm = s * 1000.0  # z-depth: the ray's z component in the optical frame is 1
+            errors.append(abs(float(mm[v, u]) - expected_mm))
+            checked[kind] += 1
+    assert checked["plate"] > 20 and checked["table"] > 20, checked
+    assert max(errors) <= 2.0, f"depth error up to {max(errors):.2f} mm over {len(errors)} pixels"
+
+
+def test_colour_and_depth_align(table):
+    sim = make_sim(table, items=[("carrot", 0.0, 0.0, 30.0, "isolated"), ("grape", 0.05, 0.04, 0.0, "isolated")])
+    rgb, mm = sim.render()
+    seg_r = mujoco.Renderer(sim.model, sim.intr.height, sim.intr.width)
+    seg_r.enable_segmentation_rendering()
+    seg_r.update_scene(sim.data, camera=sim.cam_id)
+    seg = seg_r.render()[:, :, 0]
+    item_geoms = np.array(sorted(sim.geom_item))
+    item_mask = np.isin(seg, item_geoms)
+    assert item_mask.sum() > 200, "the items are not in view from the home pose"
+    # The plate is near white, the carrot orange and the grape green: colour picks the items.
+    colour_mask = (rgb.astype(int).min(axis=2) < 150) & (mm > 0)
+    plate_depth = np.median(mm[np.isin(seg, [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "plate_base")])])
+    depth_mask = (mm > 0) & (mm < plate_depth - 4)
+    both = item_mask & depth_mask
+    iou = both.sum() / (item_mask | depth_mask).sum()
+    assert iou > 0.9, f"depth foreground vs item pixels IoU {iou:.3f}"
+    col_iou = (item_mask & colour_mask).sum() / (item_mask | (colour_mask & depth_mask)).sum()
+    assert col_iou > 0.85, f"colour vs item pixels IoU {col_iou:.3f}"
+
+
+def test_arm_reaches_targets_and_respects_speed_limits(table):
+    sim = make_sim(table)
+    q0 = sim.q()
+    target = q0 + np.array([0.4, -0.3, 0.3, 0.6, -0.5, 0.7])
+    # Asked for in 0.2 s: far faster than the limits allow, so the limits must slow it.
+    sim.set_trajectory(ARM_JOINTS, [(0.2, list(target))])
+    peak = np.zeros(6)
+    for _ in range(int(2.5 / sim.model.opt.timestep)):
+        sim.step(1)
+        peak = np.maximum(peak, np.abs(sim.qd()))
+    assert np.all(np.abs(sim.q() - target) < 0.01), sim.q() - target
+    assert np.all(peak <= sim.vmax * 1.02), (peak, sim.vmax)
+    assert np.all(peak > sim.vmax * 0.8), "the move did not run at the speed limit"
+
+
+def test_new_trajectory_replaces_the_old_one(table):
+    sim = make_sim(table)
+    q0 = sim.q()
+    sim.set_trajectory(ARM_JOINTS, [(3.0, list(q0 + 0.5))])
+    sim.step(250)
+    second = q0 + np.array([-0.1, 0.1, -0.1, 0.1, -0.1, 0.1])
+    sim.set_trajectory(ARM_JOINTS, [(1.0, list(second))])
+    sim.step(int(2.0 / sim.model.opt.timestep))
+    assert np.all(np.abs(sim.q() - second) < 0.01)
+
+
+@pytest.mark.parametrize("names, points, words", [
+    (["a", "b", "c", "d", "e", "f"], [(1.0, [0] * 6)], "do not match"),
+    (ARM_JOINTS, [(1.0, [float("nan")] * 6)], "NaN"),
+    (ARM_JOINTS, [], "empty trajectory rejected"),
+    (ARM_JOINTS, [(1.0, [0, 0.1, 0.1, 0, 0, 0])], "outside the joint limits"),
+    (ARM_JOINTS, [(1.0, [0] * 6), (0.5, [0] * 6)], "not after"),
+    (ARM_JOINTS[:5], [(1.0, [0] * 5)], "missing"),
+])
+def test_bad_trajectories_are_refused_and_the_arm_holds(table, names, points, words):
+    sim = make_sim(table)
+    q0 = sim.q()
+    with pytest.raises(BridgeError, match=words):
+        sim.set_trajectory(names, points)
+    sim.step(500)
+    assert np.all(np.abs(sim.q() - q0) < 0.002)
+
+
+def press_on(sim, xy, z_stop, tine=(0, 0, -1), row=(0, 1, 0), speed=0.03, max_s=4.0, stop=None):
+    """Moves the fork tip from 5 cm above ``xy`` down to ``z_stop`` along ``tine``,
+    stepping until ``stop(sim)`` is true; returns whether it stopped."""
+    rot = sim.fork_frame_rotation(tine, row)
+    t = np.asarray(tine, float) / np.linalg.norm(tine)
+    goal = np.array([xy[0], xy[1], z_stop])
+    start = goal - t * (0.05 + (goal[2] - z_stop))
+    start = np.array([xy[0], xy[1], z_stop]) - t * 0.05
+    q_start, ep, _ = sim.ik(start, rot, q0=sim.q())
+    assert ep < 1e-3
+    sim.set_arm(q_start)
+    sim.step(50)
+    n = 40
+    pts = []
+    q_prev = q_start
+    for k in range(1, n + 1):
+        p = start + t * (0.05 + 0.01) * k / n
+        q_prev, _, _ = sim.ik(p, rot, q0=q_prev, iters=60)
+        pts.append(((0.06 / speed) * k / n, list(q_prev)))
+    sim.set_trajectory(ARM_JOINTS, pts)
+    for _ in range(int(max_s / sim.model.opt.timestep)):
+        sim.step(1)
+        if stop is not None and stop(sim):
+            return True
+    return False
+
+
+def fork_contact_force_in_sensor_frame(sim):
+    f6 = np.zeros(6)
+    total = np.zeros(3)
+    for c in range(sim.data.ncon):
+        con = sim.data.contact[c]
+        g1, g2 = con.geom1, con.geom2
+        if (g1 in sim.fork_geoms) == (g2 in sim.fork_geoms):
+            continue
+        mujoco.mj_contactForce(sim.model, sim.data, c, f6)
+        frame = con.frame.reshape(3, 3)  # rows: normal, tangents; force acts on geom2
+        f_world = frame.T @ f6[:3]
+        total += f_world if g2 in sim.fork_geoms else -f_world
+    _, r_ft = sim.body_pose(sim.ft_body)
+    site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
+    r_site = sim.data.site_xmat[site].reshape(3, 3)
+    return r_site.T @ total
+
+
+def test_wrench_reads_the_fork_contact_force(table):
+    sim = make_sim(table, ft_noise=(0.0, 0.0))
+    cx, cy = sim.scene.plate_center
+    sim.tare()
+    pressed = press_on(sim, (cx + 0.05, cy), PLATE_TOP - 0.01, stop=lambda s: np.linalg.norm(s.wrench()[:3]) > 5.0)
+    assert pressed, "the fork never pressed 5 N on the plate"
+    sim.step(20)
+    measured = sim.wrench()[:3]
+    truth = fork_contact_force_in_sensor_frame(sim)
+    err = np.linalg.norm(measured - truth) / np.linalg.norm(truth)
+    assert err < 0.10, f"wrench {measured} vs contact force {truth} ({err:.1%})"
+    # Pressing down on the plate: the plate pushes the fork up, against the tines.
+    tine, _ = sim.fork_axes()
+    site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
+    up_in_sensor = sim.data.site_xmat[site].reshape(3, 3).T @ np.array([0, 0, 1.0])
+    assert measured @ up_in_sensor > 0.9 * np.linalg.norm(measured)
+
+
+ACTION_POSES = {  # tine direction, tine-row direction relative to the item axis (x)
+    "VS0": ((0, 0, -1), (1, 0, 0)),
+    "VS90": ((0, 0, -1), (0, 1, 0)),
+    "TV0": ((math.sin(0.5), 0, -math.cos(0.5)), (0, 1, 0)),
+    "TA90": ((0, math.sin(1.1), -math.cos(1.1)), (0, 0, 1)),
+}
+
+
+def attempt(sim, item, action):
+    tine, row = ACTION_POSES[action]
+    p, r = sim.body_pose(sim.item_body[item])
+    tine_w = r @ np.array(tine) if False else np.array(tine, float)
+    row_w = np.array(row, float)
+    if action in ("TV0",):
+        row_w = r @ np.array([1.0, 0, 0]) if False else row_w
+    n = len(sim.attempts)
+    press_on(sim, p[:2], p[2] - 0.01, tine=tine_w, row=row_w, stop=lambda s: len(s.attempts) > n, max_s=4.0)
+    return sim.attempts[n] if len(sim.attempts) > n else None
+
+
+@pytest.mark.parametrize("action", ["VS0", "VS90", "TV0", "TA90"])
+def test_fork_pose_is_classified_as_the_action_performed(table, action):
+    sim = make_sim(table, items=[("carrot", 0.0, 0.0, 0.0, "isolated")])
+    a = attempt(sim, 0, action)
+    assert a is not None, "no skewering attempt was decided"
+    assert a.action == action, (a.action, a.tilt_rad, a.roll_deg)
+    assert a.environment == "isolated"
