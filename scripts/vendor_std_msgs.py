@@ -12,6 +12,7 @@ TYPES = [
     "builtin_interfaces/msg/Time",
     "builtin_interfaces/msg/Duration",
     "std_msgs/msg/Header",
+    "std_msgs/msg/String",
     "sensor_msgs/msg/Image",
     "sensor_msgs/msg/CompressedImage",
     "sensor_msgs/msg/CameraInfo",

@@ -30,7 +30,7 @@ def table():
 def make_sim(table, items=(), seed=0, **kw):
     sc = scene_mod.Scene(items=[scene_mod.ItemSpec(*it) for it in items])
     sim = Sim(sc, URDF, table, seed=seed, **kw)
-    q, ep, er = home_pose(sim, 0.22)
+    q, ep, er = home_pose(sim, 0.26)
     assert ep < 1e-3 and er < 1e-3, (ep, er)
     sim.set_arm(q)
     sim.step(100)
@@ -78,9 +78,11 @@ def test_colour_and_depth_align(table):
     item_mask = np.isin(seg, item_geoms)
     assert item_mask.sum() > 200, "the items are not in view from the home pose"
     # The plate is near white, the carrot orange and the grape green: colour picks the items.
-    colour_mask = (rgb.astype(int).min(axis=2) < 150) & (mm > 0)
-    plate_depth = np.median(mm[np.isin(seg, [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "plate_base")])])
-    depth_mask = (mm > 0) & (mm < plate_depth - 4)
+    plate = np.isin(seg, [mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_GEOM, "plate_base")])
+    region = plate | item_mask  # the plate's floor and what lies on it
+    colour_mask = region & (rgb.astype(int).min(axis=2) < 150)
+    plate_depth = np.median(mm[plate])
+    depth_mask = region & (mm > 0) & (mm < plate_depth - 4)
     both = item_mask & depth_mask
     iou = both.sum() / (item_mask | depth_mask).sum()
     assert iou > 0.9, f"depth foreground vs item pixels IoU {iou:.3f}"
@@ -119,7 +121,7 @@ def test_new_trajectory_replaces_the_old_one(table):
     (ARM_JOINTS, [(1.0, [float("nan")] * 6)], "NaN"),
     (ARM_JOINTS, [], "empty trajectory rejected"),
     (ARM_JOINTS, [(1.0, [0, 0.1, 0.1, 0, 0, 0])], "outside the joint limits"),
-    (ARM_JOINTS, [(1.0, [0] * 6), (0.5, [0] * 6)], "not after"),
+    (ARM_JOINTS, [(1.0, [0, 3.0, 1.5, 0, 0, 0]), (0.5, [0, 3.0, 1.5, 0, 0, 0])], "not after"),
     (ARM_JOINTS[:5], [(1.0, [0] * 5)], "missing"),
 ])
 def test_bad_trajectories_are_refused_and_the_arm_holds(table, names, points, words):
@@ -136,8 +138,6 @@ def press_on(sim, xy, z_stop, tine=(0, 0, -1), row=(0, 1, 0), speed=0.03, max_s=
     stepping until ``stop(sim)`` is true; returns whether it stopped."""
     rot = sim.fork_frame_rotation(tine, row)
     t = np.asarray(tine, float) / np.linalg.norm(tine)
-    goal = np.array([xy[0], xy[1], z_stop])
-    start = goal - t * (0.05 + (goal[2] - z_stop))
     start = np.array([xy[0], xy[1], z_stop]) - t * 0.05
     q_start, ep, _ = sim.ik(start, rot, q0=sim.q())
     assert ep < 1e-3
@@ -191,32 +191,34 @@ def test_wrench_reads_the_fork_contact_force(table):
     tine, _ = sim.fork_axes()
     site = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_SITE, "ft_site")
     up_in_sensor = sim.data.site_xmat[site].reshape(3, 3).T @ np.array([0, 0, 1.0])
-    assert measured @ up_in_sensor > 0.9 * np.linalg.norm(measured)
+    # Within the friction cone of the contact (mu 0.8: 39 deg) around straight up.
+    assert measured @ up_in_sensor > 0.75 * np.linalg.norm(measured)
 
 
-ACTION_POSES = {  # tine direction, tine-row direction relative to the item axis (x)
+# Tine direction and tine-row direction (world) for an item whose axis is world x.
+ACTION_POSES = {
     "VS0": ((0, 0, -1), (1, 0, 0)),
     "VS90": ((0, 0, -1), (0, 1, 0)),
-    "TV0": ((math.sin(0.5), 0, -math.cos(0.5)), (0, 1, 0)),
-    "TA90": ((0, math.sin(1.1), -math.cos(1.1)), (0, 0, 1)),
+    "TV0": ((0, math.sin(0.5), -math.cos(0.5)), (1, 0, 0)),
+    "TV90": ((-math.sin(0.5), 0, -math.cos(0.5)), (0, 1, 0)),
+    "TA0": ((0, math.sin(1.1), -math.cos(1.1)), (1, 0, 0)),
+    "TA90": ((0, math.sin(1.1), -math.cos(1.1)), (0, math.cos(1.1), math.sin(1.1))),
 }
 
 
 def attempt(sim, item, action):
+    """Drives the fork into ``item`` (axis along world x) in the pose of ``action`` until
+    the bridge decides an attempt; returns it (None if none was decided)."""
     tine, row = ACTION_POSES[action]
-    p, r = sim.body_pose(sim.item_body[item])
-    tine_w = r @ np.array(tine) if False else np.array(tine, float)
-    row_w = np.array(row, float)
-    if action in ("TV0",):
-        row_w = r @ np.array([1.0, 0, 0]) if False else row_w
+    p, _ = sim.body_pose(sim.item_body[item])
     n = len(sim.attempts)
-    press_on(sim, p[:2], p[2] - 0.01, tine=tine_w, row=row_w, stop=lambda s: len(s.attempts) > n, max_s=4.0)
+    press_on(sim, p[:2], p[2] - 0.01, tine=tine, row=row, stop=lambda s: len(s.attempts) > n, max_s=4.0)
     return sim.attempts[n] if len(sim.attempts) > n else None
 
 
-@pytest.mark.parametrize("action", ["VS0", "VS90", "TV0", "TA90"])
+@pytest.mark.parametrize("action", ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"])
 def test_fork_pose_is_classified_as_the_action_performed(table, action):
-    sim = make_sim(table, items=[("carrot", 0.0, 0.0, 0.0, "isolated")])
+    sim = make_sim(table, items=[("honeydew", 0.0, 0.0, 0.0, "isolated")])
     a = attempt(sim, 0, action)
     assert a is not None, "no skewering attempt was decided"
     assert a.action == action, (a.action, a.tilt_rad, a.roll_deg)

@@ -19,6 +19,10 @@ pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
         include_str!("../ros2_std/std_msgs/msg/Header.msg"),
     ),
     (
+        "std_msgs/msg/String",
+        include_str!("../ros2_std/std_msgs/msg/String.msg"),
+    ),
+    (
         "sensor_msgs/msg/Image",
         include_str!("../ros2_std/sensor_msgs/msg/Image.msg"),
     ),

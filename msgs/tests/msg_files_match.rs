@@ -138,6 +138,7 @@ fn every_rust_type_matches_its_definition_file() {
     trace::<bi::Time>(t, n);
     trace::<bi::Duration>(t, n);
     trace::<stdm::Header>(t, n);
+    trace::<stdm::String>(t, n);
     trace::<sm::Image>(t, n);
     trace::<sm::CompressedImage>(t, n);
     trace::<sm::CameraInfo>(t, n);

@@ -36,7 +36,7 @@ def parse_args(argv):
     p.add_argument("--clock", action="store_true", help="publish /clock and stamp with sim time")
     p.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     p.add_argument("--outcome-seed", type=int, default=0, help="seed of the success draws and sensor noise")
-    p.add_argument("--home-height", type=float, default=0.22, help="fork tip height above the plate at start (m)")
+    p.add_argument("--home-height", type=float, default=0.26, help="fork tip height above the plate at start (m)")
     a = p.parse_args(argv)
     for name in ("camera_rate", "wrench_rate", "joint_rate", "real_time_factor"):
         v = getattr(a, name)
@@ -45,17 +45,42 @@ def parse_args(argv):
     return a
 
 
-def home_pose(sim, height):
-    """Fork tip ``height`` above the plate centre, tines straight down."""
-    cx, cy = sim.scene.plate_center
+def home_pose(sim, height, plate_pixel=(300.0, 200.0)):
+    """The pose above the plate: tines straight down, the fork tip ``height`` above the
+    plate, shifted sideways so the plate centre appears at ``plate_pixel`` in the wrist
+    camera (the forque mount hides the lower right of the view, as on the real robot).
+    Returns (q, position error m, orientation error rad)."""
     from .sim import PLATE_TOP
 
+    cx, cy = sim.scene.plate_center
+    centre = np.array([cx, cy, PLATE_TOP])
     rot = sim.fork_frame_rotation((0, 0, -1), (0, 1, 0))
     best = None
     for q0 in ([0, 3.0, 1.5, -2.0, 1.4, 0], [0, 2.9, 1.3, 4.2, 1.4, 1.4], [np.pi, 3.1, 1.0, 0, 1.0, 0]):
         q, ep, er = sim.ik((cx, cy, PLATE_TOP + height), rot, q0=np.array(q0, float))
         if best is None or ep + er < best[1] + best[2]:
             best = (q, ep, er)
+    tip = np.array([cx, cy, PLATE_TOP + height])
+    q = best[0]
+    saved = sim.data.qpos.copy()
+    for _ in range(6):
+        sim.data.qpos[sim.qadr] = q
+        import mujoco
+
+        mujoco.mj_kinematics(sim.model, sim.data)
+        pos, r = sim.camera_pose()
+        pc = r.T @ (centre - pos)
+        u = sim.intr.fx * pc[0] / pc[2] + sim.intr.cx
+        v = sim.intr.fy * pc[1] / pc[2] + sim.intr.cy
+        err = np.array([plate_pixel[0] - u, plate_pixel[1] - v]) * pc[2] / sim.intr.fx
+        # Moving the camera by d (optical x, y) moves the image of a fixed point by -d.
+        shift = -(r[:, 0] * err[0] + r[:, 1] * err[1])
+        shift[2] = 0.0
+        tip = tip + shift
+        q, ep, er = sim.ik(tip, rot, q0=q)
+        best = (q, ep, er)
+    sim.data.qpos[:] = saved
+    mujoco.mj_kinematics(sim.model, sim.data)
     return best
 
 

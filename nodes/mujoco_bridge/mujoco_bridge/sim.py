@@ -150,6 +150,7 @@ class Sim:
         self.decided: dict[int, float] = {}  # item -> time of its last decision
         self.attempts: list[Attempt] = []
         self.press: dict[int, float] = {}  # item -> fork contact normal force this step
+        self.contact_since: dict[int, float] = {}  # item -> when the fork first touched it
         self.bias = np.zeros(6)
         self._renderer = None
         self._depth_renderer = None
@@ -380,14 +381,30 @@ class Sim:
             mujoco.mj_contactForce(m, d, c, f6)
             press[item] = press.get(item, 0.0) + abs(f6[0])
         self.press = press
+        for item in list(self.contact_since):
+            if item not in press:
+                del self.contact_since[item]
         for item, force in press.items():
             if item in self.attached:
                 continue
+            self.contact_since.setdefault(item, self.time)
             last = self.decided.get(item)
             if last is not None and self.time - last < 1.0:
                 continue
             if force >= self.items[item].kind.skewer_force_n:
                 self._decide(item, force)
+            elif self.time - self.contact_since[item] >= 0.15 and self._tip_inside(item):
+                # A light item is pushed rather than pressed (a diagonal approach): the
+                # attempt is decided once the tines have moved into its volume.
+                self._decide(item, force)
+
+    def _tip_inside(self, item: int) -> bool:
+        """Whether the fork tip lies within the item's footprint and below its top."""
+        hx, hy, hz = self.items[item].half_extents
+        p_item, r_item = self.body_pose(self.item_body[item])
+        p_tip, _ = self.body_pose(self.tip_body)
+        local = r_item.T @ (p_tip - p_item)
+        return abs(local[0]) <= hx + 0.005 and abs(local[1]) <= hy + 0.005 and local[2] <= hz
 
     # --- skewering -----------------------------------------------------------------------
 
@@ -533,10 +550,31 @@ class Sim:
         r /= np.linalg.norm(r)
         return np.column_stack([t, r, np.cross(t, r)]) @ self._local_axes.T
 
-    def ik(self, target_pos, target_rot, iters=400, q0=None):
+    def ik(self, target_pos, target_rot, iters=400, q0=None, restarts=30):
         """Joint angles that put the forkTip body at ``target_pos`` with rotation
-        ``target_rot`` (damped least squares on MuJoCo's Jacobian; setup and tests only).
+        ``target_rot`` (damped least squares on MuJoCo's Jacobian, restarted from other
+        wrist angles when it stalls; setup and tests only).
         Returns (q, position error m, orientation error rad)."""
+        start = self.q() if q0 is None else np.asarray(q0, float)
+        best = self._ik_once(target_pos, target_rot, iters, start)
+        rng = np.random.default_rng(12345)
+        for k in range(restarts):
+            if best[1] < 1e-4 and best[2] < 1e-4:
+                break
+            seed = start.copy()
+            if k % 2 == 0:  # other wrist angles near this arm pose
+                seed[3:] += rng.uniform(-np.pi, np.pi, 3)
+                seed[:3] += rng.uniform(-0.4, 0.4, 3)
+            else:  # anywhere in the joint ranges
+                lo = np.where(self.limited, self.lower, -np.pi)
+                hi = np.where(self.limited, self.upper, np.pi)
+                seed = rng.uniform(lo, hi)
+            cand = self._ik_once(target_pos, target_rot, iters, seed)
+            if cand[1] + cand[2] < best[1] + best[2]:
+                best = cand
+        return best
+
+    def _ik_once(self, target_pos, target_rot, iters, q0):
         m = self.model
         d = mujoco.MjData(m)
         d.qpos[:] = self.data.qpos
