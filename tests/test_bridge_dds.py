@@ -67,10 +67,9 @@ def test_trajectories_over_dds_and_bad_ones_refused(participant, launch):
     w = rt.writer(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
                   rt.qos(depth=10))
     store = {}
-    q0 = wait_until(lambda: latest_joints(js, store), timeout=60, what="/joint_states from the bridge")
-    wait_until(lambda: len(w.get_matched_subscriptions() if hasattr(w, "get_matched_subscriptions") else [1]) > 0
-               or True, timeout=5)
-    time.sleep(1.0)
+    wait_until(lambda: latest_joints(js, store) is not None, timeout=60, what="/joint_states from the bridge")
+    time.sleep(1.0)  # let the trajectory writer match the bridge's reader
+    q0 = latest_joints(js, store)
     bad = [
         trajectory(["x1", "x2", "x3", "x4", "x5", "x6"], [(1.0, q0)]),
         trajectory(ARM, [(1.0, [float("nan")] * 6)]),
@@ -104,8 +103,9 @@ def test_tare_service_and_wrench_stream(participant, launch):
     samples = []
     wait_until(lambda: samples.extend(rt.take_all(wr)) or len(samples) > 10, timeout=60, what="wrench samples")
     t0, n0 = time.monotonic(), len(samples)
-    time.sleep(2.0)
-    samples.extend(rt.take_all(wr))
+    while time.monotonic() - t0 < 2.0:  # drain often: the reader keeps only the last 50
+        samples.extend(rt.take_all(wr))
+        time.sleep(0.05)
     rate = (len(samples) - n0) / (time.monotonic() - t0)
     assert rate > 80, f"wrench at {rate:.0f} Hz"
     assert samples[-1].header.frame_id == "forque_ft_sensor"

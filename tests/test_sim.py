@@ -223,3 +223,88 @@ def test_fork_pose_is_classified_as_the_action_performed(table, action):
     assert a is not None, "no skewering attempt was decided"
     assert a.action == action, (a.action, a.tilt_rad, a.roll_deg)
     assert a.environment == "isolated"
+
+
+def binomial_interval(n, p, level=0.99):
+    """The central ``level`` interval [lo, hi] of Binomial(n, p) (exact, from the pmf)."""
+    pmf = [math.comb(n, k) * p ** k * (1 - p) ** (n - k) for k in range(n + 1)]
+    tail = (1 - level) / 2
+    lo, acc = 0, 0.0
+    while acc + pmf[lo] < tail:
+        acc += pmf[lo]
+        lo += 1
+    hi, acc = n, 0.0
+    while acc + pmf[hi] < tail:
+        acc += pmf[hi]
+        hi -= 1
+    return lo, hi
+
+
+# (food, item x, y from the plate centre, placement, action): one cell per environment.
+CELLS = [
+    ("celery", 0.0, 0.0, "isolated", "VS0"),
+    ("banana", 0.0, 0.0, "stack", "TA0"),
+    ("cantaloupe", 0.08, 0.0, "wall", "TV0"),
+]
+ATTEMPTS = int(os.environ.get("SKEWER_ATTEMPTS", "200"))
+
+
+def scripted_attempts(table, food, x, y, placement, action, n, seed=11):
+    """``n`` physical attempts of ``action`` on one item, reset between attempts; returns
+    the attempts the bridge decided."""
+    sim = make_sim(table, items=[(food, x, y, 0.0, placement)], seed=seed)
+    tine, row = ACTION_POSES[action]
+    p, _ = sim.body_pose(sim.item_body[0])
+    t = np.asarray(tine, float) / np.linalg.norm(tine)
+    rot = sim.fork_frame_rotation(tine, row)
+    start = np.array([p[0], p[1], p[2] - 0.01]) - t * 0.05
+    q_start, ep, _ = sim.ik(start, rot)
+    assert ep < 1e-3
+    pts, q_prev = [], q_start
+    for k in range(1, 41):
+        q_prev, _, _ = sim.ik(start + t * 0.06 * k / 40, rot, q0=q_prev, iters=60, restarts=0)
+        pts.append((2.0 * k / 40, list(q_prev)))
+    decided = []
+    for _ in range(n):
+        sim.reset_items()
+        sim.set_arm(q_start)
+        sim.step(25)
+        before = len(sim.attempts)
+        sim.set_trajectory(ARM_JOINTS, pts)
+        for _ in range(int(2.5 / sim.model.opt.timestep)):
+            sim.step(1)
+            if len(sim.attempts) > before:
+                break
+        if len(sim.attempts) > before:
+            decided.append(sim.attempts[before])
+    return decided
+
+
+@pytest.mark.parametrize("food, x, y, placement, action", CELLS)
+def test_skewering_outcomes_follow_the_success_table(table, food, x, y, placement, action):
+    decided = scripted_attempts(table, food, x, y, placement, action, ATTEMPTS)
+    assert len(decided) == ATTEMPTS, f"only {len(decided)} of {ATTEMPTS} attempts were decided"
+    env = {a.environment for a in decided}
+    acts = {a.action for a in decided}
+    assert env == {placement} and acts == {action}, (env, acts)
+    rate = table[food][placement][action]
+    k = sum(a.success for a in decided)
+    lo, hi = binomial_interval(ATTEMPTS, rate)
+    print(f"{food}/{placement}/{action}: {k}/{ATTEMPTS} successes, table rate {rate}, 99% interval [{lo}, {hi}]")
+    assert lo <= k <= hi, f"{k}/{ATTEMPTS} successes outside [{lo}, {hi}] for rate {rate}"
+
+
+def test_a_skewered_item_lifts_with_the_fork(table):
+    sim = make_sim(table, items=[("celery", 0.0, 0.0, 0.0, "isolated")], seed=3)
+    for _ in range(20):
+        a = attempt(sim, 0, "VS0")
+        if a is not None and a.success:
+            break
+        sim.reset_items()
+    assert a is not None and a.success, "no successful attempt in 20 tries"
+    z0 = sim.body_pose(sim.item_body[0])[0][2]
+    q = sim.q()
+    lift, _, _ = sim.ik(sim.body_pose(sim.tip_body)[0] + np.array([0, 0, 0.08]), sim.data.xmat[sim.tip_body].reshape(3, 3), q0=q)
+    sim.set_trajectory(ARM_JOINTS, [(1.5, list(lift))])
+    sim.step(int(2.0 / sim.model.opt.timestep))
+    assert sim.body_pose(sim.item_body[0])[0][2] > z0 + 0.06, "the skewered item did not lift with the fork"

@@ -124,6 +124,8 @@ def main(argv=None):
     periods = {"cam": 1.0 / args.camera_rate if args.camera_rate > 0 else math.inf,
                "ft": 1.0 / args.wrench_rate, "js": 1.0 / args.joint_rate, "gt": 0.1, "clock": 0.01}
     due = {k: sim.time for k in periods}
+    if args.camera_rate == 0:
+        due["cam"] = math.inf
     sent_attempts = 0
     frames = 0
 

@@ -500,6 +500,23 @@ class Sim:
                 m.geom_contype[g] = 0
                 m.geom_conaffinity[g] = 0
 
+    def reset_items(self) -> None:
+        """Puts every item back where the scene placed it, detached (scripted trials)."""
+        m, d = self.model, self.data
+        for i in range(len(self.items)):
+            d.eq_active[self.item_weld[i]] = 0
+            adr = m.jnt_qposadr[m.body_jntadr[self.item_body[i]]]
+            dadr = m.jnt_dofadr[m.body_jntadr[self.item_body[i]]]
+            d.qpos[adr:adr + 7] = m.qpos0[adr:adr + 7]
+            d.qvel[dadr:dadr + 6] = 0
+        for g in self.geom_item:
+            m.geom_contype[g] = 1
+            m.geom_conaffinity[g] = 1
+        self.attached.clear()
+        self.decided.clear()
+        self.contact_since.clear()
+        mujoco.mj_forward(m, d)
+
     # --- sensors -------------------------------------------------------------------------
 
     def wrench_raw(self) -> np.ndarray:
