@@ -17,7 +17,8 @@ pids+=($!)
 $bin/feeding bag record -o "$out" --topics /feeding/rgbd &
 rec=$!
 pids+=($rec)
-$bin/feeding bag play "$in" --start-delay 2
+$bin/feeding bag play "$in" --start-delay 2 \
+  --topics /camera/color/image_raw /camera/aligned_depth_to_color/image_raw /camera/color/camera_info
 sleep 1
 kill -INT "$rec"
 wait "$rec"

@@ -308,3 +308,38 @@ def test_a_skewered_item_lifts_with_the_fork(table):
     sim.set_trajectory(ARM_JOINTS, [(1.5, list(lift))])
     sim.step(int(2.0 / sim.model.opt.timestep))
     assert sim.body_pose(sim.item_body[0])[0][2] > z0 + 0.06, "the skewered item did not lift with the fork"
+
+
+def test_demo_plate_items_are_where_the_scene_says(table):
+    sc = scene_mod.load(REPO_ROOT / "config" / "scenes" / "demo_plate.yaml")
+    sim = Sim(sc, URDF, table)
+    sim.step(1000)  # let everything settle
+    measured = [sim.environment(i) for i in range(len(sc.items))]
+    assert measured == [it.placement for it in sc.items]
+
+
+def test_random_plates_are_reproducible_and_on_the_plate():
+    a, b = scene_mod.random_scene(42), scene_mod.random_scene(42)
+    assert a.to_yaml() == b.to_yaml()
+    assert a.to_yaml() != scene_mod.random_scene(43).to_yaml()
+    for seed in range(20):
+        sc = scene_mod.random_scene(seed)
+        assert 1 <= len(sc.items) <= 8
+        for it in sc.items:
+            assert math.hypot(it.x, it.y) < sc.plate_radius
+        # The YAML it writes loads back to the same scene.
+        import yaml
+
+        assert scene_mod.parse(yaml.safe_load(sc.to_yaml())).to_yaml() == sc.to_yaml()
+
+
+@pytest.mark.parametrize("doc, words", [
+    ({"items": [{"food": "durian"}]}, "unknown food 'durian'"),
+    ({"items": [{"food": "grape", "xy": [0.5, 0]}]}, "outside the plate"),
+    ({"items": [{"food": "grape", "placement": "floating"}]}, "placement"),
+    ({"plate": {"radius": "big"}}, "finite number"),
+    ([1, 2], "expected a mapping"),
+])
+def test_bad_scenes_name_the_problem(doc, words):
+    with pytest.raises(scene_mod.SceneError, match=words):
+        scene_mod.parse(doc, "test.yaml")

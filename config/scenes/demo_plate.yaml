@@ -8,7 +8,7 @@ seed: 1
 items:
   - {food: carrot, xy: [-0.03, -0.02], yaw_deg: 20, placement: isolated}
   - {food: cantaloupe, xy: [0.045, 0.03], yaw_deg: 70, placement: isolated}
-  - {food: strawberry, xy: [0.0, 0.085], yaw_deg: 0, placement: wall}
+  - {food: strawberry, xy: [0.0, 0.093], yaw_deg: 0, placement: wall}
   - {food: banana, xy: [-0.055, 0.045], yaw_deg: 0, placement: stack}
-  - {food: broccoli, xy: [0.06, -0.05], yaw_deg: 120, placement: isolated}
-  - {food: grape, xy: [-0.02, -0.08], yaw_deg: 0, placement: wall}
+  - {food: broccoli, xy: [0.05, -0.035], yaw_deg: 120, placement: isolated}
+  - {food: grape, xy: [-0.02, -0.092], yaw_deg: 0, placement: wall}
