@@ -136,3 +136,25 @@ def test_scene_with_unknown_food_is_refused(tmp_path):
                        env={**os.environ, **BRIDGE_ENV})
     assert r.returncode == 2, r
     assert "durian" in r.stderr and "known foods" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
+def test_clock_and_ground_truth_topics(participant, launch):
+    import json as _json
+
+    launch(bridge_cmd("--scene", str(REPO_ROOT / "config/scenes/demo_plate.yaml"), "--camera-rate", "0", "--clock"),
+           env=BRIDGE_ENV, tag="bridge")
+    clock = rt.reader(participant, "rosgraph_msgs/msg/Clock", "/clock", rt.qos(depth=100))
+    truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(transient_local=True, depth=1))
+    ticks, docs = [], []
+
+    def got():
+        ticks.extend(c.clock.sec + c.clock.nanosec * 1e-9 for c in rt.take_all(clock))
+        docs.extend(_json.loads(s.data) for s in rt.take_all(truth))
+        return len(ticks) > 50 and docs
+
+    wait_until(got, timeout=60, what="/clock and /sim/ground_truth")
+    assert all(b >= a for a, b in zip(ticks, ticks[1:])), "/clock went backwards"
+    assert ticks[-1] - ticks[0] > 0.3
+    items = docs[-1]["items"]
+    assert [i["food"] for i in items] == ["carrot", "cantaloupe", "strawberry", "banana", "broccoli", "grape"]
+    assert {i["environment"] for i in items} == {"isolated", "wall", "stack"}

@@ -36,6 +36,8 @@ def parse_args(argv):
     p.add_argument("--clock", action="store_true", help="publish /clock and stamp with sim time")
     p.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     p.add_argument("--outcome-seed", type=int, default=0, help="seed of the success draws and sensor noise")
+    p.add_argument("--transport", choices=("auto", "cyclonedds", "rclpy"), default="auto",
+                   help="rclpy where a ROS 2 installation provides it (auto), else Cyclone DDS")
     p.add_argument("--home-height", type=float, default=0.26, help="fork tip height above the plate at start (m)")
     a = p.parse_args(argv)
     for name in ("camera_rate", "wrench_rate", "joint_rate", "real_time_factor"):
@@ -89,7 +91,7 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from . import scene as scene_mod
     from .sim import ARM_JOINTS, BridgeError, Sim, load_success_table
-    from .transport import RateLimitedLog, Transport
+    from .transport import RateLimitedLog
 
     try:
         if args.scene:
@@ -110,7 +112,7 @@ def main(argv=None):
     sim.step(200)
     sim.tare()
     log = RateLimitedLog()
-    tx = Transport(int(domain), clock=args.clock)
+    tx = make_transport(args.transport, int(domain), args.clock)
     print(f"[INFO] [mujoco_bridge]: {len(scene.items)} items on the plate "
           f"({', '.join(f'{i.food}/{i.placement}' for i in scene.items)}); home pose error "
           f"{ep * 1000:.1f} mm; ROS domain {domain}", file=sys.stderr, flush=True)
@@ -186,6 +188,20 @@ def main(argv=None):
     print(f"[INFO] [mujoco_bridge]: stopped: {sim.time - sim0:.1f} s simulated in {wall:.1f} s, "
           f"{frames} camera frames, {len(sim.attempts)} skewering attempts", file=sys.stderr, flush=True)
     return 0
+
+
+def make_transport(choice, domain, clock):
+    from .transport import Transport
+
+    if choice in ("auto", "rclpy"):
+        try:
+            from .transport_rclpy import RclpyTransport
+
+            return RclpyTransport(domain, clock=clock)
+        except ImportError:
+            if choice == "rclpy":
+                raise
+    return Transport(domain, clock=clock)
 
 
 def ground_truth(sim) -> dict:

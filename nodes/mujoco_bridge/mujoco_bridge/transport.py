@@ -5,8 +5,8 @@ forque on ``/wireless_ft/ftSensor3`` (best effort) with its tare service
 ``/wireless_ft/set_bias`` (std_srvs/SetBool, rmw_cyclonedds request/reply layout); the
 ros2_control trajectory topic; ``/clock``; ground truth under ``/sim/``.
 
-Where ``rclpy`` exists a thin adapter could publish the same values; CI has no ROS 2, so
-this module is the transport used.
+Where ``rclpy`` can be imported, ``transport_rclpy.RclpyTransport`` offers the same
+methods over a ROS 2 installation; CI has no ROS 2, so this module is the one tested.
 """
 
 import json
