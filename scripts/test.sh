@@ -13,4 +13,4 @@ cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release --quiet 2>&1 | tee target/cargo-test.log
 echo "== pytest (in a loopback-only network namespace)"
-launch_scripts/netns_run.sh .venv/bin/python -m pytest tests -q -p no:cacheprovider "$@"
+MUJOCO_GL=osmesa launch_scripts/netns_run.sh .venv/bin/python -m pytest tests -q -p no:cacheprovider "$@"

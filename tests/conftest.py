@@ -22,6 +22,9 @@ from pathlib import Path
 
 import pytest
 
+# MuJoCo picks its GL backend when first imported: CPU rendering (OSMesa), no display.
+os.environ.setdefault("MUJOCO_GL", "osmesa")
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "nodes" / "mujoco_bridge"))
 
