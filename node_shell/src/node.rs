@@ -229,6 +229,22 @@ impl NodeShell {
         Self::with_config(config, &Env::from_process())
     }
 
+    /// [`Self::start`] for a node's `main`: on `--help` prints the parameters and exits 0;
+    /// on a configuration error prints it (prefixed with `program`) and exits with its code.
+    pub fn start_or_exit(program: &str, default_name: &str, decls: &[ParamDecl]) -> Self {
+        match Self::start(default_name, decls) {
+            Ok(s) => s,
+            Err(ShellError::Help(text)) => {
+                println!("{text}");
+                std::process::exit(0);
+            }
+            Err(e) => {
+                eprintln!("{program}: {e}");
+                std::process::exit(e.exit_code());
+            }
+        }
+    }
+
     /// Creates the node from an already parsed configuration.
     pub fn with_config(config: NodeConfig, env: &Env) -> Result<Self, ShellError> {
         let domain = env.domain()?;

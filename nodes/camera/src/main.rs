@@ -48,17 +48,7 @@ fn params() -> Vec<ParamDecl> {
 }
 
 fn main() {
-    let shell = match NodeShell::start("camera", &params()) {
-        Ok(s) => s,
-        Err(e) => {
-            if e.exit_code() == 0 {
-                println!("{e}");
-            } else {
-                eprintln!("feeding-camera: {e}");
-            }
-            std::process::exit(e.exit_code());
-        }
-    };
+    let shell = NodeShell::start_or_exit("feeding-camera", "camera", &params());
     if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);

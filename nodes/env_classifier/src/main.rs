@@ -21,17 +21,8 @@ const FRAMES: Token = Token(0);
 const DETECTIONS: Token = Token(1);
 
 fn main() {
-    let shell = match NodeShell::start("env_classifier", &params::decls()) {
-        Ok(s) => s,
-        Err(e) => {
-            if e.exit_code() == 0 {
-                println!("{e}");
-            } else {
-                eprintln!("feeding-env-classifier: {e}");
-            }
-            std::process::exit(e.exit_code());
-        }
-    };
+    let shell =
+        NodeShell::start_or_exit("feeding-env-classifier", "env_classifier", &params::decls());
     if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);
