@@ -343,3 +343,26 @@ def test_random_plates_are_reproducible_and_on_the_plate():
 def test_bad_scenes_name_the_problem(doc, words):
     with pytest.raises(scene_mod.SceneError, match=words):
         scene_mod.parse(doc, "test.yaml")
+
+
+def test_ground_truth_boxes_cover_the_items_pixels(table):
+    sc = scene_mod.load(REPO_ROOT / "config" / "scenes" / "demo_plate.yaml")
+    sim = Sim(sc, URDF, table)
+    q, _, _ = home_pose(sim, 0.26)
+    sim.set_arm(q)
+    sim.step(500)
+    seg_r = mujoco.Renderer(sim.model, sim.intr.height, sim.intr.width)
+    seg_r.enable_segmentation_rendering()
+    seg_r.update_scene(sim.data, camera=sim.cam_id)
+    seg = seg_r.render()[:, :, 0]
+    for i in range(len(sc.items)):
+        box = sim.item_box_px(i)
+        assert box is not None
+        x, y, w, h = box
+        mask = np.isin(seg, [g for g, it in sim.geom_item.items() if it == i])
+        ys, xs = np.nonzero(mask)
+        assert len(xs) > 30, f"item {i} not visible"
+        inside = ((xs >= x - 1) & (xs <= x + w + 1) & (ys >= y - 1) & (ys <= y + h + 1)).mean()
+        assert inside > 0.98, f"item {i}: only {inside:.0%} of its pixels inside its box"
+        # Not much larger than the item either.
+        assert w * h < 2.5 * (np.ptp(xs) + 1) * (np.ptp(ys) + 1), (box, np.ptp(xs), np.ptp(ys))

@@ -211,7 +211,8 @@ def ground_truth(sim) -> dict:
         yaw = math.degrees(math.atan2(r[1, 0], r[0, 0]))
         items.append({"id": f"item_{i}", "food": spec.food, "placement": spec.placement,
                       "position": [round(float(x), 5) for x in p], "yaw_deg": round(yaw, 2),
-                      "environment": sim.environment(i), "attached": i in sim.attached})
+                      "environment": sim.environment(i), "attached": i in sim.attached,
+                      "box_px": sim.item_box_px(i)})
     return {"time": round(sim.time, 4), "items": items, "attempts": len(sim.attempts)}
 
 

@@ -552,6 +552,31 @@ class Sim:
         """Optical frame pose in the world (z forward, x right, y down)."""
         return self.body_pose(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, CAMERA_BODY))
 
+    def item_box_px(self, item: int):
+        """The item's bounding box in the wrist camera image, [x, y, width, height] in
+        pixels (its oriented box's corners projected and clipped), or None when it is not
+        in view. Occlusion is not considered."""
+        cam_p, cam_r = self.camera_pose()
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        pts = []
+        for g, it in self.geom_item.items():
+            if it != item:
+                continue
+            # Each geom's own bounding box (MuJoCo's geom_aabb: centre and half sizes in the geom frame).
+            c, half = self.model.geom_aabb[g][:3], self.model.geom_aabb[g][3:]
+            r = self.data.geom_xmat[g].reshape(3, 3)
+            pts.append((c + signs * half) @ r.T + self.data.geom_xpos[g])
+        pc = (np.vstack(pts) - cam_p) @ cam_r
+        if np.any(pc[:, 2] <= 0.01):
+            return None
+        u = self.intr.fx * pc[:, 0] / pc[:, 2] + self.intr.cx
+        v = self.intr.fy * pc[:, 1] / pc[:, 2] + self.intr.cy
+        x0, x1 = max(0.0, u.min()), min(self.intr.width - 1.0, u.max())
+        y0, y1 = max(0.0, v.min()), min(self.intr.height - 1.0, v.max())
+        if x1 <= x0 or y1 <= y0:
+            return None
+        return [int(x0), int(y0), int(math.ceil(x1 - x0)), int(math.ceil(y1 - y0))]
+
     # --- kinematics helpers --------------------------------------------------------------
 
     def fork_frame_rotation(self, tine, row) -> np.ndarray:
