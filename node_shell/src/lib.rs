@@ -9,7 +9,8 @@
 //! - [`logging`]: log lines to stderr and `/rosout`, and a rate limiter for repeated errors;
 //! - [`shutdown`]: SIGINT/SIGTERM to a flag, so mains drop their participant and peers see
 //!   the node leave;
-//! - [`raw`]: topics as raw CDR bytes (recording and replay).
+//! - [`raw`]: topics as raw CDR bytes (recording and replay);
+//! - [`stamp_match`]: exact-stamp matching of item lists to the RGB-D frames they came from.
 
 pub mod args;
 pub mod logging;
@@ -18,6 +19,7 @@ pub mod params;
 pub mod qos;
 pub mod raw;
 pub mod shutdown;
+pub mod stamp_match;
 
 pub use args::RosArgs;
 pub use node::{NodeShell, ShellError};

@@ -9,7 +9,6 @@
 //! `config/env_classifier.yaml` holds the figures tuned on the simulator, with the reasons.
 
 pub mod frame;
-pub mod matcher;
 pub mod params;
 pub mod plane;
 pub mod smoothing;

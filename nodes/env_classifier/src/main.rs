@@ -7,11 +7,11 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use feeding_env_classifier::matcher::{Matched, StampMatcher};
 use feeding_env_classifier::{all_unknown, params, EnvClassifier};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::stamp_match::{Matched, StampMatcher};
 use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::Subscription;
 use ros2_client::Publisher;
