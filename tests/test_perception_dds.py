@@ -21,6 +21,8 @@ def test_simulated_plate_through_camera_and_env_classifier(participant, launch, 
     launch([bin_path("feeding-camera")], tag="camera")
     envc = launch([bin_path("feeding-env-classifier"), "--ros-args", "--params-file",
                    REPO_ROOT / "config" / "env_classifier.yaml"], tag="env_classifier")
+    viewer = launch([bin_path("feeding-debug-image"), "--ros-args", "-r",
+                     "/feeding/food_items/scored:=/feeding/food_items/classified"], tag="debug_image")
     launch([sys.executable, "-m", "mujoco_bridge", "--scene", str(REPO_ROOT / "config/scenes/demo_plate.yaml"),
             "--camera-rate", "5"], env=BRIDGE_ENV, tag="bridge")
     frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=5))
@@ -28,7 +30,8 @@ def test_simulated_plate_through_camera_and_env_classifier(participant, launch, 
     detected = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected", rt.qos(depth=10))
     classified = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/classified",
                            rt.qos(depth=10))
-    state = {"truth": None, "out": []}
+    debug = rt.reader(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", rt.qos(depth=2))
+    state = {"truth": None, "out": [], "debug": []}
 
     def step():
         for s in rt.take_all(truth):
@@ -46,8 +49,10 @@ def test_simulated_plate_through_camera_and_env_classifier(participant, launch, 
                                                                  do_rectify=False)))
             detected.write(rt.FoodItemArray(header=f.header, items=items, plate=rt.Plate()))
         state["out"].extend(rt.take_all(classified))
+        state["debug"].extend(rt.take_all(debug))
         assert envc.running(), envc.describe()
-        return len(state["out"]) >= 3
+        assert viewer.running(), viewer.describe()
+        return len(state["out"]) >= 3 and state["debug"]
 
     wait_until(step, timeout=90, what="three classified FoodItemArrays")
     last = state["out"][-1]
@@ -59,3 +64,20 @@ def test_simulated_plate_through_camera_and_env_classifier(participant, launch, 
     right = sum(got[k] == want[k] for k in want)
     print(f"environment right for {right}/{len(want)} items: {got} vs truth {want}")
     assert right >= len(want) - 1
+
+    # The debug image: the frame with boxes drawn in the environments' colours.
+    img = state["debug"][-1]
+    assert (img.width, img.height, img.encoding) == (640, 480, "rgb8")
+    import numpy as np
+
+    px = np.frombuffer(img.data, np.uint8).reshape(480, 640, 3)
+    it = next(i for i in state["truth"]["items"] if i["environment"] == "stack")
+    x, y, w, h = it["box_px"]
+    edge = px[y + h // 2, max(x - 1, 0):x + 3]
+    assert (edge == [220, 0, 220]).all(axis=1).any(), f"no STACK-coloured box edge at {it['box_px']}: {edge}"
+    out = REPO_ROOT / "out"
+    out.mkdir(exist_ok=True)
+    sys.path.insert(0, str(REPO_ROOT / "scripts"))
+    from print_rgbd import write_png
+
+    write_png(out / "debug_image.png", px)

@@ -183,3 +183,86 @@ mod tests {
         ));
     }
 }
+
+/// What [`MatchedInputs::wait`] hands back besides matches: inputs it had to drop.
+#[derive(Debug)]
+pub enum Dropped {
+    /// An item list that found no frame.
+    Unmatched(Unmatched),
+    /// A message that did not decode (topic, error).
+    Undecodable(&'static str, String),
+}
+
+/// The two subscriptions of a stage that needs pixels (`/feeding/rgbd` and an item list
+/// topic), polled together and matched by exact stamp: the loop every such node runs.
+pub struct MatchedInputs {
+    frames: ros2_client::dds::Subscription<RgbdFrame>,
+    items: ros2_client::dds::Subscription<FoodItemArray>,
+    poll: rustdds::mio1::Poll,
+    events: rustdds::mio1::Events,
+    matcher: StampMatcher,
+}
+
+impl MatchedInputs {
+    /// Subscribes to `frames_topic` and `items_topic` (names resolved by the shell).
+    pub fn new(
+        shell: &mut crate::NodeShell,
+        frames_topic: &str,
+        items_topic: &str,
+        qos: &crate::qos::QosProfile,
+        frames_kept: usize,
+        pending: usize,
+    ) -> Result<Self, crate::ShellError> {
+        use rustdds::mio1::{Events, Interest, Poll, Token};
+        let io = |e: std::io::Error| crate::ShellError::Dds(format!("poll: {e}"));
+        let mut frames = shell.subscription::<RgbdFrame>(frames_topic, qos)?;
+        let mut items = shell.subscription::<FoodItemArray>(items_topic, qos)?;
+        let poll = Poll::new().map_err(io)?;
+        poll.registry()
+            .register(&mut frames, Token(0), Interest::READABLE)
+            .map_err(io)?;
+        poll.registry()
+            .register(&mut items, Token(1), Interest::READABLE)
+            .map_err(io)?;
+        Ok(Self {
+            frames,
+            items,
+            poll,
+            events: Events::with_capacity(16),
+            matcher: StampMatcher::new(frames_kept, pending),
+        })
+    }
+
+    /// Waits up to `timeout` for input; returns the matched (frame, items) pairs and what
+    /// was dropped, frames first so items of a frame that came in the same wake-up match.
+    pub fn wait(
+        &mut self,
+        timeout: std::time::Duration,
+    ) -> std::io::Result<(Vec<Matched>, Vec<Dropped>)> {
+        crate::shutdown::poll_events(&mut self.poll, &mut self.events, timeout)?;
+        let (mut matched, mut dropped) = (Vec::new(), Vec::new());
+        for _ in 0..1000 {
+            match self.frames.take() {
+                Ok(Some((f, _))) => {
+                    let (m, d) = self.matcher.push_frame(f);
+                    matched.extend(m);
+                    dropped.extend(d.into_iter().map(Dropped::Unmatched));
+                }
+                Ok(None) => break,
+                Err(e) => dropped.push(Dropped::Undecodable("RgbdFrame", format!("{e:?}"))),
+            }
+        }
+        for _ in 0..1000 {
+            match self.items.take() {
+                Ok(Some((d, _))) => match self.matcher.push_detections(d) {
+                    Ok(Some(m)) => matched.push(m),
+                    Ok(None) => {}
+                    Err(u) => dropped.push(Dropped::Unmatched(u)),
+                },
+                Ok(None) => break,
+                Err(e) => dropped.push(Dropped::Undecodable("FoodItemArray", format!("{e:?}"))),
+            }
+        }
+        Ok((matched, dropped))
+    }
+}

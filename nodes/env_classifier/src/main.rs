@@ -8,17 +8,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use feeding_env_classifier::{all_unknown, params, EnvClassifier};
-use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_msgs::feeding::FoodItemArray;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
-use feeding_node_shell::stamp_match::{Matched, StampMatcher};
+use feeding_node_shell::stamp_match::{Dropped, Matched, MatchedInputs};
 use feeding_node_shell::{qos, NodeShell};
-use ros2_client::dds::Subscription;
 use ros2_client::Publisher;
-use rustdds::mio1::{Events, Interest, Poll, Token};
-
-const FRAMES: Token = Token(0);
-const DETECTIONS: Token = Token(1);
 
 fn main() {
     let shell =
@@ -106,20 +101,16 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
 
-    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &input_qos)?;
-    let mut dets: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/detected", &input_qos)?;
+    let mut inputs = MatchedInputs::new(
+        &mut shell,
+        "/feeding/rgbd",
+        "/feeding/food_items/detected",
+        &input_qos,
+        frames_kept,
+        pending,
+    )?;
     let out =
         shell.publisher::<FoodItemArray>("/feeding/food_items/classified", &qos::default_qos())?;
-
-    let mut poll = Poll::new()?;
-    poll.registry()
-        .register(&mut frames, FRAMES, Interest::READABLE)?;
-    poll.registry()
-        .register(&mut dets, DETECTIONS, Interest::READABLE)?;
-    let mut events = Events::with_capacity(16);
-
-    let mut matcher = StampMatcher::new(frames_kept, pending);
     let mut node = Node {
         classifier: EnvClassifier::new(cfg)?,
         out,
@@ -128,47 +119,20 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     };
     let mut last_report = Instant::now();
     while !shutdown.requested() {
-        feeding_node_shell::shutdown::poll_events(
-            &mut poll,
-            &mut events,
-            Duration::from_millis(100),
-        )?;
-        // Frames first, so detections of a frame that arrived in the same wake-up match.
-        for _ in 0..1000 {
-            match frames.take() {
-                Ok(Some((f, _))) => {
-                    let (matched, dropped) = matcher.push_frame(f);
-                    for u in dropped {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
-                    for m in matched {
-                        node.handle(m);
-                    }
+        let (matched, dropped) = inputs.wait(Duration::from_millis(100))?;
+        for d in dropped {
+            match d {
+                Dropped::Unmatched(u) => {
+                    node.stats.unmatched += 1;
+                    node.log_limited("unmatched", format_args!("dropped {u}"));
                 }
-                Ok(None) => break,
-                Err(e) => node.log_limited(
-                    "decode_frame",
-                    format_args!("RgbdFrame does not decode, dropped: {e:?}"),
-                ),
+                Dropped::Undecodable(what, e) => {
+                    node.log_limited(what, format_args!("{what} does not decode, dropped: {e}"))
+                }
             }
         }
-        for _ in 0..1000 {
-            match dets.take() {
-                Ok(Some((d, _))) => match matcher.push_detections(d) {
-                    Ok(Some(m)) => node.handle(m),
-                    Ok(None) => {}
-                    Err(u) => {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
-                },
-                Ok(None) => break,
-                Err(e) => node.log_limited(
-                    "decode_dets",
-                    format_args!("FoodItemArray does not decode, dropped: {e:?}"),
-                ),
-            }
+        for m in matched {
+            node.handle(m);
         }
         if last_report.elapsed() >= Duration::from_secs(10) {
             let s = &node.stats;

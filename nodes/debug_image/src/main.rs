@@ -1,0 +1,89 @@
+//! `feeding-debug-image`: subscribes `/feeding/rgbd` and an item list (default
+//! `/feeding/food_items/scored`; remap to `/feeding/food_items/classified` to see the
+//! environment stage alone), matches them by stamp, publishes the annotated colour image
+//! on `/feeding/debug_image` (sensor_msgs/Image rgb8).
+
+use std::time::{Duration, Instant};
+
+use feeding_debug_image::annotate;
+use feeding_msgs::sensor_msgs::Image;
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::stamp_match::{Dropped, MatchedInputs};
+use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
+
+fn params() -> Vec<ParamDecl> {
+    vec![
+        ParamDecl::new(
+            "frame_queue",
+            ParamValue::Integer(10),
+            "RGB-D frames kept for matching",
+        )
+        .range(1.0, 100.0),
+        ParamDecl::new(
+            "pending_items",
+            ParamValue::Integer(10),
+            "item lists kept waiting for their frame",
+        )
+        .range(1.0, 100.0),
+    ]
+}
+
+fn main() {
+    let shell = NodeShell::start_or_exit("feeding-debug-image", "debug_image", &params());
+    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let p = &shell.config.params;
+    let (frames_kept, pending) = (
+        p.i64("frame_queue")? as usize,
+        p.i64("pending_items")? as usize,
+    );
+    let mut inputs = MatchedInputs::new(
+        &mut shell,
+        "/feeding/rgbd",
+        "/feeding/food_items/scored",
+        &qos::default_qos(),
+        frames_kept,
+        pending,
+    )?;
+    let out = shell.publisher::<Image>("/feeding/debug_image", &qos::reliable(2))?;
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    let (mut published, mut dropped_n) = (0u64, 0u64);
+    let mut last_report = Instant::now();
+    while !shutdown.requested() {
+        let (matched, dropped) = inputs.wait(Duration::from_millis(100))?;
+        for d in dropped {
+            dropped_n += 1;
+            let (key, text) = match d {
+                Dropped::Unmatched(u) => ("unmatched", u.to_string()),
+                Dropped::Undecodable(what, e) => (what, format!("{what} does not decode: {e}")),
+            };
+            if let Some(held) = limiter.allow(key, Instant::now()) {
+                log::error!(target: "feeding", "dropped {text} ({held} more since the last report)");
+            }
+        }
+        for (frame, items) in matched {
+            match annotate(&frame, &items)
+                .map_err(|e| e.to_string())
+                .and_then(|img| out.publish(img).map_err(|e| format!("{e:?}")))
+            {
+                Ok(()) => published += 1,
+                Err(e) => {
+                    if let Some(held) = limiter.allow("annotate", Instant::now()) {
+                        log::error!(target: "feeding", "no debug image: {e} ({held} more since the last report)");
+                    }
+                }
+            }
+        }
+        if last_report.elapsed() >= Duration::from_secs(10) {
+            log::info!(target: "feeding", "debug images published {published}, inputs dropped {dropped_n}");
+            last_report = Instant::now();
+        }
+    }
+    Ok(())
+}
