@@ -1,0 +1,128 @@
+//! `feeding-detection`: the ROS shell around [`feeding_detection::Detector`]. Subscribes
+//! `/feeding/rgbd` (RgbdFrame), always works on the newest frame (older ones waiting are
+//! dropped and counted), publishes `FoodItemArray` on `/feeding/food_items/detected`.
+//! Parameters: `config/detection.yaml`; topics are renamed with `-r FROM:=TO`.
+
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use feeding_detection::{params, Detector};
+use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell};
+use ros2_client::dds::Subscription;
+use ros2_client::Publisher;
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+const FRAMES: Token = Token(0);
+
+fn main() {
+    let shell = match NodeShell::start("detection", &params::decls()) {
+        Ok(s) => s,
+        Err(e) => {
+            if e.exit_code() == 0 {
+                println!("{e}");
+            } else {
+                eprintln!("feeding-detection: {e}");
+            }
+            std::process::exit(e.exit_code());
+        }
+    };
+    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+#[derive(Default)]
+struct Stats {
+    detected: u64,
+    stale_dropped: u64,
+    bad_frames: u64,
+    publish_failed: u64,
+}
+
+fn log_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
+    if let Some(held) = limiter.allow(key, Instant::now()) {
+        let more = if held > 0 {
+            format!(" ({held} more like it since the last report)")
+        } else {
+            String::new()
+        };
+        log::warn!(target: "feeding", "{msg}{more}");
+    }
+}
+
+fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let p = &shell.config.params;
+    let cfg = params::config(p)?;
+    let qos_name = p.string("input_qos")?;
+    let input_qos = qos::by_name(&qos_name)
+        .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
+    let mut detector = Detector::new(&cfg).context("cannot start the detector")?;
+    log::info!(target: "feeding", "model {} (card {:?}), ONNX Runtime {}",
+        cfg.model_path.display(), detector.card().name, detector.runtime_path.display());
+
+    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &input_qos)?;
+    let out: Publisher<FoodItemArray> =
+        shell.publisher("/feeding/food_items/detected", &qos::default_qos())?;
+    let mut poll = Poll::new()?;
+    poll.registry()
+        .register(&mut frames, FRAMES, Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    let mut stats = Stats::default();
+    let mut last_report = Instant::now();
+    while !shutdown.requested() {
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(100),
+        )?;
+        // Take everything waiting, keep only the newest.
+        let mut newest: Option<RgbdFrame> = None;
+        for _ in 0..10_000 {
+            match frames.take() {
+                Ok(Some((f, _))) => {
+                    if newest.replace(f).is_some() {
+                        stats.stale_dropped += 1;
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => log_limited(
+                    &mut limiter,
+                    "decode",
+                    format_args!("RgbdFrame does not decode, dropped: {e:?}"),
+                ),
+            }
+        }
+        if let Some(frame) = newest {
+            match detector.process(&frame) {
+                Ok(items) => match out.publish(items) {
+                    Ok(()) => stats.detected += 1,
+                    Err(e) => {
+                        stats.publish_failed += 1;
+                        log_limited(
+                            &mut limiter,
+                            "publish",
+                            format_args!("cannot publish: {e:?}"),
+                        );
+                    }
+                },
+                Err(e) => {
+                    stats.bad_frames += 1;
+                    log_limited(&mut limiter, "frame", format_args!("frame skipped: {e}"));
+                }
+            }
+        }
+        if last_report.elapsed() >= Duration::from_secs(10) {
+            log::info!(target: "feeding", "detected {} frames, stale frames dropped {}, bad frames {}, publish failures {}",
+                stats.detected, stats.stale_dropped, stats.bad_frames, stats.publish_failed);
+            last_report = Instant::now();
+        }
+    }
+    log::info!(target: "feeding", "shutting down: detected {} frames, stale frames dropped {}",
+        stats.detected, stats.stale_dropped);
+    Ok(())
+}
