@@ -62,15 +62,33 @@ pub struct Crop {
 
 impl Crop {
     /// The crop of `bbox` in an image of `image_w` x `image_h`.
-    pub fn new(bbox: &RegionOfInterest, image_w: u32, image_h: u32, spec: CropSpec) -> Result<Self, CropError> {
+    pub fn new(
+        bbox: &RegionOfInterest,
+        image_w: u32,
+        image_h: u32,
+        spec: CropSpec,
+    ) -> Result<Self, CropError> {
         if spec.input_size == 0 || !spec.margin.is_finite() || spec.margin < 0.0 {
-            return Err(CropError::Settings(format!("input_size {} margin {}", spec.input_size, spec.margin)));
+            return Err(CropError::Settings(format!(
+                "input_size {} margin {}",
+                spec.input_size, spec.margin
+            )));
         }
         if bbox.width == 0 || bbox.height == 0 {
-            return Err(CropError::EmptyBox { x: bbox.x_offset, y: bbox.y_offset, width: bbox.width, height: bbox.height });
+            return Err(CropError::EmptyBox {
+                x: bbox.x_offset,
+                y: bbox.y_offset,
+                width: bbox.width,
+                height: bbox.height,
+            });
         }
         if bbox.x_offset >= image_w || bbox.y_offset >= image_h {
-            return Err(CropError::OutsideImage { x: bbox.x_offset, y: bbox.y_offset, image_w, image_h });
+            return Err(CropError::OutsideImage {
+                x: bbox.x_offset,
+                y: bbox.y_offset,
+                image_w,
+                image_h,
+            });
         }
         // Clip the box to the image first: a detector may report boxes past the edge.
         let x1 = (bbox.x_offset as f64 + bbox.width as f64).min(image_w as f64);
@@ -79,7 +97,13 @@ impl Crop {
         let (w, h) = (x1 - bx, y1 - by);
         let side = w.max(h) * (1.0 + 2.0 * spec.margin);
         let (cx, cy) = (bx + w / 2.0, by + h / 2.0);
-        Ok(Self { x0: cx - side / 2.0, y0: cy - side / 2.0, side, scale: spec.input_size as f64 / side, input_size: spec.input_size })
+        Ok(Self {
+            x0: cx - side / 2.0,
+            y0: cy - side / 2.0,
+            side,
+            scale: spec.input_size as f64 / side,
+            input_size: spec.input_size,
+        })
     }
 
     /// Image pixel -> model-input pixel (continuous coordinates, pixel centres at .5).
@@ -116,8 +140,14 @@ impl Crop {
                     out[o..o + 3].copy_from_slice(&pad);
                     continue;
                 }
-                let (u0, v0) = (u.floor().clamp(0.0, (w - 1) as f64), v.floor().clamp(0.0, (h - 1) as f64));
-                let (u1, v1) = ((u0 + 1.0).min((w - 1) as f64), (v0 + 1.0).min((h - 1) as f64));
+                let (u0, v0) = (
+                    u.floor().clamp(0.0, (w - 1) as f64),
+                    v.floor().clamp(0.0, (h - 1) as f64),
+                );
+                let (u1, v1) = (
+                    (u0 + 1.0).min((w - 1) as f64),
+                    (v0 + 1.0).min((h - 1) as f64),
+                );
                 let (fu, fv) = ((u - u0).clamp(0.0, 1.0), (v - v0).clamp(0.0, 1.0));
                 for c in 0..3 {
                     let at = |uu: f64, vv: f64| rgb[(vv as usize * w + uu as usize) * 3 + c] as f64;
@@ -136,16 +166,34 @@ mod tests {
     use super::*;
 
     fn roi(x: u32, y: u32, w: u32, h: u32) -> RegionOfInterest {
-        RegionOfInterest { x_offset: x, y_offset: y, width: w, height: h, do_rectify: false }
+        RegionOfInterest {
+            x_offset: x,
+            y_offset: y,
+            width: w,
+            height: h,
+            do_rectify: false,
+        }
     }
 
-    const SPEC: CropSpec = CropSpec { input_size: 144, margin: 0.1 };
+    const SPEC: CropSpec = CropSpec {
+        input_size: 144,
+        margin: 0.1,
+    };
 
     #[test]
     fn points_round_trip_within_a_pixel_for_wide_tall_and_edge_boxes() {
-        for b in [roi(100, 200, 120, 30), roi(300, 50, 25, 140), roi(0, 0, 60, 40), roi(600, 440, 40, 40), roi(620, 100, 60, 20)] {
+        for b in [
+            roi(100, 200, 120, 30),
+            roi(300, 50, 25, 140),
+            roi(0, 0, 60, 40),
+            roi(600, 440, 40, 40),
+            roi(620, 100, 60, 20),
+        ] {
             let c = Crop::new(&b, 640, 480, SPEC).unwrap();
-            for (u, v) in [(b.x_offset as f64, b.y_offset as f64), (b.x_offset as f64 + 5.5, b.y_offset as f64 + 3.25)] {
+            for (u, v) in [
+                (b.x_offset as f64, b.y_offset as f64),
+                (b.x_offset as f64 + 5.5, b.y_offset as f64 + 3.25),
+            ] {
                 let (x, y) = c.to_input(u, v);
                 let (u2, v2) = c.to_image(x, y);
                 assert!((u - u2).abs() < 1e-9 && (v - v2).abs() < 1e-9);
@@ -154,7 +202,10 @@ mod tests {
             let cx = b.x_offset as f64 + (b.width.min(640 - b.x_offset)) as f64 / 2.0;
             let cy = b.y_offset as f64 + (b.height.min(480 - b.y_offset)) as f64 / 2.0;
             let (x, y) = c.to_input(cx, cy);
-            assert!((x - 72.0).abs() < 1.0 && (y - 72.0).abs() < 1.0, "{b:?}: centre at ({x}, {y})");
+            assert!(
+                (x - 72.0).abs() < 1.0 && (y - 72.0).abs() < 1.0,
+                "{b:?}: centre at ({x}, {y})"
+            );
             let (nx, ny) = c.normalised_to_image(0.5, 0.5);
             assert!((nx - cx).abs() < 1.0 && (ny - cy).abs() < 1.0);
         }
@@ -164,28 +215,79 @@ mod tests {
     fn sampled_pixels_come_from_the_right_place() {
         // An image whose pixel value encodes its column and row.
         let (w, h) = (200u32, 100u32);
-        let rgb: Vec<u8> = (0..h).flat_map(|v| (0..w).flat_map(move |u| [u as u8, v as u8, 7])).collect();
-        let c = Crop::new(&roi(50, 20, 40, 40), w, h, CropSpec { input_size: 40, margin: 0.0 }).unwrap();
+        let rgb: Vec<u8> = (0..h)
+            .flat_map(|v| (0..w).flat_map(move |u| [u as u8, v as u8, 7]))
+            .collect();
+        let c = Crop::new(
+            &roi(50, 20, 40, 40),
+            w,
+            h,
+            CropSpec {
+                input_size: 40,
+                margin: 0.0,
+            },
+        )
+        .unwrap();
         let out = c.sample_rgb(&rgb, w, h, [0, 0, 0]);
         // Input pixel (10, 5) is image pixel (60, 25).
         let o = (5 * 40 + 10) * 3;
         assert_eq!(&out[o..o + 3], &[60, 25, 7]);
         // Past the image edge: padding.
-        let c = Crop::new(&roi(0, 0, 20, 20), w, h, CropSpec { input_size: 40, margin: 0.5 }).unwrap();
+        let c = Crop::new(
+            &roi(0, 0, 20, 20),
+            w,
+            h,
+            CropSpec {
+                input_size: 40,
+                margin: 0.5,
+            },
+        )
+        .unwrap();
         let out = c.sample_rgb(&rgb, w, h, [1, 2, 3]);
         assert_eq!(&out[0..3], &[1, 2, 3]);
     }
 
     #[test]
     fn bad_boxes_are_errors() {
-        assert!(matches!(Crop::new(&roi(10, 10, 0, 5), 640, 480, SPEC), Err(CropError::EmptyBox { .. })));
-        assert!(matches!(Crop::new(&roi(700, 10, 5, 5), 640, 480, SPEC), Err(CropError::OutsideImage { .. })));
-        assert!(matches!(Crop::new(&roi(1, 1, 5, 5), 640, 480, CropSpec { input_size: 0, margin: 0.1 }), Err(CropError::Settings(_))));
-        assert!(matches!(Crop::new(&roi(1, 1, 5, 5), 640, 480, CropSpec { input_size: 9, margin: f64::NAN }), Err(CropError::Settings(_))));
+        assert!(matches!(
+            Crop::new(&roi(10, 10, 0, 5), 640, 480, SPEC),
+            Err(CropError::EmptyBox { .. })
+        ));
+        assert!(matches!(
+            Crop::new(&roi(700, 10, 5, 5), 640, 480, SPEC),
+            Err(CropError::OutsideImage { .. })
+        ));
+        assert!(matches!(
+            Crop::new(
+                &roi(1, 1, 5, 5),
+                640,
+                480,
+                CropSpec {
+                    input_size: 0,
+                    margin: 0.1
+                }
+            ),
+            Err(CropError::Settings(_))
+        ));
+        assert!(matches!(
+            Crop::new(
+                &roi(1, 1, 5, 5),
+                640,
+                480,
+                CropSpec {
+                    input_size: 9,
+                    margin: f64::NAN
+                }
+            ),
+            Err(CropError::Settings(_))
+        ));
         // Huge boxes do not overflow.
         assert!(Crop::new(&roi(0, 0, u32::MAX, u32::MAX), 640, 480, SPEC).is_ok());
         // Too short an image buffer gives zeros, not a panic.
         let c = Crop::new(&roi(0, 0, 10, 10), 640, 480, SPEC).unwrap();
-        assert!(c.sample_rgb(&[0u8; 10], 640, 480, [0, 0, 0]).iter().all(|b| *b == 0));
+        assert!(c
+            .sample_rgb(&[0u8; 10], 640, 480, [0, 0, 0])
+            .iter()
+            .all(|b| *b == 0));
     }
 }

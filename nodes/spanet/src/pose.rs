@@ -20,8 +20,19 @@ pub struct Intrinsics {
 impl Intrinsics {
     /// From a row-major 3x3 K; `None` when the focal lengths are not positive and finite.
     pub fn from_k(k: &[f64; 9]) -> Option<Self> {
-        let i = Self { fx: k[0], fy: k[4], cx: k[2], cy: k[5] };
-        (i.fx.is_finite() && i.fy.is_finite() && i.fx > 0.0 && i.fy > 0.0 && i.cx.is_finite() && i.cy.is_finite()).then_some(i)
+        let i = Self {
+            fx: k[0],
+            fy: k[4],
+            cx: k[2],
+            cy: k[5],
+        };
+        (i.fx.is_finite()
+            && i.fy.is_finite()
+            && i.fx > 0.0
+            && i.fy > 0.0
+            && i.cx.is_finite()
+            && i.cy.is_finite())
+        .then_some(i)
     }
 
     /// Pixel (u, v) at depth z (m) -> point in the optical frame.
@@ -51,14 +62,21 @@ pub fn orientation(axis: Vector3<f64>, normal: Vector3<f64>) -> Option<UnitQuate
     let x = (axis - n * axis.dot(&n)).try_normalize(1e-9)?;
     let y = n.cross(&x);
     let m = Matrix3::from_columns(&[x, y, n]);
-    Some(UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)))
+    Some(UnitQuaternion::from_rotation_matrix(
+        &Rotation3::from_matrix_unchecked(m),
+    ))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const K: Intrinsics = Intrinsics { fx: 615.0, fy: 615.0, cx: 319.5, cy: 239.5 };
+    const K: Intrinsics = Intrinsics {
+        fx: 615.0,
+        fy: 615.0,
+        cx: 319.5,
+        cy: 239.5,
+    };
 
     #[test]
     fn deproject_inverts_projection() {
