@@ -176,8 +176,11 @@ def main(argv=None):
             rgb, mm = sim.render()
             tx.publish_camera(now_ns(), rgb, mm, sim.intr)
             frames += 1
-            # Never queue frames: the next one is due a period after this one, not before.
-            due["cam"] = max(due["cam"] + periods["cam"], sim.time)
+            # Never queue frames: when rendering fell behind, the next one is due a full
+            # period after this one (frames are dropped, never sent in a burst).
+            due["cam"] += periods["cam"]
+            if due["cam"] <= sim.time:
+                due["cam"] = sim.time + periods["cam"]
         while sent_attempts < len(sim.attempts):
             tx.publish_attempt(dataclasses.asdict(sim.attempts[sent_attempts]))
             sent_attempts += 1
