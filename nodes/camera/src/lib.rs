@@ -147,8 +147,9 @@ fn check_layout(img: &Image, which: &'static str, bytes_per_pixel: u32) -> Resul
     Ok(())
 }
 
-/// Colour to rgb8 with a tight step (width * 3).
-pub fn normalize_color(img: &Image) -> Result<Image, FrameError> {
+/// Colour to rgb8 with a tight step (width * 3). A tight rgb8 image is passed through
+/// without copying its pixels.
+pub fn normalize_color(img: Image) -> Result<Image, FrameError> {
     let (bpp, order): (u32, [usize; 3]) = match img.encoding.as_str() {
         "rgb8" => (3, [0, 1, 2]),
         "bgr8" => (3, [2, 1, 0]),
@@ -161,11 +162,15 @@ pub fn normalize_color(img: &Image) -> Result<Image, FrameError> {
             })
         }
     };
-    check_layout(img, "colour", bpp)?;
+    check_layout(&img, "colour", bpp)?;
     let (w, h, step) = (img.width as usize, img.height as usize, img.step as usize);
-    let data = if img.encoding == "rgb8" && step == w * 3 {
-        img.data.clone()
-    } else {
+    if img.encoding == "rgb8" && step == w * 3 {
+        return Ok(Image {
+            is_bigendian: 0,
+            ..img
+        });
+    }
+    let data = {
         let mut out = Vec::with_capacity(w * h * 3);
         for row in img.data.chunks_exact(step).take(h) {
             for px in row[..w * bpp as usize].chunks_exact(bpp as usize) {
@@ -175,7 +180,7 @@ pub fn normalize_color(img: &Image) -> Result<Image, FrameError> {
         out
     };
     Ok(Image {
-        header: img.header.clone(),
+        header: img.header,
         height: img.height,
         width: img.width,
         encoding: "rgb8".into(),
@@ -187,12 +192,23 @@ pub fn normalize_color(img: &Image) -> Result<Image, FrameError> {
 
 /// Depth to 16UC1 millimetres, little-endian, tight step (width * 2). 32FC1 metres are
 /// rounded to mm; NaN, infinite, non-positive or beyond 65.535 m become 0 (no reading).
-pub fn normalize_depth(img: &Image) -> Result<Image, FrameError> {
+/// A tight little-endian 16UC1 image is passed through without copying its pixels.
+pub fn normalize_depth(img: Image) -> Result<Image, FrameError> {
     let (w, h) = (img.width as usize, img.height as usize);
-    let mut out = Vec::with_capacity(w * h * 2);
+    let is_u16 = matches!(img.encoding.as_str(), "16UC1" | "mono16");
+    if is_u16 && img.is_bigendian == 0 && img.step as usize == w * 2 {
+        check_layout(&img, "depth", 2)?;
+        return Ok(Image {
+            encoding: "16UC1".into(),
+            ..img
+        });
+    }
+    // Allocated only after the layout check: a hostile width x height never sizes it.
+    let mut out = Vec::new();
     match img.encoding.as_str() {
         "16UC1" | "mono16" => {
-            check_layout(img, "depth", 2)?;
+            check_layout(&img, "depth", 2)?;
+            out.reserve_exact(w * h * 2);
             for row in img.data.chunks_exact(img.step as usize).take(h) {
                 for px in row[..w * 2].chunks_exact(2) {
                     let v = if img.is_bigendian != 0 {
@@ -205,7 +221,8 @@ pub fn normalize_depth(img: &Image) -> Result<Image, FrameError> {
             }
         }
         "32FC1" => {
-            check_layout(img, "depth", 4)?;
+            check_layout(&img, "depth", 4)?;
+            out.reserve_exact(w * h * 2);
             for row in img.data.chunks_exact(img.step as usize).take(h) {
                 for px in row[..w * 4].chunks_exact(4) {
                     let b = [px[0], px[1], px[2], px[3]];
@@ -232,7 +249,7 @@ pub fn normalize_depth(img: &Image) -> Result<Image, FrameError> {
         }
     }
     Ok(Image {
-        header: img.header.clone(),
+        header: img.header,
         height: img.height,
         width: img.width,
         encoding: "16UC1".into(),
@@ -336,7 +353,7 @@ impl FramePairer {
     }
 
     /// A colour image arrived.
-    pub fn push_color(&mut self, img: &Image) -> Vec<Event> {
+    pub fn push_color(&mut self, img: Image) -> Vec<Event> {
         match normalize_color(img) {
             Ok(c) => self.push(c, true),
             Err(e) => vec![Event::Dropped(e)],
@@ -344,7 +361,7 @@ impl FramePairer {
     }
 
     /// A depth image arrived.
-    pub fn push_depth(&mut self, img: &Image) -> Vec<Event> {
+    pub fn push_depth(&mut self, img: Image) -> Vec<Event> {
         match normalize_depth(img) {
             Ok(d) => self.push(d, false),
             Err(e) => vec![Event::Dropped(e)],
@@ -525,15 +542,15 @@ mod tests {
     fn pairs_by_exact_stamp_in_either_order() {
         let mut p = FramePairer::new(PairerConfig::default());
         p.push_info(info(4, 2));
-        assert!(p.push_color(&color(100, 4, 2)).is_empty());
-        let ev = p.push_depth(&depth(100, 4, 2));
+        assert!(p.push_color(color(100, 4, 2)).is_empty());
+        let ev = p.push_depth(depth(100, 4, 2));
         let f = frames(&ev);
         assert_eq!(f.len(), 1);
         assert_eq!(f[0].header.stamp, Time::from_nanos(100));
         assert_eq!(f[0].color.data, color(100, 4, 2).data);
         assert_eq!(f[0].depth.data, depth(100, 4, 2).data);
-        assert!(p.push_depth(&depth(200, 4, 2)).is_empty());
-        assert_eq!(frames(&p.push_color(&color(200, 4, 2))).len(), 1);
+        assert!(p.push_depth(depth(200, 4, 2)).is_empty());
+        assert_eq!(frames(&p.push_color(color(200, 4, 2))).len(), 1);
     }
 
     #[test]
@@ -544,12 +561,12 @@ mod tests {
             min_interval_ns: 0,
         });
         p.push_info(info(4, 2));
-        p.push_color(&color(0, 4, 2));
-        assert_eq!(frames(&p.push_depth(&depth(3_000_000, 4, 2))).len(), 1);
+        p.push_color(color(0, 4, 2));
+        assert_eq!(frames(&p.push_depth(depth(3_000_000, 4, 2))).len(), 1);
         // Depth stream stalls: colour images age out with a reason.
-        p.push_color(&color(100_000_000, 4, 2));
-        p.push_color(&color(200_000_000, 4, 2));
-        let ev = p.push_color(&color(300_000_000, 4, 2));
+        p.push_color(color(100_000_000, 4, 2));
+        p.push_color(color(200_000_000, 4, 2));
+        let ev = p.push_color(color(300_000_000, 4, 2));
         assert!(matches!(
             ev[0],
             Event::Dropped(FrameError::Unmatched {
@@ -564,7 +581,7 @@ mod tests {
         let mut bgr = color(0, 2, 1);
         bgr.encoding = "bgr8".into();
         bgr.data = vec![1, 2, 3, 4, 5, 6];
-        assert_eq!(normalize_color(&bgr).unwrap().data, vec![3, 2, 1, 6, 5, 4]);
+        assert_eq!(normalize_color(bgr).unwrap().data, vec![3, 2, 1, 6, 5, 4]);
         let mut f = depth(0, 4, 1);
         f.encoding = "32FC1".into();
         f.step = 16;
@@ -572,7 +589,7 @@ mod tests {
             .iter()
             .flat_map(|v| v.to_le_bytes())
             .collect();
-        let d = normalize_depth(&f).unwrap();
+        let d = normalize_depth(f).unwrap();
         let mm: Vec<u16> = d
             .data
             .chunks_exact(2)
@@ -584,7 +601,7 @@ mod tests {
         padded.step = 8;
         padded.data = vec![1, 1, 1, 2, 2, 2, 0, 0, 3, 3, 3, 4, 4, 4, 0, 0];
         assert_eq!(
-            normalize_color(&padded).unwrap().data,
+            normalize_color(padded).unwrap().data,
             vec![1, 1, 1, 2, 2, 2, 3, 3, 3, 4, 4, 4]
         );
     }
@@ -594,7 +611,7 @@ mod tests {
         let mut short = color(0, 4, 2);
         short.data.truncate(10);
         assert!(matches!(
-            normalize_color(&short),
+            normalize_color(short),
             Err(FrameError::DataLength {
                 len: 10,
                 expected: 24,
@@ -604,13 +621,13 @@ mod tests {
         let mut enc = color(0, 4, 2);
         enc.encoding = "yuv422".into();
         assert!(matches!(
-            normalize_color(&enc),
+            normalize_color(enc),
             Err(FrameError::Encoding { .. })
         ));
         let mut step = color(0, 4, 2);
         step.step = 2;
         assert!(matches!(
-            normalize_color(&step),
+            normalize_color(step),
             Err(FrameError::Step { .. })
         ));
         let huge = Image {
@@ -620,12 +637,12 @@ mod tests {
             encoding: "rgb8".into(),
             ..Image::default()
         };
-        assert!(normalize_color(&huge).is_err());
+        assert!(normalize_color(huge).is_err());
 
         let mut p = FramePairer::new(PairerConfig::default());
-        p.push_color(&color(0, 4, 2));
+        p.push_color(color(0, 4, 2));
         assert_eq!(
-            p.push_depth(&depth(0, 4, 2)),
+            p.push_depth(depth(0, 4, 2)),
             vec![Event::Dropped(FrameError::NoCameraInfo)]
         );
         p.push_info(CameraInfo {
@@ -633,18 +650,18 @@ mod tests {
             height: 2,
             ..CameraInfo::default()
         });
-        p.push_color(&color(1, 4, 2));
-        let ev = p.push_depth(&depth(1, 4, 2));
+        p.push_color(color(1, 4, 2));
+        let ev = p.push_depth(depth(1, 4, 2));
         assert!(matches!(&ev[0], Event::Dropped(FrameError::CameraInfo(m)) if m.contains("focal")));
         p.push_info(info(4, 2));
-        p.push_color(&color(2, 4, 2));
+        p.push_color(color(2, 4, 2));
         assert!(matches!(
-            p.push_depth(&depth(2, 8, 2))[0],
+            p.push_depth(depth(2, 8, 2))[0],
             Event::Dropped(FrameError::SizeMismatch { .. })
         ));
         // And it keeps working.
-        p.push_color(&color(3, 4, 2));
-        assert_eq!(frames(&p.push_depth(&depth(3, 4, 2))).len(), 1);
+        p.push_color(color(3, 4, 2));
+        assert_eq!(frames(&p.push_depth(depth(3, 4, 2))).len(), 1);
     }
 
     #[test]
@@ -656,8 +673,8 @@ mod tests {
         p.push_info(info(4, 2));
         let mut out = 0;
         for t in (0..1000).step_by(10) {
-            p.push_color(&color(t, 4, 2));
-            out += frames(&p.push_depth(&depth(t, 4, 2))).len();
+            p.push_color(color(t, 4, 2));
+            out += frames(&p.push_depth(depth(t, 4, 2))).len();
         }
         assert_eq!(out, 10);
     }

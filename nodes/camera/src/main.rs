@@ -98,10 +98,8 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         )?;
         for ev in events.iter() {
             let produced = match ev.token() {
-                COLOR => drain(&color, &mut limiter, "colour", |img| {
-                    pairer.push_color(&img)
-                }),
-                DEPTH => drain(&depth, &mut limiter, "depth", |img| pairer.push_depth(&img)),
+                COLOR => drain(&color, &mut limiter, "colour", |img| pairer.push_color(img)),
+                DEPTH => drain(&depth, &mut limiter, "depth", |img| pairer.push_depth(img)),
                 INFO => drain(&info, &mut limiter, "camera_info", |ci| {
                     pairer.push_info(ci);
                     Vec::new()
