@@ -90,6 +90,25 @@ impl SerializerAdapter<RawCdr> for RawAdapter {
     }
 }
 
+/// The DDS topic (no key, as every ROS 2 topic) and the QoS as RustDDS policies.
+fn raw_topic(
+    dp: &DomainParticipant,
+    dds_topic: &str,
+    dds_type: &str,
+    qos: &QosProfile,
+) -> Result<(rustdds::Topic, QosPolicies), RawError> {
+    let q: QosPolicies = qos.into();
+    let topic = dp
+        .create_topic(
+            dds_topic.to_owned(),
+            dds_type.to_owned(),
+            &q,
+            TopicKind::NoKey,
+        )
+        .map_err(|e| RawError::Dds(format!("topic {dds_topic}: {e:?}")))?;
+    Ok((topic, q))
+}
+
 /// A reader of raw samples on one DDS topic.
 pub struct RawReader {
     reader: SimpleDataReader<RawCdr, RawAdapter>,
@@ -104,15 +123,7 @@ impl RawReader {
         dds_type: &str,
         qos: &QosProfile,
     ) -> Result<Self, RawError> {
-        let q: QosPolicies = qos.into();
-        let topic = dp
-            .create_topic(
-                dds_topic.to_owned(),
-                dds_type.to_owned(),
-                &q,
-                TopicKind::NoKey,
-            )
-            .map_err(|e| RawError::Dds(format!("topic {dds_topic}: {e:?}")))?;
+        let (topic, q) = raw_topic(dp, dds_topic, dds_type, qos)?;
         let subscriber = dp
             .create_subscriber(&q)
             .map_err(|e| RawError::Dds(format!("{e:?}")))?;
@@ -158,15 +169,7 @@ impl RawWriter {
         dds_type: &str,
         qos: &QosProfile,
     ) -> Result<Self, RawError> {
-        let q: QosPolicies = qos.into();
-        let topic = dp
-            .create_topic(
-                dds_topic.to_owned(),
-                dds_type.to_owned(),
-                &q,
-                TopicKind::NoKey,
-            )
-            .map_err(|e| RawError::Dds(format!("topic {dds_topic}: {e:?}")))?;
+        let (topic, q) = raw_topic(dp, dds_topic, dds_type, qos)?;
         let publisher = dp
             .create_publisher(&q)
             .map_err(|e| RawError::Dds(format!("{e:?}")))?;
