@@ -266,6 +266,14 @@ pub enum ParamError {
         /// What was wrong.
         reason: String,
     },
+    /// A value of the right type that the node cannot use (an unknown name, ...).
+    #[error("parameter '{name}': {why}")]
+    Invalid {
+        /// Parameter name.
+        name: String,
+        /// What is wrong with the value.
+        why: String,
+    },
     /// Code asked for a parameter it did not declare, or as another type (a bug).
     #[error("parameter '{0}' is not declared with that type (a bug in the node)")]
     Undeclared(String),

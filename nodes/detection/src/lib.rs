@@ -1,6 +1,6 @@
 //! `feeding-detection`'s core, without DDS: a RetinaNet-style detector ONNX model run
 //! through ONNX Runtime (the `ort` crate, `load-dynamic`, the library from the project's
-//! `.venv` onnxruntime wheel, see [`runtime`]), with everything about the model's input and
+//! `.venv` onnxruntime wheel, found by `feeding-onnx`), with everything about the model's input and
 //! outputs read from its model card ([`card`]), the colour image letterboxed and normalised
 //! ([`preprocess`]), score threshold and NMS ([`postprocess`]), and stable item ids from a
 //! nearest-box tracker ([`tracker`]).
@@ -9,17 +9,14 @@ pub mod card;
 pub mod params;
 pub mod postprocess;
 pub mod preprocess;
-pub mod runtime;
 pub mod tracker;
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 use feeding_msgs::feeding::{FoodItem, FoodItemArray, RgbdFrame};
 use feeding_msgs::sensor_msgs::RegionOfInterest;
-use ort::session::builder::GraphOptimizationLevel;
 use ort::session::Session;
-use ort::value::{Tensor, TensorElementType, ValueType};
+use ort::value::{Tensor, TensorElementType};
 
 pub use card::ModelCard;
 pub use postprocess::{Detection, PostConfig};
@@ -31,28 +28,9 @@ pub enum DetectError {
     /// The model card.
     #[error(transparent)]
     Card(#[from] card::CardError),
-    /// The runtime library was not found.
+    /// The runtime or the model cannot be loaded.
     #[error(transparent)]
-    RuntimeNotFound(#[from] runtime::RuntimeNotFound),
-    /// The runtime library did not load.
-    #[error("ONNX Runtime library {path}: {why}")]
-    Runtime {
-        /// The library.
-        path: PathBuf,
-        /// Why.
-        why: String,
-    },
-    /// The model file does not exist.
-    #[error("model file {0} does not exist")]
-    ModelMissing(PathBuf),
-    /// ONNX Runtime refused the model (not ONNX, unsupported operators, ...).
-    #[error("model {path} cannot be loaded (is it an ONNX model?): {why}")]
-    Model {
-        /// The model.
-        path: PathBuf,
-        /// Why.
-        why: String,
-    },
+    Load(#[from] feeding_onnx::LoadError),
     /// The model and its card disagree.
     #[error("model {path} does not match its card {card}: {why}")]
     CardMismatch {
@@ -116,43 +94,6 @@ impl std::fmt::Debug for Detector {
     }
 }
 
-/// The process's ONNX Runtime environment (ONNX Runtime allows one per process, and its
-/// library is loaded once): made on first use from `path`; later calls must ask for the
-/// same library.
-fn environment(path: &Path) -> Result<ort::environment::Environment, DetectError> {
-    static ENV: Mutex<Option<(PathBuf, ort::environment::Environment)>> = Mutex::new(None);
-    let rt_err = |why: String| DetectError::Runtime {
-        path: path.to_owned(),
-        why,
-    };
-    let mut guard = ENV
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    if let Some((loaded, env)) = guard.as_ref() {
-        if loaded != path {
-            return Err(rt_err(format!(
-                "this process already uses ONNX Runtime from {}; only one library can be loaded",
-                loaded.display()
-            )));
-        }
-        return Ok(env.clone());
-    }
-    let env = ort::init_from(path)
-        .map_err(|e| rt_err(e.to_string()))?
-        .with_name("feeding-detection")
-        .build()
-        .map_err(|e| rt_err(e.to_string()))?;
-    *guard = Some((path.to_owned(), env.clone()));
-    Ok(env)
-}
-
-fn tensor_type(v: &ValueType) -> Option<(TensorElementType, Vec<i64>)> {
-    match v {
-        ValueType::Tensor { ty, shape, .. } => Some((*ty, shape.to_vec())),
-        _ => None,
-    }
-}
-
 impl Detector {
     /// Loads the card, the runtime and the model, and checks the model against the card.
     pub fn new(cfg: &DetectorConfig) -> Result<Self, DetectError> {
@@ -179,32 +120,10 @@ impl Detector {
                 card.class_names.len()
             )));
         };
-        if !cfg.model_path.is_file() {
-            return Err(DetectError::ModelMissing(cfg.model_path.clone()));
-        }
-        let env_path = std::env::var("ORT_DYLIB_PATH").ok();
-        let runtime_path = runtime::find_runtime(
-            cfg.runtime_path.as_deref(),
-            env_path.as_deref(),
-            &runtime::default_roots(),
-        )?;
-        let env = environment(&runtime_path)?;
-        let model_err = |why: String| DetectError::Model {
-            path: cfg.model_path.clone(),
-            why,
-        };
-        let mut builder = Session::builder(&env)
-            .map_err(|e| model_err(e.to_string()))?
-            .with_optimization_level(GraphOptimizationLevel::All)
-            .map_err(|e| model_err(e.to_string()))?;
-        if cfg.threads > 0 {
-            builder = builder
-                .with_intra_threads(cfg.threads)
-                .map_err(|e| model_err(e.to_string()))?;
-        }
-        let session = builder
-            .commit_from_file(&cfg.model_path)
-            .map_err(|e| model_err(e.to_string()))?;
+        let feeding_onnx::LoadedModel {
+            session,
+            runtime_path,
+        } = feeding_onnx::load_model(&cfg.model_path, cfg.runtime_path.as_deref(), cfg.threads)?;
         let mismatch = |why: String| DetectError::CardMismatch {
             path: cfg.model_path.clone(),
             card: card_path.clone(),
@@ -328,19 +247,7 @@ pub fn roi(b: &[f32; 4]) -> RegionOfInterest {
 
 fn check_against_card(session: &Session, card: &ModelCard) -> Result<(), String> {
     let want = &card.input;
-    let input = session
-        .inputs()
-        .iter()
-        .find(|i| i.name() == want.name)
-        .ok_or_else(|| {
-            let names: Vec<&str> = session.inputs().iter().map(|i| i.name()).collect();
-            format!(
-                "the card's input {:?} is not among the model's inputs {names:?}",
-                want.name
-            )
-        })?;
-    let (ty, shape) = tensor_type(input.dtype())
-        .ok_or_else(|| format!("input {:?} is not a tensor", want.name))?;
+    let (ty, shape) = feeding_onnx::input_type(session, &want.name)?;
     if ty != TensorElementType::Float32 {
         return Err(format!(
             "input {:?} is {ty:?}, the card says float32",

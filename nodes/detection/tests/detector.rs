@@ -131,7 +131,13 @@ fn bad_models_are_clear_errors() {
     c.model_path = t.path().join("missing.onnx");
     c.card_path = Some(models().join("test_detector.card.yaml"));
     let e = Detector::new(&c).unwrap_err();
-    assert!(matches!(e, DetectError::ModelMissing(_)), "{e}");
+    assert!(
+        matches!(
+            e,
+            DetectError::Load(feeding_onnx::LoadError::ModelMissing(_))
+        ),
+        "{e}"
+    );
     assert!(e.to_string().contains("missing.onnx"), "{e}");
 
     let junk = t.path().join("junk.onnx");
@@ -140,7 +146,10 @@ fn bad_models_are_clear_errors() {
     c.model_path = junk;
     c.card_path = None;
     let e = Detector::new(&c).unwrap_err();
-    assert!(matches!(e, DetectError::Model { .. }), "{e}");
+    assert!(
+        matches!(e, DetectError::Load(feeding_onnx::LoadError::Model { .. })),
+        "{e}"
+    );
     assert!(e.to_string().contains("junk.onnx"), "{e}");
 
     let wrong = t.path().join("wrong.card.yaml");

@@ -1,9 +1,504 @@
-//! SPANet scoring, the DDS-free part: the crop geometry (square crop around an item's box
-//! with a margin, long side resized to the model input, letterboxed) with exact mapping
-//! of points between image and crop, and the item's 3-D pose from depth and intrinsics
-//! (orientation with x along the skewering axis projected on the table plane).
+//! `feeding-spanet`'s core, without DDS: for each classified item of a frame, the square
+//! crop its model card asks for ([`crop`]), one batched ONNX Runtime inference of SPANet
+//! with the environment one-hot ([`card`] says the contract), and the item filled with its
+//! six success rates, its skewering axis in image pixels (mapped back from the crop, margin
+//! and padding included) and its 3-D pose in the camera optical frame ([`pose`]).
 //!
-//! The ONNX inference and the node shell come with the perception issue's SPANet part.
+//! An item whose environment is UNKNOWN is scored as the `unknown_environment` parameter
+//! says (ISOLATED by default, as the lab code does) and keeps `environment = UNKNOWN` in the
+//! message, so a consumer sees the rates were computed on an assumed environment.
+//! An item without depth keeps a zero pose (`position.z == 0`: no 3-D position).
 
+pub mod card;
 pub mod crop;
+pub mod params;
 pub mod pose;
+
+use std::path::{Path, PathBuf};
+
+use feeding_msgs::feeding::{FoodItem, FoodItemArray, RgbdFrame};
+use feeding_msgs::geometry_msgs::{Point, Pose, Quaternion};
+use nalgebra::Vector3;
+use ort::session::Session;
+use ort::value::{Tensor, TensorElementType};
+
+pub use card::SpanetCard;
+pub use crop::{Crop, CropSpec};
+use pose::Intrinsics;
+
+/// Why SPANet cannot start or a frame cannot be scored.
+#[derive(Debug, thiserror::Error)]
+pub enum SpanetError {
+    /// The model card.
+    #[error(transparent)]
+    Card(#[from] card::CardError),
+    /// The runtime or the model cannot be loaded.
+    #[error(transparent)]
+    Load(#[from] feeding_onnx::LoadError),
+    /// The model and its card disagree.
+    #[error("model {path} does not match its card {card}: {why}")]
+    CardMismatch {
+        /// The model.
+        path: PathBuf,
+        /// The card.
+        card: PathBuf,
+        /// What differs.
+        why: String,
+    },
+    /// The frame cannot be used.
+    #[error("frame: {0}")]
+    Frame(String),
+    /// Inference failed or gave outputs of the wrong form.
+    #[error("inference: {0}")]
+    Inference(String),
+    /// Bad settings.
+    #[error("{0}")]
+    Config(String),
+}
+
+/// Everything SPANet needs to start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpanetConfig {
+    /// The ONNX model.
+    pub model_path: PathBuf,
+    /// Its card; `None`: the model path with `.card.yaml` instead of `.onnx`.
+    pub card_path: Option<PathBuf>,
+    /// The ONNX Runtime library (file or directory); `None`: `ORT_DYLIB_PATH`, then `.venv`.
+    pub runtime_path: Option<PathBuf>,
+    /// Intra-op threads (0: ONNX Runtime's default).
+    pub threads: usize,
+    /// Environment assumed for UNKNOWN items (`FoodItem::ISOLATED`, `WALL` or `STACK`).
+    pub unknown_environment: u8,
+    /// At most this many items in one inference (more are run in several batches).
+    pub max_batch: usize,
+}
+
+/// What happened to one item (for logs and tests; the message carries the results).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ItemReport {
+    /// The item id.
+    pub id: String,
+    /// Why the item has no rates, when it has none.
+    pub unscored: Option<String>,
+    /// The environment was UNKNOWN (or out of range) and the default was used.
+    pub environment_assumed: bool,
+    /// No depth inside the box (and no table plane to fall back on): zero pose.
+    pub no_depth: bool,
+}
+
+/// A scored frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scored {
+    /// The items, with rates, axis and pose where they could be computed.
+    pub items: FoodItemArray,
+    /// One report per item, in the same order.
+    pub reports: Vec<ItemReport>,
+    /// SPANet's feature vector per item (empty for unscored items or models without one).
+    pub features: Vec<Vec<f32>>,
+}
+
+/// The card next to a model: `x.onnx` -> `x.card.yaml`.
+pub fn default_card_path(model: &Path) -> PathBuf {
+    model.with_extension("card.yaml")
+}
+
+/// SPANet: session and card.
+pub struct Spanet {
+    session: Session,
+    card: SpanetCard,
+    unknown_environment: u8,
+    max_batch: usize,
+    /// The runtime library in use.
+    pub runtime_path: PathBuf,
+}
+
+impl std::fmt::Debug for Spanet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Spanet")
+            .field("card", &self.card.name)
+            .field("runtime_path", &self.runtime_path)
+            .finish_non_exhaustive()
+    }
+}
+
+/// One item ready for inference.
+struct Prepared {
+    index: usize,
+    crop: Crop,
+    env_slot: usize,
+}
+
+impl Spanet {
+    /// Loads the card, the runtime and the model, and checks the model against the card.
+    pub fn new(cfg: &SpanetConfig) -> Result<Self, SpanetError> {
+        if !(FoodItem::ISOLATED..=FoodItem::STACK).contains(&cfg.unknown_environment) {
+            return Err(SpanetError::Config(format!(
+                "unknown_environment {} is not ISOLATED (1), WALL (2) or STACK (3)",
+                cfg.unknown_environment
+            )));
+        }
+        let card_path = cfg
+            .card_path
+            .clone()
+            .unwrap_or_else(|| default_card_path(&cfg.model_path));
+        let card = SpanetCard::load(&card_path)?;
+        let loaded =
+            feeding_onnx::load_model(&cfg.model_path, cfg.runtime_path.as_deref(), cfg.threads)?;
+        check_against_card(&loaded.session, &card).map_err(|why| SpanetError::CardMismatch {
+            path: cfg.model_path.clone(),
+            card: card_path.clone(),
+            why,
+        })?;
+        Ok(Self {
+            session: loaded.session,
+            card,
+            unknown_environment: cfg.unknown_environment,
+            max_batch: cfg.max_batch.max(1),
+            runtime_path: loaded.runtime_path,
+        })
+    }
+
+    /// The card in use.
+    pub fn card(&self) -> &SpanetCard {
+        &self.card
+    }
+
+    fn crop_spec(&self) -> CropSpec {
+        CropSpec {
+            input_size: self.card.input.size,
+            margin: self.card.input.crop_margin,
+        }
+    }
+
+    /// Scores every item of `items` (the classified items of `frame`, same stamp).
+    /// An error means the whole frame cannot be used (bad colour image, inference failed);
+    /// a single bad item is left unscored with a reason in its report.
+    pub fn score(
+        &mut self,
+        frame: &RgbdFrame,
+        items: FoodItemArray,
+    ) -> Result<Scored, SpanetError> {
+        let c = &frame.color;
+        let (w, h) = (c.width, c.height);
+        let need = (w as usize) * (h as usize) * 3;
+        if c.encoding != "rgb8"
+            || w == 0
+            || h == 0
+            || c.step as usize != w as usize * 3
+            || c.data.len() < need
+        {
+            return Err(SpanetError::Frame(format!(
+                "colour image {}x{} {:?} step {} with {} bytes is not tight rgb8",
+                w,
+                h,
+                c.encoding,
+                c.step,
+                c.data.len()
+            )));
+        }
+        let mut items = items;
+        let n = items.items.len();
+        let mut reports: Vec<ItemReport> = items
+            .items
+            .iter()
+            .map(|i| ItemReport {
+                id: i.id.clone(),
+                ..ItemReport::default()
+            })
+            .collect();
+        let mut features = vec![Vec::new(); n];
+        let spec = self.crop_spec();
+        let mut prepared = Vec::with_capacity(n);
+        for (index, item) in items.items.iter_mut().enumerate() {
+            item.success_rates.clear();
+            item.skewer_axis_px.clear();
+            match Crop::new(&item.bbox, w, h, spec) {
+                Ok(crop) => {
+                    let env = if (FoodItem::ISOLATED..=FoodItem::STACK).contains(&item.environment)
+                    {
+                        item.environment
+                    } else {
+                        reports[index].environment_assumed = true;
+                        self.unknown_environment
+                    };
+                    let env_slot = self.card.env_index(env).ok_or_else(|| {
+                        SpanetError::Config(format!("environment {env} is not in the card"))
+                    })?;
+                    prepared.push(Prepared {
+                        index,
+                        crop,
+                        env_slot,
+                    });
+                }
+                Err(e) => reports[index].unscored = Some(e.to_string()),
+            }
+        }
+        for chunk in prepared.chunks(self.max_batch) {
+            let (rates, feats) = self.infer(&c.data, w, h, chunk)?;
+            for (k, p) in chunk.iter().enumerate() {
+                let row = &rates[k * 10..k * 10 + 10];
+                if row
+                    .iter()
+                    .any(|v| !v.is_finite() || !(0.0..=1.0).contains(v))
+                {
+                    reports[p.index].unscored =
+                        Some(format!("the model gave values outside [0, 1]: {row:?}"));
+                    continue;
+                }
+                let item = &mut items.items[p.index];
+                item.success_rates = row[4..10].to_vec();
+                let (u1, v1) = p
+                    .crop
+                    .normalised_to_image(f64::from(row[0]), f64::from(row[1]));
+                let (u2, v2) = p
+                    .crop
+                    .normalised_to_image(f64::from(row[2]), f64::from(row[3]));
+                item.skewer_axis_px = vec![
+                    Point {
+                        x: u1,
+                        y: v1,
+                        z: 0.0,
+                    },
+                    Point {
+                        x: u2,
+                        y: v2,
+                        z: 0.0,
+                    },
+                ];
+                if let Some(f) = &feats {
+                    features[p.index] = f[k].clone();
+                }
+            }
+        }
+        let k = Intrinsics::from_k(&frame.camera_info.k);
+        for (item, report) in items.items.iter_mut().zip(reports.iter_mut()) {
+            let pose = k.and_then(|k| item_pose(frame, item, &items.plate, &k));
+            match pose {
+                Some(p) => item.pose = p,
+                None => {
+                    item.pose = Pose::default();
+                    report.no_depth = true;
+                }
+            }
+        }
+        Ok(Scored {
+            items,
+            reports,
+            features,
+        })
+    }
+
+    /// One inference over `batch`: the 10-vectors (row-major) and the features per item.
+    #[allow(clippy::type_complexity)]
+    fn infer(
+        &mut self,
+        rgb: &[u8],
+        w: u32,
+        h: u32,
+        batch: &[Prepared],
+    ) -> Result<(Vec<f32>, Option<Vec<Vec<f32>>>), SpanetError> {
+        let inp = &self.card.input;
+        let s = inp.size as usize;
+        let plane = s * s;
+        let m = batch.len();
+        let bgr = inp.color_order == "BGR";
+        let mut image = vec![0f32; m * 3 * plane];
+        let mut env = vec![0f32; m * 3];
+        for (k, p) in batch.iter().enumerate() {
+            let px = p.crop.sample_rgb(rgb, w, h, inp.pad_value);
+            let base = k * 3 * plane;
+            for c in 0..3 {
+                let src = if bgr { 2 - c } else { c };
+                let (scale, mean, std) = (inp.scale, inp.mean[c], inp.std[c]);
+                let dst = &mut image[base + c * plane..base + (c + 1) * plane];
+                for (i, d) in dst.iter_mut().enumerate() {
+                    *d = (f32::from(px[i * 3 + src]) * scale - mean) / std;
+                }
+            }
+            env[k * 3 + p.env_slot] = 1.0;
+        }
+        let inf = |e: ort::Error| SpanetError::Inference(e.to_string());
+        let image =
+            Tensor::from_array((vec![m as i64, 3, s as i64, s as i64], image)).map_err(inf)?;
+        let env = Tensor::from_array((vec![m as i64, 3], env)).map_err(inf)?;
+        let card = &self.card;
+        let outputs = self
+            .session
+            .run(ort::inputs![
+                card.input.name.as_str() => image,
+                card.env_input.name.as_str() => env,
+            ])
+            .map_err(inf)?;
+        let name = &card.outputs.rates.name;
+        let rates = outputs
+            .get(name)
+            .ok_or_else(|| SpanetError::Inference(format!("model gave no output {name:?}")))?
+            .try_extract_tensor::<f32>()
+            .map_err(inf)?
+            .1
+            .to_vec();
+        if rates.len() != m * 10 {
+            return Err(SpanetError::Inference(format!(
+                "output {name:?} has {} values for {m} items, {} expected",
+                rates.len(),
+                m * 10
+            )));
+        }
+        let feats = match &card.outputs.features {
+            Some(f) => {
+                let v = outputs
+                    .get(&f.name)
+                    .ok_or_else(|| {
+                        SpanetError::Inference(format!("model gave no output {:?}", f.name))
+                    })?
+                    .try_extract_tensor::<f32>()
+                    .map_err(inf)?
+                    .1;
+                if v.len() != m * f.size {
+                    return Err(SpanetError::Inference(format!(
+                        "output {:?} has {} values for {m} items, {} expected",
+                        f.name,
+                        v.len(),
+                        m * f.size
+                    )));
+                }
+                Some(v.chunks(f.size).map(<[f32]>::to_vec).collect())
+            }
+            None => None,
+        };
+        Ok((rates, feats))
+    }
+}
+
+/// Median depth (m) of the valid readings in the middle half of the box.
+pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
+    let d = &frame.depth;
+    let (w, h) = (d.width as usize, d.height as usize);
+    if d.encoding != "16UC1" || d.step as usize != w * 2 || d.data.len() < w * h * 2 {
+        return None;
+    }
+    let b = &item.bbox;
+    let (bx, by, bw, bh) = (
+        b.x_offset as usize,
+        b.y_offset as usize,
+        b.width as usize,
+        b.height as usize,
+    );
+    let x0 = (bx + bw / 4).min(w);
+    let x1 = (bx + bw - bw / 4).min(w).max(x0);
+    let y0 = (by + bh / 4).min(h);
+    let y1 = (by + bh - bh / 4).min(h).max(y0);
+    let mut vals: Vec<u16> = Vec::with_capacity((x1 - x0) * (y1 - y0));
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let i = (y * w + x) * 2;
+            let mm = if d.is_bigendian != 0 {
+                u16::from_be_bytes([d.data[i], d.data[i + 1]])
+            } else {
+                u16::from_le_bytes([d.data[i], d.data[i + 1]])
+            };
+            if mm > 0 {
+                vals.push(mm);
+            }
+        }
+    }
+    if vals.is_empty() {
+        return None;
+    }
+    let mid = vals.len() / 2;
+    let (_, m, _) = vals.select_nth_unstable(mid);
+    Some(f64::from(*m) / 1000.0)
+}
+
+/// The item's pose in the optical frame: centre of the box at its median depth (or the
+/// table plane's depth when the box has no depth), x along the skewering axis projected on
+/// the table plane (the image plane's normal when no plate was found).
+fn item_pose(
+    frame: &RgbdFrame,
+    item: &FoodItem,
+    plate: &feeding_msgs::feeding::Plate,
+    k: &Intrinsics,
+) -> Option<Pose> {
+    let b = &item.bbox;
+    let (u, v) = (
+        f64::from(b.x_offset) + f64::from(b.width) / 2.0,
+        f64::from(b.y_offset) + f64::from(b.height) / 2.0,
+    );
+    let plane_depth = plate.found.then(|| {
+        let p = plate.table_plane;
+        f64::from(p[0]) * u + f64::from(p[1]) * v + f64::from(p[2])
+    });
+    let z = median_depth(frame, item)
+        .or(plane_depth)
+        .filter(|z| z.is_finite() && *z > 0.0)?;
+    let centre = k.deproject(u, v, z);
+    let normal = if plate.found {
+        pose::table_normal(plate.table_plane, k, (u, v)).unwrap_or(Vector3::new(0.0, 0.0, -1.0))
+    } else {
+        Vector3::new(0.0, 0.0, -1.0)
+    };
+    let q = match item.skewer_axis_px.as_slice() {
+        [a, c] => {
+            let axis = k.deproject(c.x, c.y, z) - k.deproject(a.x, a.y, z);
+            pose::orientation(axis, normal)
+        }
+        _ => None,
+    }
+    .or_else(|| pose::orientation(Vector3::new(1.0, 0.0, 0.0), normal));
+    let q = q.map_or(Quaternion::default(), |q| Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    });
+    Some(Pose {
+        position: Point {
+            x: centre.x,
+            y: centre.y,
+            z: centre.z,
+        },
+        orientation: q,
+    })
+}
+
+fn check_against_card(session: &Session, card: &SpanetCard) -> Result<(), String> {
+    let s = i64::from(card.input.size);
+    let (ty, shape) = feeding_onnx::input_type(session, &card.input.name)?;
+    let fits = |got: &[i64], want: &[i64]| {
+        got.len() == want.len()
+            && got
+                .iter()
+                .zip(want)
+                .all(|(g, w)| *g < 0 || *w < 0 || g == w)
+    };
+    if ty != TensorElementType::Float32 || !fits(&shape, &[-1, 3, s, s]) {
+        return Err(format!(
+            "input {:?} is {ty:?} {shape:?}, the card says float32 [N, 3, {s}, {s}]",
+            card.input.name
+        ));
+    }
+    let (ty, shape) = feeding_onnx::input_type(session, &card.env_input.name)?;
+    if ty != TensorElementType::Float32 || !fits(&shape, &[-1, 3]) {
+        return Err(format!(
+            "input {:?} is {ty:?} {shape:?}, the card says float32 [N, 3]",
+            card.env_input.name
+        ));
+    }
+    let (_, shape) = feeding_onnx::output_type(session, &card.outputs.rates.name)?;
+    if !fits(&shape, &[-1, 10]) {
+        return Err(format!(
+            "output {:?} has shape {shape:?}, the card says [N, 10]",
+            card.outputs.rates.name
+        ));
+    }
+    if let Some(f) = &card.outputs.features {
+        let (_, shape) = feeding_onnx::output_type(session, &f.name)?;
+        if !fits(&shape, &[-1, f.size as i64]) {
+            return Err(format!(
+                "output {:?} has shape {shape:?}, the card says [N, {}]",
+                f.name, f.size
+            ));
+        }
+    }
+    Ok(())
+}

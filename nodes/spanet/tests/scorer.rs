@@ -1,0 +1,383 @@
+//! SPANet through ONNX Runtime on the test model (`models/test_spanet.onnx`, built by
+//! `training/make_test_spanet.py`, whose outputs are known): rates recomputed by hand from
+//! the crop, the env one-hot for each environment, UNKNOWN scored as the default, the axis
+//! mapped back to image pixels, the pose from depth, batching, and bad inputs (missing or
+//! non-ONNX model, card/model mismatch, empty frame, no items, boxes outside the image,
+//! depth of zeros).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+
+use feeding_msgs::feeding::{FoodItem, FoodItemArray, RgbdFrame};
+use feeding_msgs::sensor_msgs::{Image, RegionOfInterest};
+use feeding_spanet::{Crop, CropSpec, Spanet, SpanetConfig, SpanetError};
+
+fn models() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+}
+
+fn cfg() -> SpanetConfig {
+    SpanetConfig {
+        model_path: models().join("test_spanet.onnx"),
+        card_path: None,
+        runtime_path: None,
+        threads: 1,
+        unknown_environment: FoodItem::ISOLATED,
+        max_batch: 32,
+    }
+}
+
+const K: [f64; 9] = [615.0, 0.0, 319.5, 0.0, 615.0, 239.5, 0.0, 0.0, 1.0];
+
+/// A white 640x480 frame with filled rectangles; depth `depth_mm` everywhere.
+fn frame(rects: &[(u32, u32, u32, u32, [u8; 3])], depth_mm: u16) -> RgbdFrame {
+    let (w, h) = (640u32, 480u32);
+    let mut data = vec![255u8; (w * h * 3) as usize];
+    for &(x0, y0, rw, rh, c) in rects {
+        for y in y0..(y0 + rh).min(h) {
+            for x in x0..(x0 + rw).min(w) {
+                let i = ((y * w + x) * 3) as usize;
+                data[i..i + 3].copy_from_slice(&c);
+            }
+        }
+    }
+    let mut f = RgbdFrame::default();
+    f.header.frame_id = "camera_color_optical_frame".into();
+    f.color = Image {
+        width: w,
+        height: h,
+        encoding: "rgb8".into(),
+        step: w * 3,
+        data,
+        ..Image::default()
+    };
+    f.depth = Image {
+        width: w,
+        height: h,
+        encoding: "16UC1".into(),
+        step: w * 2,
+        data: depth_mm
+            .to_le_bytes()
+            .iter()
+            .copied()
+            .cycle()
+            .take((w * h * 2) as usize)
+            .collect(),
+        ..Image::default()
+    };
+    f.camera_info.width = w;
+    f.camera_info.height = h;
+    f.camera_info.k = K;
+    f
+}
+
+fn item(id: &str, x: u32, y: u32, w: u32, h: u32, env: u8) -> FoodItem {
+    FoodItem {
+        id: id.into(),
+        label: "carrot".into(),
+        detection_score: 0.9,
+        bbox: RegionOfInterest {
+            x_offset: x,
+            y_offset: y,
+            width: w,
+            height: h,
+            do_rectify: false,
+        },
+        environment: env,
+        ..FoodItem::default()
+    }
+}
+
+fn items(list: Vec<FoodItem>) -> FoodItemArray {
+    FoodItemArray {
+        items: list,
+        ..FoodItemArray::default()
+    }
+}
+
+/// The test model's rates, recomputed from its definition in make_test_spanet.py.
+fn expected_rates(f: &RgbdFrame, b: &RegionOfInterest, env_slot: usize) -> [f64; 6] {
+    let spec = CropSpec {
+        input_size: 64,
+        margin: 0.1,
+    };
+    let crop = Crop::new(b, 640, 480, spec).unwrap();
+    let px = crop.sample_rgb(&f.color.data, 640, 480, [255, 255, 255]);
+    let mut feat = [0.0f64; 6];
+    for (c, f) in feat.iter_mut().take(3).enumerate() {
+        let sum: f64 = px
+            .iter()
+            .skip(c)
+            .step_by(3)
+            .map(|&v| f64::from(v) / 255.0)
+            .sum();
+        *f = sum / (64.0 * 64.0);
+    }
+    feat[3 + env_slot] = 1.0;
+    let mut out = [0.0; 6];
+    for (k, o) in out.iter_mut().enumerate() {
+        let mut z = 0.1 * k as f64 - 0.25;
+        for (i, fi) in feat.iter().enumerate() {
+            z += fi * (((6 * i + k) as f64) / 36.0 - 0.5) * 4.0;
+        }
+        *o = 1.0 / (1.0 + (-z).exp());
+    }
+    out
+}
+
+#[test]
+fn rates_axis_and_pose_are_the_known_ones() {
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let f = frame(
+        &[
+            (100, 200, 120, 30, [230, 120, 20]),
+            (400, 100, 40, 90, [30, 160, 40]),
+        ],
+        400,
+    );
+    let a = item("a", 100, 200, 120, 30, FoodItem::ISOLATED);
+    let b = item("b", 400, 100, 40, 90, FoodItem::STACK);
+    let out = s.score(&f, items(vec![a.clone(), b.clone()])).unwrap();
+    assert_eq!(out.items.items.len(), 2);
+    for (it, env_slot) in [(&out.items.items[0], 0), (&out.items.items[1], 2)] {
+        assert_eq!(it.success_rates.len(), 6);
+        let want = expected_rates(&f, &it.bbox, env_slot);
+        for (g, w) in it.success_rates.iter().zip(want) {
+            assert!(
+                (f64::from(*g) - w).abs() < 1e-5,
+                "{:?} vs {want:?}",
+                it.success_rates
+            );
+        }
+        // Axis: crop points (0.3, 0.2) and (0.7, 0.8) back in image pixels.
+        let bx = &it.bbox;
+        let side = f64::from(bx.width.max(bx.height)) * 1.2;
+        let (cx, cy) = (
+            f64::from(bx.x_offset) + f64::from(bx.width) / 2.0,
+            f64::from(bx.y_offset) + f64::from(bx.height) / 2.0,
+        );
+        let p = &it.skewer_axis_px;
+        assert_eq!(p.len(), 2);
+        assert!(
+            (p[0].x - (cx - side / 2.0 + 0.3 * side)).abs() < 1e-3,
+            "{p:?}"
+        );
+        assert!(
+            (p[0].y - (cy - side / 2.0 + 0.2 * side)).abs() < 1e-3,
+            "{p:?}"
+        );
+        assert!(
+            (p[1].x - (cx - side / 2.0 + 0.7 * side)).abs() < 1e-3,
+            "{p:?}"
+        );
+        assert!(
+            (p[1].y - (cy - side / 2.0 + 0.8 * side)).abs() < 1e-3,
+            "{p:?}"
+        );
+        // Pose: the box centre at 0.4 m; no plate, so z of the pose faces the camera and x
+        // lies along the axis direction in the image plane.
+        let pos = &it.pose.position;
+        assert!((pos.z - 0.4).abs() < 1e-9);
+        assert!((pos.x - (cx - 319.5) / 615.0 * 0.4).abs() < 1e-9);
+        assert!((pos.y - (cy - 239.5) / 615.0 * 0.4).abs() < 1e-9);
+        let q = &it.pose.orientation;
+        let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+        let xaxis = [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y + z * w),
+            2.0 * (x * z - y * w),
+        ];
+        let (dx, dy) = (p[1].x - p[0].x, p[1].y - p[0].y);
+        let n = (dx * dx + dy * dy).sqrt();
+        assert!(
+            (xaxis[0] - dx / n).abs() < 1e-6 && (xaxis[1] - dy / n).abs() < 1e-6,
+            "{xaxis:?}"
+        );
+    }
+    assert_eq!(out.features[0].len(), 6);
+    assert_eq!(out.features[1][3..], [0.0, 0.0, 1.0]);
+    assert!(out
+        .reports
+        .iter()
+        .all(|r| r.unscored.is_none() && !r.no_depth));
+    // Untouched fields pass through.
+    assert_eq!(out.items.items[0].id, "a");
+    assert_eq!(out.items.items[1].environment, FoodItem::STACK);
+}
+
+#[test]
+fn each_environment_reaches_the_model_and_unknown_uses_the_default() {
+    let f = frame(&[(200, 150, 60, 60, [200, 40, 40])], 420);
+    let rates = |s: &mut Spanet, env: u8| {
+        let out = s
+            .score(&f, items(vec![item("x", 200, 150, 60, 60, env)]))
+            .unwrap();
+        (
+            out.items.items[0].success_rates.clone(),
+            out.reports[0].clone(),
+            out.items.items[0].environment,
+        )
+    };
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let iso = rates(&mut s, FoodItem::ISOLATED);
+    let wall = rates(&mut s, FoodItem::WALL);
+    let stack = rates(&mut s, FoodItem::STACK);
+    assert_ne!(iso.0, wall.0);
+    assert_ne!(wall.0, stack.0);
+    assert_ne!(iso.0, stack.0);
+    let unknown = rates(&mut s, FoodItem::UNKNOWN);
+    assert_eq!(unknown.0, iso.0);
+    assert!(unknown.1.environment_assumed && !iso.1.environment_assumed);
+    assert_eq!(
+        unknown.2,
+        FoodItem::UNKNOWN,
+        "the item stays marked UNKNOWN"
+    );
+    // A configured default of WALL.
+    let mut c = cfg();
+    c.unknown_environment = FoodItem::WALL;
+    let mut s = Spanet::new(&c).unwrap();
+    assert_eq!(rates(&mut s, FoodItem::UNKNOWN).0, wall.0);
+    assert_eq!(rates(&mut s, 17).0, wall.0, "out-of-range environments too");
+    c.unknown_environment = FoodItem::UNKNOWN;
+    assert!(Spanet::new(&c)
+        .unwrap_err()
+        .to_string()
+        .contains("unknown_environment"));
+}
+
+#[test]
+fn batches_give_the_same_result_as_one_inference() {
+    let rects: Vec<(u32, u32, u32, u32, [u8; 3])> = (0..7)
+        .map(|k| {
+            (
+                20 + 85 * k,
+                100 + 20 * k,
+                50,
+                30 + 5 * k,
+                [(30 * k) as u8, 200, (255 - 30 * k) as u8],
+            )
+        })
+        .collect();
+    let f = frame(&rects, 400);
+    let list: Vec<FoodItem> = rects
+        .iter()
+        .enumerate()
+        .map(|(k, r)| item(&k.to_string(), r.0, r.1, r.2, r.3, 1 + (k % 3) as u8))
+        .collect();
+    let mut one = Spanet::new(&cfg()).unwrap();
+    let mut c = cfg();
+    c.max_batch = 3;
+    let mut three = Spanet::new(&c).unwrap();
+    let a = one.score(&f, items(list.clone())).unwrap();
+    let b = three.score(&f, items(list)).unwrap();
+    for (x, y) in a.items.items.iter().zip(&b.items.items) {
+        for (p, q) in x.success_rates.iter().zip(&y.success_rates) {
+            assert!((p - q).abs() < 1e-6);
+        }
+    }
+}
+
+#[test]
+fn bad_items_and_frames_give_clear_results() {
+    let mut s = Spanet::new(&cfg()).unwrap();
+    // No items: an empty result with the frame's header.
+    let f = frame(&[], 400);
+    let mut none = items(Vec::new());
+    none.header.stamp.sec = 3;
+    let out = s.score(&f, none).unwrap();
+    assert!(out.items.items.is_empty());
+    assert_eq!(out.items.header.stamp.sec, 3);
+    // A box outside the image and one with no area: unscored with a reason; the good one
+    // next to them is scored; an edge-touching box is scored.
+    let list = vec![
+        item("out", 700, 100, 20, 20, 1),
+        item("flat", 100, 100, 0, 20, 1),
+        item("edge", 610, 450, 60, 60, 1),
+        item("ok", 300, 200, 40, 40, 1),
+    ];
+    let out = s.score(&f, items(list)).unwrap();
+    let r = &out.reports;
+    assert!(
+        r[0].unscored.as_deref().unwrap().contains("outside"),
+        "{r:?}"
+    );
+    assert!(
+        r[1].unscored.as_deref().unwrap().contains("no area"),
+        "{r:?}"
+    );
+    assert!(out.items.items[0].success_rates.is_empty());
+    assert!(out.items.items[1].success_rates.is_empty());
+    assert_eq!(out.items.items[2].success_rates.len(), 6);
+    assert_eq!(out.items.items[3].success_rates.len(), 6);
+    // A depth image of zeros: rates still, but no pose, and said so.
+    let z = frame(&[(300, 200, 40, 40, [10, 10, 10])], 0);
+    let out = s
+        .score(&z, items(vec![item("ok", 300, 200, 40, 40, 1)]))
+        .unwrap();
+    assert_eq!(out.items.items[0].success_rates.len(), 6);
+    assert!(out.reports[0].no_depth);
+    assert_eq!(out.items.items[0].pose.position.z, 0.0);
+    // An empty frame: a clear error, not a panic.
+    let e = s
+        .score(
+            &RgbdFrame::default(),
+            items(vec![item("ok", 0, 0, 4, 4, 1)]),
+        )
+        .unwrap_err();
+    assert!(matches!(e, SpanetError::Frame(_)), "{e}");
+    assert!(e.to_string().contains("rgb8"), "{e}");
+    // A colour image shorter than its size says.
+    let mut short = frame(&[], 400);
+    short.color.data.truncate(1000);
+    assert!(s
+        .score(&short, items(vec![item("ok", 0, 0, 4, 4, 1)]))
+        .is_err());
+}
+
+#[test]
+fn bad_models_are_clear_errors() {
+    let t = tempfile::tempdir().unwrap();
+    let card = std::fs::read_to_string(models().join("test_spanet.card.yaml")).unwrap();
+
+    let mut c = cfg();
+    c.model_path = t.path().join("missing.onnx");
+    c.card_path = Some(models().join("test_spanet.card.yaml"));
+    let e = Spanet::new(&c).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            SpanetError::Load(feeding_onnx::LoadError::ModelMissing(_))
+        ),
+        "{e}"
+    );
+
+    let junk = t.path().join("junk.onnx");
+    std::fs::write(&junk, b"this is not an ONNX model").unwrap();
+    std::fs::write(t.path().join("junk.card.yaml"), &card).unwrap();
+    c.model_path = junk;
+    c.card_path = None;
+    let e = Spanet::new(&c).unwrap_err();
+    assert!(
+        matches!(e, SpanetError::Load(feeding_onnx::LoadError::Model { .. })),
+        "{e}"
+    );
+    assert!(e.to_string().contains("junk.onnx"), "{e}");
+
+    // The card says 96 px, the model takes 64.
+    let wrong = t.path().join("wrong.card.yaml");
+    std::fs::write(&wrong, card.replace("size: 64", "size: 96")).unwrap();
+    let mut c = cfg();
+    c.card_path = Some(wrong);
+    let e = Spanet::new(&c).unwrap_err();
+    assert!(matches!(e, SpanetError::CardMismatch { .. }), "{e}");
+    assert!(e.to_string().contains("[N, 3, 96, 96]"), "{e}");
+
+    // A card naming an output the model lacks.
+    let wrong = t.path().join("wrong2.card.yaml");
+    std::fs::write(&wrong, card.replace("name: features", "name: feats")).unwrap();
+    let mut c = cfg();
+    c.card_path = Some(wrong);
+    let e = Spanet::new(&c).unwrap_err();
+    assert!(e.to_string().contains("\"feats\""), "{e}");
+}
