@@ -9,6 +9,7 @@
 //! the Cyclone DDS and rosbags cross-checks under `tests/`.
 
 pub mod builtin_interfaces;
+pub mod cdr;
 pub mod definitions;
 pub mod diagnostic_msgs;
 pub mod feeding;

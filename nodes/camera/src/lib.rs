@@ -5,6 +5,8 @@
 //! `main.rs` feeds [`FramePairer`] from the RealSense topics and publishes what comes out;
 //! tests drive it directly.
 
+pub mod params;
+
 use std::collections::VecDeque;
 
 use feeding_msgs::feeding::RgbdFrame;

@@ -6,12 +6,12 @@
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use feeding_camera::{Event, FramePairer, PairerConfig};
+use feeding_camera::{params, Event, FramePairer};
 use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::sensor_msgs::{CameraInfo, Image};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
-use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
+use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::Subscription;
 use rustdds::mio1::{Events, Interest, Poll, Token};
 
@@ -19,36 +19,8 @@ const COLOR: Token = Token(0);
 const DEPTH: Token = Token(1);
 const INFO: Token = Token(2);
 
-fn params() -> Vec<ParamDecl> {
-    vec![
-        ParamDecl::new(
-            "sync_slop_ms",
-            ParamValue::Double(0.0),
-            "largest colour/depth stamp difference of a pair (0: exact)",
-        )
-        .range(0.0, 1000.0),
-        ParamDecl::new(
-            "queue_size",
-            ParamValue::Integer(5),
-            "unmatched images of each kind kept waiting for a partner",
-        )
-        .range(1.0, 100.0),
-        ParamDecl::new(
-            "max_rate_hz",
-            ParamValue::Double(0.0),
-            "publish at most this many frames per second (0: no limit)",
-        )
-        .range(0.0, 1000.0),
-        ParamDecl::new(
-            "input_qos",
-            ParamValue::String("sensor_data".into()),
-            "QoS of the camera subscriptions: sensor_data or default",
-        ),
-    ]
-}
-
 fn main() {
-    let shell = NodeShell::start_or_exit("feeding-camera", "camera", &params());
+    let shell = NodeShell::start_or_exit("feeding-camera", "camera", &params::decls());
     if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);
@@ -57,14 +29,7 @@ fn main() {
 
 fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let p = &shell.config.params;
-    let config = PairerConfig {
-        slop_ns: (p.f64("sync_slop_ms")? * 1e6) as i64,
-        queue_size: p.i64("queue_size")? as usize,
-        min_interval_ns: match p.f64("max_rate_hz")? {
-            r if r > 0.0 => (1e9 / r) as i64,
-            _ => 0,
-        },
-    };
+    let config = params::pairer_config(p)?;
     let qos_name = p.string("input_qos")?;
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;

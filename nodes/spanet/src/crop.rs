@@ -123,37 +123,57 @@ impl Crop {
     }
 
     /// Samples the crop from an RGB image (bilinear, padded with `pad` outside the image),
-    /// as `input_size` x `input_size` x 3 bytes, row-major.
+    /// as `input_size` x `input_size` x 3 bytes, row-major. The mapping is separable, so
+    /// source columns and rows with their weights are worked out once per output column and
+    /// row (this runs for every item of every frame).
     pub fn sample_rgb(&self, rgb: &[u8], image_w: u32, image_h: u32, pad: [u8; 3]) -> Vec<u8> {
         let n = self.input_size as usize;
         let (w, h) = (image_w as usize, image_h as usize);
         let mut out = vec![0u8; n * n * 3];
-        if rgb.len() < w * h * 3 {
+        if w == 0 || h == 0 || rgb.len() < w * h * 3 {
             return out;
         }
-        for y in 0..n {
-            for x in 0..n {
-                let (u, v) = self.to_image(x as f64 + 0.5, y as f64 + 0.5);
-                let (u, v) = (u - 0.5, v - 0.5);
-                let o = (y * n + x) * 3;
-                if u < -0.5 || v < -0.5 || u > w as f64 - 0.5 || v > h as f64 - 0.5 {
-                    out[o..o + 3].copy_from_slice(&pad);
-                    continue;
+        // Per output index: (first source index, second, weight of the second), or None
+        // when the sample falls outside the image.
+        let taps = |offset: f64, len: usize| -> Vec<Option<(usize, usize, f32)>> {
+            (0..n)
+                .map(|i| {
+                    let s = (i as f64 + 0.5) / self.scale + offset - 0.5;
+                    if s < -0.5 || s > len as f64 - 0.5 {
+                        return None;
+                    }
+                    let s0 = s.floor().clamp(0.0, (len - 1) as f64);
+                    let s1 = (s0 + 1.0).min((len - 1) as f64);
+                    let f = (s - s0).clamp(0.0, 1.0) as f32;
+                    Some((s0 as usize, s1 as usize, f))
+                })
+                .collect()
+        };
+        let cols = taps(self.x0, w);
+        let rows = taps(self.y0, h);
+        for (y, row) in rows.iter().enumerate() {
+            let line = &mut out[y * n * 3..(y + 1) * n * 3];
+            let Some((v0, v1, fv)) = *row else {
+                for px in line.chunks_exact_mut(3) {
+                    px.copy_from_slice(&pad);
                 }
-                let (u0, v0) = (
-                    u.floor().clamp(0.0, (w - 1) as f64),
-                    v.floor().clamp(0.0, (h - 1) as f64),
-                );
-                let (u1, v1) = (
-                    (u0 + 1.0).min((w - 1) as f64),
-                    (v0 + 1.0).min((h - 1) as f64),
-                );
-                let (fu, fv) = ((u - u0).clamp(0.0, 1.0), (v - v0).clamp(0.0, 1.0));
+                continue;
+            };
+            let (r0, r1) = (
+                &rgb[v0 * w * 3..(v0 + 1) * w * 3],
+                &rgb[v1 * w * 3..(v1 + 1) * w * 3],
+            );
+            for (px, col) in line.chunks_exact_mut(3).zip(&cols) {
+                let Some((u0, u1, fu)) = *col else {
+                    px.copy_from_slice(&pad);
+                    continue;
+                };
                 for c in 0..3 {
-                    let at = |uu: f64, vv: f64| rgb[(vv as usize * w + uu as usize) * 3 + c] as f64;
-                    let top = at(u0, v0) * (1.0 - fu) + at(u1, v0) * fu;
-                    let bottom = at(u0, v1) * (1.0 - fu) + at(u1, v1) * fu;
-                    out[o + c] = (top * (1.0 - fv) + bottom * fv).round().clamp(0.0, 255.0) as u8;
+                    let (a, b) = (f32::from(r0[u0 * 3 + c]), f32::from(r0[u1 * 3 + c]));
+                    let (d, e) = (f32::from(r1[u0 * 3 + c]), f32::from(r1[u1 * 3 + c]));
+                    let top = a + (b - a) * fu;
+                    let bottom = d + (e - d) * fu;
+                    px[c] = (top + (bottom - top) * fv).round().clamp(0.0, 255.0) as u8;
                 }
             }
         }

@@ -317,6 +317,28 @@ impl Spanet {
             }
             env[k * 3 + p.env_slot] = 1.0;
         }
+        self.run_batch(image, env, m)
+    }
+
+    /// One inference on ready tensors: `image` [m, 3, S, S] normalised as the card says and
+    /// `env` [m, 3] one-hot; the 10-vectors (row-major) and the features per item.
+    #[allow(clippy::type_complexity)]
+    pub fn run_batch(
+        &mut self,
+        image: Vec<f32>,
+        env: Vec<f32>,
+        m: usize,
+    ) -> Result<(Vec<f32>, Option<Vec<Vec<f32>>>), SpanetError> {
+        let s = self.card.input.size as usize;
+        if image.len() != m * 3 * s * s || env.len() != m * 3 {
+            return Err(SpanetError::Inference(format!(
+                "batch of {m}: {} image values and {} env values, {} and {} expected",
+                image.len(),
+                env.len(),
+                m * 3 * s * s,
+                m * 3
+            )));
+        }
         let inf = |e: ort::Error| SpanetError::Inference(e.to_string());
         let image =
             Tensor::from_array((vec![m as i64, 3, s as i64, s as i64], image)).map_err(inf)?;

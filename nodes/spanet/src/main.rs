@@ -13,12 +13,20 @@ use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Dropped, Matched, MatchedInputs};
 use feeding_node_shell::{qos, NodeShell};
-use feeding_spanet::{params, Spanet};
+use feeding_spanet::{params, Spanet, SpanetConfig};
 use ros2_client::Publisher;
 
 fn main() {
     let shell = NodeShell::start_or_exit("feeding-spanet", "spanet", &params::decls());
-    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+    // A parameter with a value the node cannot use exits 2, as a malformed one does.
+    let cfg = match params::config(&shell.config.params) {
+        Ok(c) => c,
+        Err(e) => {
+            log::error!(target: "feeding", "{e}");
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(shell, cfg, ShutdownFlag::install().unwrap_or_default()) {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);
     }
@@ -94,9 +102,8 @@ impl Node {
     }
 }
 
-fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let p = &shell.config.params;
-    let cfg = params::config(p)?;
     let frames_kept = p.i64("frame_queue")?.max(1) as usize;
     let pending = p.i64("pending_items")?.max(1) as usize;
     let qos_name = p.string("input_qos")?;
