@@ -1,4 +1,8 @@
 //! The logic behind the `feeding` command, free of DDS: MCAP bags in rosbag2's
-//! conventions ([`bag`]).
+//! conventions ([`bag`]) and the input of `feeding analyze` ([`analyze`]; the statistics
+//! are in `feeding-analysis`) and `feeding replay`, a recorded plate through the perception
+//! stages ([`replay`]).
 
+pub mod analyze;
 pub mod bag;
+pub mod replay;

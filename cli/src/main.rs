@@ -1,6 +1,9 @@
 //! `feeding`: the project's command line. `feeding bag record|play|info` records topics
 //! to MCAP in rosbag2's conventions, replays them into the graph, and summarises a bag.
 //! ROS arguments (`--ros-args -r ...`, `ROS_DOMAIN_ID`) work as for every node.
+//! `feeding analyze` runs the paper's dataset analysis (Fisher exact tests, plots) over
+//! trial records; it needs no DDS. `feeding replay` runs a recorded plate through the
+//! perception stages in process and writes their outputs to an MCAP.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -8,6 +11,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context as _};
 use clap::{Parser, Subcommand, ValueEnum};
+use feeding_analysis::report::{self as analysis_report, DEFAULT_ALPHA};
+use feeding_cli::analyze as analyze_input;
 use feeding_cli::bag::reader::{scan, BagMessage, BagReader, ChannelInfo, EndStatus};
 use feeding_cli::bag::schedule::{Clock, Schedule, SystemClock};
 use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
@@ -33,6 +38,63 @@ enum Command {
     /// Record, replay and inspect MCAP bags (rosbag2 format).
     #[command(subcommand)]
     Bag(BagCommand),
+    /// The dataset analysis: exact Fisher tests of homogeneity of success across
+    /// environment, fork pitch and fork roll (Bonferroni-corrected), and success-rate plots.
+    Analyze(AnalyzeArgs),
+    /// A recorded plate through the perception stages (camera pairing, detection,
+    /// environment classifier, SPANet) in one process, deterministically; their outputs
+    /// go to an MCAP.
+    Replay(ReplayArgs),
+}
+
+#[derive(clap::Args)]
+struct ReplayArgs {
+    /// The recording: /feeding/rgbd frames, or the RealSense colour, depth and
+    /// camera_info topics.
+    file: PathBuf,
+    /// Output MCAP (must not exist).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Directory of the nodes' parameter files (camera.yaml, detection.yaml,
+    /// env_classifier.yaml, spanet.yaml).
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
+    /// Override a node's parameter: NODE:NAME:=VALUE (e.g. spanet:model_path:=m.onnx).
+    #[arg(short = 'p', long = "param")]
+    params: Vec<String>,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum FormatArg {
+    Table,
+    Csv,
+}
+
+#[derive(clap::Args)]
+struct AnalyzeArgs {
+    /// Trial records: the published consolidated_successes.csv, or an MCAP bag with
+    /// feeding_msgs/msg/AcquisitionTrial messages (told by the MCAP magic or `.mcap`).
+    file: PathBuf,
+    /// Also test this food subset (comma-separated: `apple,bell pepper,tomato`); without
+    /// --group the four visual groups are then not tested. Plots show only these foods.
+    #[arg(long)]
+    foods: Option<String>,
+    /// Test these visual groups (comma-separated: long, flat, non_flat, leafy) instead of
+    /// all four.
+    #[arg(long)]
+    group: Option<String>,
+    /// Write success-rate plots (PNG) into this directory.
+    #[arg(long)]
+    plot_dir: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    format: FormatArg,
+    /// Family-wise significance level; the threshold is alpha / number of tests.
+    #[arg(long, default_value_t = DEFAULT_ALPHA)]
+    alpha: f64,
+    /// Fail (exit 1) when any record cannot be used, instead of analysing the rest.
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -108,10 +170,15 @@ fn main() {
         Ok(c) => c,
         Err(e) => e.exit(),
     };
-    let node_name = match &cli.command {
-        Command::Bag(BagCommand::Record { .. }) => "bag_recorder",
-        Command::Bag(BagCommand::Play { .. }) => "bag_player",
-        Command::Bag(BagCommand::Info { .. }) => "bag_info",
+    let bag_command = match cli.command {
+        Command::Analyze(a) => std::process::exit(analyze(&a)),
+        Command::Replay(r) => std::process::exit(replay(&r)),
+        Command::Bag(b) => b,
+    };
+    let node_name = match &bag_command {
+        BagCommand::Record { .. } => "bag_recorder",
+        BagCommand::Play { .. } => "bag_player",
+        BagCommand::Info { .. } => "bag_info",
     };
     let config = match NodeConfig::from_parts(node_name, &[], ros, own) {
         Ok(c) => c,
@@ -125,16 +192,16 @@ fn main() {
         config.ros_args.log_level.unwrap_or(log::LevelFilter::Info),
     );
     let shutdown = ShutdownFlag::install().unwrap_or_default();
-    let result = match cli.command {
-        Command::Bag(BagCommand::Info { file }) => info(&file),
-        Command::Bag(BagCommand::Record {
+    let result = match bag_command {
+        BagCommand::Info { file } => info(&file),
+        BagCommand::Record {
             output,
             topics,
             all,
             compression,
             chunk_size,
             duration,
-        }) => {
+        } => {
             let compression = match compression {
                 CompressionArg::None => Compression::None,
                 CompressionArg::Zstd => Compression::Zstd,
@@ -154,7 +221,7 @@ fn main() {
                 duration,
             )
         }
-        Command::Bag(BagCommand::Play {
+        BagCommand::Play {
             file,
             rate,
             looping,
@@ -162,7 +229,7 @@ fn main() {
             clock,
             start_delay,
             step,
-        }) => {
+        } => {
             if !(rate.is_finite() && rate > 0.0) {
                 eprintln!("feeding bag play: --rate must be a positive number, got {rate}");
                 std::process::exit(2);
@@ -186,6 +253,140 @@ fn main() {
         eprintln!("feeding: {e:#}");
         std::process::exit(1);
     }
+}
+
+/// Problems printed one by one before the rest are summarised.
+const MAX_PROBLEMS_SHOWN: usize = 50;
+
+/// `feeding analyze`; returns the exit code (0 done, 1 bad input, 2 bad arguments).
+fn analyze(a: &AnalyzeArgs) -> i32 {
+    let name = "feeding analyze";
+    if !(a.alpha > 0.0 && a.alpha < 1.0) {
+        eprintln!("{name}: --alpha must lie between 0 and 1, got {}", a.alpha);
+        return 2;
+    }
+    let foods = match a
+        .foods
+        .as_deref()
+        .map(analysis_report::parse_foods)
+        .transpose()
+    {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("{name}: --foods: {e}");
+            return 2;
+        }
+    };
+    let groups = match a
+        .group
+        .as_deref()
+        .map(analysis_report::parse_groups)
+        .transpose()
+    {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("{name}: --group: {e}");
+            return 2;
+        }
+    };
+    let input = match analyze_input::load(&a.file) {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            return 1;
+        }
+    };
+    let loaded = &input.loaded;
+    let file = a.file.display();
+    for p in loaded.problems.iter().take(MAX_PROBLEMS_SHOWN) {
+        eprintln!("{name}: {file}: {p}; skipped");
+    }
+    if loaded.problems.len() > MAX_PROBLEMS_SHOWN {
+        eprintln!(
+            "{name}: {file}: ... and {} more unusable records",
+            loaded.problems.len() - MAX_PROBLEMS_SHOWN
+        );
+    }
+    if loaded.has_unknown_food() {
+        eprintln!(
+            "{name}: known foods: {}",
+            feeding_analysis::trials::Food::known_names()
+        );
+    }
+    for r in &input.remarks {
+        eprintln!("{name}: {file}: {r}");
+    }
+    if let Err(e) = input.check_usable(&a.file) {
+        eprintln!("{name}: {e}");
+        return 1;
+    }
+    if a.strict && !loaded.problems.is_empty() {
+        eprintln!(
+            "{name}: {file}: {} unusable record(s) and --strict: no analysis",
+            loaded.problems.len()
+        );
+        return 1;
+    }
+    let left_out: Vec<String> = loaded
+        .left_out
+        .iter()
+        .map(|(food, n)| format!("{n} {food}"))
+        .collect();
+    let mut summary = format!(
+        "Input: {file} ({}): {} trials",
+        input.kind.name(),
+        loaded.trials.len()
+    );
+    if !left_out.is_empty() {
+        summary += &format!(
+            "; left out, not one of the 16 foods: {}",
+            left_out.join(", ")
+        );
+    }
+    if !loaded.problems.is_empty() {
+        summary += &format!("; {} unusable record(s) skipped", loaded.problems.len());
+    }
+    let subsets = analysis_report::subsets(foods.as_deref(), groups.as_deref());
+    let report = match analysis_report::analyse(&loaded.trials, &subsets, a.alpha) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("{name}: {e}");
+            return 1;
+        }
+    };
+    match a.format {
+        FormatArg::Table => {
+            println!("{summary}");
+            print!("{}", analysis_report::render_table(&report));
+        }
+        FormatArg::Csv => {
+            eprintln!("{name}: {summary}");
+            print!("{}", analysis_report::render_csv(&report));
+        }
+    }
+    if let Some(dir) = &a.plot_dir {
+        let trials: Vec<_> = match &foods {
+            Some(fs) => loaded
+                .trials
+                .iter()
+                .filter(|t| fs.contains(&t.food))
+                .copied()
+                .collect(),
+            None => loaded.trials.clone(),
+        };
+        match feeding_analysis::plot::write_plots(&trials, dir) {
+            Ok(files) => {
+                for f in files {
+                    eprintln!("{name}: wrote {}", f.display());
+                }
+            }
+            Err(e) => {
+                eprintln!("{name}: plots: {e}");
+                return 1;
+            }
+        }
+    }
+    0
 }
 
 fn now_ns() -> u64 {
@@ -574,4 +775,46 @@ fn make_writer(
     let w = RawWriter::new(dp, &dds_topic, &dds_type_name(&c.type_name), &qos)?;
     log::info!(target: "feeding", "replaying {} as {topic} ({})", c.topic, c.type_name);
     Ok(Some(w))
+}
+
+/// `feeding replay`: exit code 0 when every frame went through, 1 on an error.
+fn replay(a: &ReplayArgs) -> i32 {
+    use feeding_cli::replay::{self, ReplayConfig};
+    let mut cfg = ReplayConfig::from_config_dir(&a.config_dir);
+    for p in &a.params {
+        let parsed = p
+            .split_once(':')
+            .and_then(|(node, rest)| rest.split_once(":=").map(|(k, v)| (node, k, v)));
+        match parsed {
+            Some((node, k, v)) if !node.is_empty() && !k.is_empty() => {
+                cfg.overrides
+                    .push((node.to_owned(), k.to_owned(), v.to_owned()))
+            }
+            _ => {
+                eprintln!("feeding replay: --param {p:?} is not NODE:NAME:=VALUE");
+                return 2;
+            }
+        }
+    }
+    match replay::replay(&a.file, &a.output, &cfg) {
+        Ok(s) => {
+            println!(
+                "{} frames, {} items scored, {} left unscored, {} dropped, {} messages written to {}",
+                s.frames,
+                s.items_scored,
+                s.items_unscored,
+                s.dropped_count,
+                s.messages_written,
+                a.output.display()
+            );
+            for d in &s.dropped {
+                println!("  dropped: {d}");
+            }
+            0
+        }
+        Err(e) => {
+            eprintln!("feeding replay: {e}");
+            1
+        }
+    }
 }
