@@ -7,12 +7,15 @@
 //!   or of any link of the chain in the base link's frame, at given joint angles.
 //! - [`Chain::jacobian`]: the geometric Jacobian of the tip (for damped-least-squares IK).
 //! - [`JointLimits`] with an explicit [`LimitPolicy`] (clamp or refuse) for commands.
+//! - [`Chain::inverse_kinematics`]: damped-least-squares IK within the joint limits, with
+//!   restarts; [`Chain::cartesian_path`]: joint waypoints along a straight line (and slerp).
 //!
 //! Joint values are given in the chain's joint order ([`Chain::joint_names`]), one per moving
 //! (revolute or continuous) joint, radians; [`Chain::positions_from_named`] reorders a
 //! `/joint_states`-style (names, values) pair. Bad input gives a [`ModelError`], never a panic.
 
 mod error;
+mod ik;
 mod limits;
 
 use std::collections::{HashMap, HashSet};
@@ -21,6 +24,7 @@ use std::path::Path;
 use nalgebra::{Isometry3, Matrix6xX, Translation3, Unit, UnitQuaternion, Vector3};
 
 pub use error::ModelError;
+pub use ik::{CartesianPathOptions, IkError, IkOptions, IkSolution};
 pub use limits::{JointLimits, LimitPolicy, PositionLimit};
 
 /// A URDF's links and joints, checked to form a tree.
@@ -368,6 +372,11 @@ impl Chain {
     /// velocity per unit joint speed (`[v; w] = J * qdot`).
     pub fn jacobian(&self, q: &[f64]) -> Result<Matrix6xX<f64>, ModelError> {
         self.validate(q)?;
+        Ok(self.pose_and_jacobian(q).1)
+    }
+
+    /// The tip pose and its Jacobian at `q` (already validated) from one walk of the chain.
+    pub(crate) fn pose_and_jacobian(&self, q: &[f64]) -> (Isometry3<f64>, Matrix6xX<f64>) {
         let mut pose = Isometry3::identity();
         let mut axes = Vec::with_capacity(self.dof());
         for seg in &self.segments {
@@ -388,7 +397,7 @@ impl Chain {
             jac.fixed_view_mut::<3, 1>(0, index).copy_from(&linear);
             jac.fixed_view_mut::<3, 1>(3, index).copy_from(&z);
         }
-        Ok(jac)
+        (pose, jac)
     }
 
     /// Walks the chain at `q` (already validated), calling `visit` with each segment and the
