@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FoodItemArray.msg"
   "msg/AcquisitionTarget.msg"
   "msg/AcquisitionTrial.msg"
+  "srv/SelectTarget.srv"
   "action/AcquireFood.action"
   DEPENDENCIES builtin_interfaces std_msgs sensor_msgs geometry_msgs action_msgs
 )

@@ -121,6 +121,12 @@ pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
     ),
 ];
 
+/// `(pkg/srv/Name, .srv text)` for every service of `feeding_msgs`.
+pub const SERVICE_DEFINITIONS: &[(&str, &str)] = &[(
+    "feeding_msgs/srv/SelectTarget",
+    include_str!("../srv/SelectTarget.srv"),
+)];
+
 /// `(pkg/action/Name, .action text)` for every action of `feeding_msgs`.
 pub const ACTION_DEFINITIONS: &[(&str, &str)] = &[(
     "feeding_msgs/action/AcquireFood",

@@ -1,5 +1,5 @@
 //! `feeding_msgs`: the project's own messages and the AcquireFood action (mirrors of
-//! `msgs/msg/*.msg` and `msgs/action/AcquireFood.action`).
+//! `msgs/msg/*.msg`, `msgs/srv/SelectTarget.srv` and `msgs/action/AcquireFood.action`).
 
 use serde::{Deserialize, Serialize};
 
@@ -135,6 +135,29 @@ pub struct AcquisitionTrial {
     pub peak_force_n: f32,
 }
 ros_message!(AcquisitionTrial, "feeding_msgs/msg/AcquisitionTrial");
+
+/// Request of `feeding_msgs/srv/SelectTarget`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SelectTargetRequest {
+    /// Item to take; empty: the best of all.
+    pub item_id: String,
+}
+ros_message!(SelectTargetRequest, "feeding_msgs/srv/SelectTarget_Request");
+
+/// Response of `feeding_msgs/srv/SelectTarget`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SelectTargetResponse {
+    /// Whether a target was chosen.
+    pub success: bool,
+    /// Why not, or what was chosen.
+    pub message: String,
+    /// The chosen item and action.
+    pub target: AcquisitionTarget,
+}
+ros_message!(
+    SelectTargetResponse,
+    "feeding_msgs/srv/SelectTarget_Response"
+);
 
 /// Goal of `feeding_msgs/action/AcquireFood`.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]

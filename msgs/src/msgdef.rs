@@ -174,6 +174,12 @@ pub enum MsgParseError {
         /// How many parts were found.
         parts: usize,
     },
+    /// A service file without exactly one `---` separator.
+    #[error("a service needs exactly 2 parts separated by `---`, found {parts}")]
+    ServiceParts {
+        /// How many parts were found.
+        parts: usize,
+    },
 }
 
 const PRIMITIVES: &[&str] = &[
@@ -349,6 +355,20 @@ fn parse_msg_from_line(
 
 /// Parses the text of a `.action` file.
 pub fn parse_action(text: &str, own_package: &str) -> Result<ActionSpec, MsgParseError> {
+    let parts = split_parts(text);
+    if parts.len() != 3 {
+        return Err(MsgParseError::ActionParts { parts: parts.len() });
+    }
+    let parse = |(first, body): &(usize, String)| parse_msg_from_line(body, own_package, *first);
+    Ok(ActionSpec {
+        goal: parse(&parts[0])?,
+        result: parse(&parts[1])?,
+        feedback: parse(&parts[2])?,
+    })
+}
+
+/// The `---`-separated parts of a `.srv` or `.action` file, each with its first line number.
+fn split_parts(text: &str) -> Vec<(usize, String)> {
     let mut parts: Vec<(usize, String)> = vec![(1, String::new())];
     for (i, line) in text.lines().enumerate() {
         if line.trim() == "---" {
@@ -358,14 +378,28 @@ pub fn parse_action(text: &str, own_package: &str) -> Result<ActionSpec, MsgPars
             current.push('\n');
         }
     }
-    if parts.len() != 3 {
-        return Err(MsgParseError::ActionParts { parts: parts.len() });
+    parts
+}
+
+/// A parsed `.srv` file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServiceSpec {
+    /// `Name_Request`.
+    pub request: MsgSpec,
+    /// `Name_Response`.
+    pub response: MsgSpec,
+}
+
+/// Parses a `.srv` file: request and response separated by `---`.
+pub fn parse_service(text: &str, own_package: &str) -> Result<ServiceSpec, MsgParseError> {
+    let parts = split_parts(text);
+    if parts.len() != 2 {
+        return Err(MsgParseError::ServiceParts { parts: parts.len() });
     }
     let parse = |(first, body): &(usize, String)| parse_msg_from_line(body, own_package, *first);
-    Ok(ActionSpec {
-        goal: parse(&parts[0])?,
-        result: parse(&parts[1])?,
-        feedback: parse(&parts[2])?,
+    Ok(ServiceSpec {
+        request: parse(&parts[0])?,
+        response: parse(&parts[1])?,
     })
 }
 
@@ -428,6 +462,18 @@ mod tests {
             parse_action("int32 a\n", "p"),
             Err(MsgParseError::ActionParts { parts: 1 })
         ));
+        assert!(matches!(
+            parse_service("int32 a\n---\n---\n", "p"),
+            Err(MsgParseError::ServiceParts { parts: 3 })
+        ));
+        let srv = parse_service("string q\n---\nbool ok\n", "p").unwrap();
+        assert_eq!(
+            (
+                srv.request.fields.len(),
+                srv.response.fields[0].name.as_str()
+            ),
+            (1, "ok")
+        );
         let a = parse_action("int32 a\n---\nint32 b\n---\nint32 c\n", "p").unwrap();
         assert_eq!(a.feedback.fields[0].name, "c");
     }

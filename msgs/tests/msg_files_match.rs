@@ -4,8 +4,10 @@
 //! Rust associated constants.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
-use feeding_msgs::definitions::{ACTION_DEFINITIONS, MESSAGE_DEFINITIONS};
-use feeding_msgs::msgdef::{parse_action, parse_msg, Arity, BaseType, MsgSpec, TypeRef};
+use feeding_msgs::definitions::{ACTION_DEFINITIONS, MESSAGE_DEFINITIONS, SERVICE_DEFINITIONS};
+use feeding_msgs::msgdef::{
+    parse_action, parse_msg, parse_service, Arity, BaseType, MsgSpec, TypeRef,
+};
 use feeding_msgs::RosMessage;
 use feeding_msgs::{
     builtin_interfaces as bi, diagnostic_msgs as dm, feeding as fm, geometry_msgs as gm,
@@ -119,6 +121,12 @@ fn all_specs() -> Vec<(String, MsgSpec)> {
             parse_msg(text, pkg).unwrap_or_else(|e| panic!("{name}: {e}")),
         ));
     }
+    for (name, text) in SERVICE_DEFINITIONS {
+        let pkg = name.split('/').next().expect("package");
+        let s = parse_service(text, pkg).unwrap_or_else(|e| panic!("{name}: {e}"));
+        out.push((format!("{name}_Request"), s.request));
+        out.push((format!("{name}_Response"), s.response));
+    }
     for (name, text) in ACTION_DEFINITIONS {
         let pkg = name.split('/').next().expect("package");
         let a = parse_action(text, pkg).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -164,6 +172,8 @@ fn every_rust_type_matches_its_definition_file() {
     trace::<fm::FoodItemArray>(t, n);
     trace::<fm::AcquisitionTarget>(t, n);
     trace::<fm::AcquisitionTrial>(t, n);
+    trace::<fm::SelectTargetRequest>(t, n);
+    trace::<fm::SelectTargetResponse>(t, n);
     trace::<fm::AcquireFoodGoal>(t, n);
     trace::<fm::AcquireFoodResult>(t, n);
     trace::<fm::AcquireFoodFeedback>(t, n);
