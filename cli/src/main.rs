@@ -45,6 +45,16 @@ enum Command {
     /// environment classifier, SPANet) in one process, deterministically; their outputs
     /// go to an MCAP.
     Replay(ReplayArgs),
+    /// Ask the action selector for a target (`/feeding/select_target`), as
+    /// `ros2 service call` would; prints the response as JSON.
+    SelectTarget {
+        /// The item to take (empty: the best of all).
+        #[arg(default_value = "")]
+        item_id: String,
+        /// Give up after this many seconds.
+        #[arg(long, default_value_t = 10.0)]
+        timeout: f64,
+    },
 }
 
 #[derive(clap::Args)]
@@ -173,6 +183,16 @@ fn main() {
     let bag_command = match cli.command {
         Command::Analyze(a) => std::process::exit(analyze(&a)),
         Command::Replay(r) => std::process::exit(replay(&r)),
+        Command::SelectTarget { item_id, timeout } => {
+            let config = match NodeConfig::from_parts("select_target_client", &[], ros, own) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("feeding: {e}");
+                    std::process::exit(e.exit_code());
+                }
+            };
+            std::process::exit(select_target(config, &item_id, timeout))
+        }
         Command::Bag(b) => b,
     };
     let node_name = match &bag_command {
@@ -817,4 +837,75 @@ fn replay(a: &ReplayArgs) -> i32 {
             1
         }
     }
+}
+
+/// `feeding select-target`: one request to the action selector; exit 0 with a target, 1
+/// when the selector refused (its reason printed), 3 when no answer came in time.
+fn select_target(config: NodeConfig, item_id: &str, timeout_s: f64) -> i32 {
+    use feeding_msgs::feeding::{SelectTargetRequest, SelectTargetResponse};
+    use feeding_node_shell::node::Wire;
+    feeding_node_shell::logging::init(
+        "select_target_client",
+        config.ros_args.log_level.unwrap_or(log::LevelFilter::Warn),
+    );
+    let mut shell = match NodeShell::with_config(config, &Env::from_process()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("feeding select-target: {e}");
+            return e.exit_code();
+        }
+    };
+    let client = match shell.client::<SelectTargetRequest, SelectTargetResponse>(
+        "/feeding/select_target",
+        "feeding_msgs/srv/SelectTarget",
+    ) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("feeding select-target: {e}");
+            return 1;
+        }
+    };
+    let req = SelectTargetRequest {
+        item_id: item_id.to_owned(),
+    };
+    let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.max(0.1));
+    // Discovery on this host takes well under a second; a request sent before the server
+    // matched is lost, so it is sent again (once a second) until an answer comes.
+    std::thread::sleep(Duration::from_millis(800));
+    while Instant::now() < deadline {
+        let id = match client.send_request(Wire(req.clone())) {
+            Ok(id) => id,
+            Err(e) => {
+                eprintln!("feeding select-target: cannot send the request: {e:?}");
+                return 1;
+            }
+        };
+        let resend = Instant::now() + Duration::from_secs(1);
+        while Instant::now() < resend.min(deadline) {
+            match client.receive_response() {
+                Ok(Some((rid, Wire(resp)))) if rid == id => {
+                    print_target(&resp);
+                    return if resp.success { 0 } else { 1 };
+                }
+                Ok(_) => std::thread::sleep(Duration::from_millis(5)),
+                Err(e) => {
+                    eprintln!("feeding select-target: response does not decode: {e:?}");
+                    return 1;
+                }
+            }
+        }
+    }
+    eprintln!("feeding select-target: no answer from /feeding/select_target within {timeout_s} s");
+    3
+}
+
+fn print_target(r: &feeding_msgs::feeding::SelectTargetResponse) {
+    let t = &r.target;
+    let p = &t.food_pose.position;
+    let q = &t.food_pose.orientation;
+    println!(
+        "{{\"success\": {}, \"message\": {:?}, \"item_id\": {:?}, \"action\": {}, \"expected_success\": {}, \"skewer_force_n\": {}, \"frame_id\": {:?}, \"stamp\": [{}, {}], \"position\": [{}, {}, {}], \"orientation\": [{}, {}, {}, {}]}}",
+        r.success, r.message, t.item_id, t.action, t.expected_success, t.skewer_force_n,
+        t.header.frame_id, t.header.stamp.sec, t.header.stamp.nanosec, p.x, p.y, p.z, q.x, q.y, q.z, q.w
+    );
 }

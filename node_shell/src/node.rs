@@ -329,6 +329,75 @@ impl NodeShell {
     }
 }
 
+/// A service request or response as ros2-client carries it (ros2-client asks for its own
+/// `Message` trait, which the message crate does not depend on): the message itself on the
+/// wire (`serde(transparent)`).
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+#[serde(transparent)]
+pub struct Wire<T>(pub T);
+
+impl<T: Serialize + DeserializeOwned> ros2_client::Message for Wire<T> {}
+
+impl NodeShell {
+    /// A service server for `srv_type` (`pkg/srv/Name`) on `name` (resolved through the
+    /// namespace and remappings), with ROS 2's service QoS (reliable, volatile, keep last
+    /// 10) and the Enhanced (Fast DDS) request/reply mapping ros2-client speaks.
+    pub fn server<Req, Resp>(
+        &mut self,
+        name: &str,
+        srv_type: &str,
+    ) -> Result<ros2_client::Server<Wire<Req>, Wire<Resp>>, ShellError>
+    where
+        Req: Serialize + DeserializeOwned + Clone + 'static,
+        Resp: Serialize + DeserializeOwned + 'static,
+    {
+        let resolved = self.config.resolve_topic(name);
+        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
+            name: resolved.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        let (pkg, ty) = split_type(srv_type);
+        let qos = crate::qos::reliable(10);
+        self.node
+            .create_server(
+                ros2_client::ServiceMapping::Enhanced,
+                &ros_name,
+                &ros2_client::ServiceTypeName::new(pkg, ty),
+                qos.clone(),
+                qos,
+            )
+            .map_err(|e| ShellError::Dds(format!("service server {resolved}: {e:?}")))
+    }
+
+    /// A service client for `srv_type` on `name`, as [`NodeShell::server`].
+    pub fn client<Req, Resp>(
+        &mut self,
+        name: &str,
+        srv_type: &str,
+    ) -> Result<ros2_client::Client<Wire<Req>, Wire<Resp>>, ShellError>
+    where
+        Req: Serialize + DeserializeOwned + Clone + 'static,
+        Resp: Serialize + DeserializeOwned + 'static,
+    {
+        let resolved = self.config.resolve_topic(name);
+        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
+            name: resolved.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        let (pkg, ty) = split_type(srv_type);
+        let qos = crate::qos::reliable(10);
+        self.node
+            .create_client(
+                ros2_client::ServiceMapping::Enhanced,
+                &ros_name,
+                &ros2_client::ServiceTypeName::new(pkg, ty),
+                qos.clone(),
+                qos,
+            )
+            .map_err(|e| ShellError::Dds(format!("service client {resolved}: {e:?}")))
+    }
+}
+
 /// `pkg/msg/Name` -> (`pkg`, `Name`).
 fn split_type(full: &str) -> (&str, &str) {
     let mut parts = full.split('/');

@@ -1,0 +1,182 @@
+//! `feeding-action-selector`'s core, without DDS: it keeps the newest scored items, the
+//! recent joint states and the selection policy ([`feeding_acquisition::Selector`]), and
+//! answers a request (an item id, or empty for the best of all) with a
+//! `feeding_msgs/AcquisitionTarget`: the chosen action, SPANet's predicted success, the
+//! food's skewering force, and the item's pose converted from the camera optical frame to
+//! the robot base frame through the URDF chain at the joint state of the frame's stamp.
+//! Outcomes (`AcquisitionTrial`) feed the LinUCB policy.
+
+pub mod params;
+
+use std::path::PathBuf;
+
+use feeding_acquisition::selector::Observed;
+use feeding_acquisition::{acquisition_target, CameraToBase, JointStateHistory, ScoredItem};
+use feeding_acquisition::{Selector, SelectorParams};
+use feeding_msgs::builtin_interfaces::Time;
+use feeding_msgs::feeding::{AcquisitionTrial, FoodItemArray, SelectTargetResponse};
+use feeding_msgs::sensor_msgs::JointState;
+use feeding_robot_model::RobotModel;
+
+/// Why the selector cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The URDF.
+    #[error("URDF {path}: {why}")]
+    Urdf {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        why: String,
+    },
+    /// Frames not in the URDF, or no chain between them.
+    #[error("frames {base} -> {camera}: {why}")]
+    Frames {
+        /// Base frame.
+        base: String,
+        /// Camera frame.
+        camera: String,
+        /// Why.
+        why: String,
+    },
+    /// Selector settings.
+    #[error("selector: {0}")]
+    Selector(String),
+}
+
+/// Everything the selector needs to start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoreConfig {
+    /// Policy, staleness, seed.
+    pub selector: SelectorParams,
+    /// The robot's URDF.
+    pub urdf: PathBuf,
+    /// Robot base frame (the target's frame).
+    pub base_frame: String,
+    /// Camera optical frame (the scored items' frame).
+    pub camera_frame: String,
+    /// Joint states kept.
+    pub joint_history: usize,
+    /// How far past the newest joint state a frame's stamp may be (s).
+    pub joint_tolerance_s: f64,
+}
+
+/// The selector's state.
+#[derive(Debug)]
+pub struct SelectorCore {
+    selector: Selector,
+    camera: CameraToBase,
+    joints: JointStateHistory,
+    latest: Option<FoodItemArray>,
+    base_frame: String,
+}
+
+impl SelectorCore {
+    /// Loads the URDF and builds the camera chain and the policy.
+    pub fn new(cfg: &CoreConfig) -> Result<Self, StartError> {
+        let model = RobotModel::from_file(&cfg.urdf).map_err(|e| StartError::Urdf {
+            path: cfg.urdf.clone(),
+            why: e.to_string(),
+        })?;
+        let camera =
+            CameraToBase::new(&model, &cfg.base_frame, &cfg.camera_frame).map_err(|e| {
+                StartError::Frames {
+                    base: cfg.base_frame.clone(),
+                    camera: cfg.camera_frame.clone(),
+                    why: e.to_string(),
+                }
+            })?;
+        let selector =
+            Selector::new(cfg.selector.clone()).map_err(|e| StartError::Selector(e.to_string()))?;
+        Ok(Self {
+            selector,
+            camera,
+            joints: JointStateHistory::new(cfg.joint_history.max(2), cfg.joint_tolerance_s),
+            latest: None,
+            base_frame: cfg.base_frame.clone(),
+        })
+    }
+
+    /// The newest scored items replace the previous ones.
+    pub fn on_scored(&mut self, items: FoodItemArray) {
+        self.latest = Some(items);
+    }
+
+    /// A `/joint_states` message: kept in the chain's joint order (other joints ignored).
+    pub fn on_joint_state(&mut self, js: &JointState) -> Result<(), String> {
+        let q = self
+            .camera
+            .chain()
+            .positions_from_named(&js.name, &js.position)
+            .map_err(|e| e.to_string())?;
+        self.joints
+            .push(js.header.stamp, q)
+            .map_err(|e| e.to_string())
+    }
+
+    /// An attempt's outcome, for the learning policy.
+    pub fn on_trial(&mut self, trial: &AcquisitionTrial) -> Observed {
+        self.selector.observe(trial)
+    }
+
+    /// The policy in use.
+    pub fn policy_name(&self) -> &'static str {
+        self.selector.params().policy.name()
+    }
+
+    /// Answers a request at time `now`: the target, or `success = false` and why.
+    pub fn request(&mut self, item_id: &str, now: Time) -> SelectTargetResponse {
+        let fail = |message: String| SelectTargetResponse {
+            success: false,
+            message,
+            ..SelectTargetResponse::default()
+        };
+        let Some(latest) = &self.latest else {
+            return fail("no scored items received yet".into());
+        };
+        let stamp = latest.header.stamp;
+        let items: Vec<ScoredItem> = latest
+            .items
+            .iter()
+            .map(|i| ScoredItem::new(i.clone(), stamp))
+            .collect();
+        let request = (!item_id.is_empty()).then_some(item_id);
+        let selection = match self.selector.select(&items, now, request) {
+            Ok(s) => s,
+            Err(e) => return fail(e.to_string()),
+        };
+        let q = match self.joints.at(stamp) {
+            Ok(q) => q,
+            Err(e) => return fail(format!("no joint state at the frame's stamp: {e}")),
+        };
+        let item = &items[selection.index].item;
+        let pose = match self.camera.to_base(&item.pose, &q) {
+            Ok(p) => p,
+            Err(e) => return fail(format!("item {:?}: pose not usable: {e}", item.id)),
+        };
+        let (target, force) = acquisition_target(&selection, &pose, stamp, &self.base_frame);
+        let mut message = format!(
+            "item {:?} ({}), action {}, predicted success {:.2}{}",
+            selection.item_id,
+            selection.label,
+            selection.action.name(),
+            selection.predicted_success,
+            if selection.explored {
+                " (exploring)"
+            } else {
+                ""
+            }
+        );
+        if !force.known {
+            message.push_str(&format!(
+                "; food {:?} has no known skewering force, {:.0} N used",
+                selection.label, force.newtons
+            ));
+        }
+        SelectTargetResponse {
+            success: true,
+            message,
+            target,
+        }
+    }
+}

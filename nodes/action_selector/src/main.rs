@@ -1,0 +1,208 @@
+//! `feeding-action-selector`: the ROS shell around [`feeding_action_selector::SelectorCore`].
+//! Subscribes `/feeding/food_items/scored` (newest kept), `/joint_states` (recent kept, to
+//! put an item in the base frame at its frame's stamp) and `/feeding/acquisition/trials`
+//! (outcomes, for LinUCB); serves `/feeding/select_target` (`feeding_msgs/srv/SelectTarget`)
+//! and publishes every target it returns on `/feeding/acquisition/target`.
+//! Parameters: `config/action_selector.yaml`; names are renamed with `-r FROM:=TO`.
+
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context as _;
+use feeding_action_selector::{params, CoreConfig, SelectorCore};
+use feeding_msgs::builtin_interfaces::Time;
+use feeding_msgs::feeding::{
+    AcquisitionTarget, AcquisitionTrial, FoodItemArray, SelectTargetRequest, SelectTargetResponse,
+};
+use feeding_msgs::rosgraph_msgs::Clock;
+use feeding_msgs::sensor_msgs::JointState;
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::node::Wire;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell};
+use ros2_client::dds::Subscription;
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+const SCORED: Token = Token(0);
+const JOINTS: Token = Token(1);
+const TRIALS: Token = Token(2);
+const REQUESTS: Token = Token(3);
+const CLOCK: Token = Token(4);
+
+fn main() {
+    let shell = NodeShell::start_or_exit(
+        "feeding-action-selector",
+        "action_selector",
+        &params::decls(),
+    );
+    let cfg = match params::config(&shell.config.params) {
+        Ok(c) => c,
+        Err(e) => {
+            log::error!(target: "feeding", "{e}");
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(shell, cfg, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn system_now() -> Time {
+    let d = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap_or_default();
+    Time {
+        sec: i32::try_from(d.as_secs()).unwrap_or(i32::MAX),
+        nanosec: d.subsec_nanos(),
+    }
+}
+
+fn warn_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
+    if let Some(held) = limiter.allow(key, Instant::now()) {
+        let more = if held > 0 {
+            format!(" ({held} more like it since the last report)")
+        } else {
+            String::new()
+        };
+        log::warn!(target: "feeding", "{msg}{more}");
+    }
+}
+
+fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let use_sim_time = shell.config.params.bool("use_sim_time")?;
+    let mut core = SelectorCore::new(&cfg).context("cannot start the action selector")?;
+    log::info!(target: "feeding", "policy {}, items older than {} s are never chosen, frames {} -> {}",
+        core.policy_name(), cfg.selector.max_age_s, cfg.camera_frame, cfg.base_frame);
+
+    let mut scored: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+    let mut joints: Subscription<JointState> =
+        shell.subscription("/joint_states", &qos::sensor_data())?;
+    let mut trials: Subscription<AcquisitionTrial> =
+        shell.subscription("/feeding/acquisition/trials", &qos::reliable(50))?;
+    let mut clock: Subscription<Clock> = shell.subscription("/clock", &qos::sensor_data())?;
+    let mut server = shell.server::<SelectTargetRequest, SelectTargetResponse>(
+        "/feeding/select_target",
+        "feeding_msgs/srv/SelectTarget",
+    )?;
+    let targets =
+        shell.publisher::<AcquisitionTarget>("/feeding/acquisition/target", &qos::reliable(10))?;
+    let mut poll = Poll::new()?;
+    let reg = poll.registry();
+    reg.register(&mut scored, SCORED, Interest::READABLE)?;
+    reg.register(&mut joints, JOINTS, Interest::READABLE)?;
+    reg.register(&mut trials, TRIALS, Interest::READABLE)?;
+    reg.register(&mut server, REQUESTS, Interest::READABLE)?;
+    reg.register(&mut clock, CLOCK, Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    let mut sim_now: Option<Time> = None;
+    let (mut answered, mut refused) = (0u64, 0u64);
+    while !shutdown.requested() {
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(100),
+        )?;
+        for _ in 0..10_000 {
+            match clock.take() {
+                Ok(Some((c, _))) => sim_now = Some(c.clock),
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "clock",
+                    format_args!("/clock does not decode: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..10_000 {
+            match joints.take() {
+                Ok(Some((js, _))) => {
+                    if let Err(e) = core.on_joint_state(&js) {
+                        warn_limited(
+                            &mut limiter,
+                            "joints",
+                            format_args!("joint state dropped: {e}"),
+                        );
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "joints_decode",
+                    format_args!("/joint_states does not decode: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..10_000 {
+            match scored.take() {
+                Ok(Some((items, _))) => core.on_scored(items),
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "scored",
+                    format_args!("scored items do not decode: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..10_000 {
+            match trials.take() {
+                Ok(Some((t, _))) => {
+                    let observed = core.on_trial(&t);
+                    log::info!(target: "feeding", "outcome {} {} action {} success {}: {observed:?}",
+                        t.food, t.environment, t.action, t.success);
+                }
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "trials",
+                    format_args!("trial does not decode: {e:?}"),
+                ),
+            }
+        }
+        loop {
+            match server.receive_request() {
+                Ok(Some((id, Wire(req)))) => {
+                    let now = if use_sim_time {
+                        sim_now.unwrap_or_default()
+                    } else {
+                        system_now()
+                    };
+                    let resp = core.request(&req.item_id, now);
+                    if resp.success {
+                        answered += 1;
+                        log::info!(target: "feeding", "target: {}", resp.message);
+                        if let Err(e) = targets.publish(resp.target.clone()) {
+                            warn_limited(
+                                &mut limiter,
+                                "publish",
+                                format_args!("cannot publish the target: {e:?}"),
+                            );
+                        }
+                    } else {
+                        refused += 1;
+                        log::warn!(target: "feeding", "no target for request {:?}: {}", req.item_id, resp.message);
+                    }
+                    if let Err(e) = server.send_response(id, Wire(resp)) {
+                        warn_limited(
+                            &mut limiter,
+                            "respond",
+                            format_args!("cannot answer a request: {e:?}"),
+                        );
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    warn_limited(
+                        &mut limiter,
+                        "request",
+                        format_args!("request does not decode: {e:?}"),
+                    );
+                    break;
+                }
+            }
+        }
+    }
+    log::info!(target: "feeding", "shutting down: {answered} targets given, {refused} requests refused");
+    Ok(())
+}
