@@ -11,3 +11,8 @@ camera:
     max_rate_hz: 0.0
     # QoS of the camera subscriptions: sensor_data (best effort) or default (reliable).
     input_qos: sensor_data
+    # image_transport: raw, or compressed (<colour topic>/compressed, JPEG or PNG), and raw or
+    # compressedDepth (<depth topic>/compressedDepth, compressed_depth_image_transport's 16-bit
+    # PNG). The ADA robot sends both compressed between its computers.
+    color_transport: raw
+    depth_transport: raw

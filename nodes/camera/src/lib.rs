@@ -6,6 +6,7 @@
 //! tests drive it directly.
 
 pub mod params;
+pub mod transport;
 
 use std::collections::VecDeque;
 
@@ -88,6 +89,9 @@ pub enum FrameError {
         /// Its stamp.
         stamp_ns: i64,
     },
+    /// A compressed image that does not decode.
+    #[error(transparent)]
+    Transport(#[from] transport::TransportError),
     /// Stamp earlier than the last published frame's.
     #[error(
         "{which} image stamp {stamp_ns} ns is older than the last frame published ({last_ns} ns)"
@@ -106,6 +110,11 @@ impl FrameError {
     /// A short key for rate-limited logging (one line per kind of problem per period).
     pub fn kind(&self) -> &'static str {
         match self {
+            Self::Transport(t) => match t.which() {
+                "colour" => "compressed colour",
+                "depth" => "compressed depth",
+                _ => "compressed",
+            },
             Self::Encoding { .. } => "encoding",
             Self::Empty { .. } => "empty",
             Self::Step { .. } => "step",

@@ -1,14 +1,16 @@
 //! `feeding-camera`: the ROS shell around [`feeding_camera::FramePairer`]. Subscribes to
 //! the RealSense driver's colour, aligned depth and camera_info topics (sensor-data QoS),
-//! publishes `feeding_msgs/RgbdFrame` on `/feeding/rgbd`. Topics are renamed with
+//! publishes `feeding_msgs/RgbdFrame` on `/feeding/rgbd`. With `color_transport:=compressed`
+//! / `depth_transport:=compressedDepth` it takes image_transport's `<topic>/compressed` and
+//! `<topic>/compressedDepth` instead (decoded by [`feeding_camera::transport`]). Topics are renamed with
 //! `--ros-args -r FROM:=TO`.
 
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use feeding_camera::{params, Event, FramePairer};
+use feeding_camera::{params, transport, Event, FramePairer};
 use feeding_msgs::feeding::RgbdFrame;
-use feeding_msgs::sensor_msgs::{CameraInfo, Image};
+use feeding_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -19,36 +21,80 @@ const COLOR: Token = Token(0);
 const DEPTH: Token = Token(1);
 const INFO: Token = Token(2);
 
+const COLOR_COMPRESSED: Token = Token(3);
+const DEPTH_COMPRESSED: Token = Token(4);
+
 fn main() {
     let shell = NodeShell::start_or_exit("feeding-camera", "camera", &params::decls());
-    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+    let transports = match params::transports(&shell.config.params) {
+        Ok(t) => t,
+        Err(e) => {
+            log::error!(target: "feeding", "{e}");
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(
+        shell,
+        transports,
+        ShutdownFlag::install().unwrap_or_default(),
+    ) {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);
     }
 }
 
-fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+fn run(
+    mut shell: NodeShell,
+    transports: params::Transports,
+    shutdown: ShutdownFlag,
+) -> anyhow::Result<()> {
     let p = &shell.config.params;
     let config = params::pairer_config(p)?;
     let qos_name = p.string("input_qos")?;
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
 
-    let mut color: Subscription<Image> =
-        shell.subscription("/camera/color/image_raw", &input_qos)?;
-    let mut depth: Subscription<Image> =
-        shell.subscription("/camera/aligned_depth_to_color/image_raw", &input_qos)?;
+    // image_transport names: the transport's topic is the base topic (after remapping)
+    // plus `/compressed` or `/compressedDepth`.
+    let color_base = shell.config.resolve_topic("/camera/color/image_raw");
+    let depth_base = shell
+        .config
+        .resolve_topic("/camera/aligned_depth_to_color/image_raw");
+    let mut poll = Poll::new()?;
+    let mut color: Option<Subscription<Image>> = None;
+    let mut color_c: Option<Subscription<CompressedImage>> = None;
+    let mut depth: Option<Subscription<Image>> = None;
+    let mut depth_c: Option<Subscription<CompressedImage>> = None;
+    if transports.color_compressed {
+        let mut s = shell.subscription(&format!("{color_base}/compressed"), &input_qos)?;
+        poll.registry()
+            .register(&mut s, COLOR_COMPRESSED, Interest::READABLE)?;
+        color_c = Some(s);
+    } else {
+        let mut s = shell.subscription(&color_base, &input_qos)?;
+        poll.registry()
+            .register(&mut s, COLOR, Interest::READABLE)?;
+        color = Some(s);
+    }
+    if transports.depth_compressed {
+        let mut s = shell.subscription(&format!("{depth_base}/compressedDepth"), &input_qos)?;
+        poll.registry()
+            .register(&mut s, DEPTH_COMPRESSED, Interest::READABLE)?;
+        depth_c = Some(s);
+    } else {
+        let mut s = shell.subscription(&depth_base, &input_qos)?;
+        poll.registry()
+            .register(&mut s, DEPTH, Interest::READABLE)?;
+        depth = Some(s);
+    }
     let mut info: Subscription<CameraInfo> =
         shell.subscription("/camera/color/camera_info", &input_qos)?;
     let out = shell.publisher::<RgbdFrame>("/feeding/rgbd", &qos::default_qos())?;
-
-    let mut poll = Poll::new()?;
-    poll.registry()
-        .register(&mut color, COLOR, Interest::READABLE)?;
-    poll.registry()
-        .register(&mut depth, DEPTH, Interest::READABLE)?;
     poll.registry()
         .register(&mut info, INFO, Interest::READABLE)?;
+    log::info!(target: "feeding", "colour from {color_base}{}, depth from {depth_base}{}",
+        if transports.color_compressed { "/compressed" } else { "" },
+        if transports.depth_compressed { "/compressedDepth" } else { "" });
     let mut events = Events::with_capacity(16);
 
     let mut pairer = FramePairer::new(config);
@@ -62,15 +108,38 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             Duration::from_millis(100),
         )?;
         for ev in events.iter() {
-            let produced = match ev.token() {
-                COLOR => drain(&color, &mut limiter, "colour", |img| pairer.push_color(img)),
-                DEPTH => drain(&depth, &mut limiter, "depth", |img| pairer.push_depth(img)),
-                INFO => drain(&info, &mut limiter, "camera_info", |ci| {
-                    pairer.push_info(ci);
-                    Vec::new()
-                }),
-                _ => Vec::new(),
-            };
+            let produced =
+                match ev.token() {
+                    COLOR => color.as_ref().map_or_else(Vec::new, |s| {
+                        drain(s, &mut limiter, "colour", |img| pairer.push_color(img))
+                    }),
+                    DEPTH => depth.as_ref().map_or_else(Vec::new, |s| {
+                        drain(s, &mut limiter, "depth", |img| pairer.push_depth(img))
+                    }),
+                    COLOR_COMPRESSED => color_c.as_ref().map_or_else(Vec::new, |s| {
+                        drain(s, &mut limiter, "compressed colour", |c| {
+                            match transport::decode_color(&c) {
+                                Ok(img) => pairer.push_color(img),
+                                Err(e) => vec![Event::Dropped(e.into())],
+                            }
+                        })
+                    }),
+                    DEPTH_COMPRESSED => {
+                        depth_c.as_ref().map_or_else(Vec::new, |s| {
+                            drain(s, &mut limiter, "compressed depth", |c| {
+                                match transport::decode_depth(&c) {
+                                    Ok(img) => pairer.push_depth(img),
+                                    Err(e) => vec![Event::Dropped(e.into())],
+                                }
+                            })
+                        })
+                    }
+                    INFO => drain(&info, &mut limiter, "camera_info", |ci| {
+                        pairer.push_info(ci);
+                        Vec::new()
+                    }),
+                    _ => Vec::new(),
+                };
             for e in produced {
                 match e {
                     Event::Frame(f) => match out.publish(*f) {

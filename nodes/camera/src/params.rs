@@ -31,7 +31,56 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::String("sensor_data".into()),
             "QoS of the camera subscriptions: sensor_data or default",
         ),
+        ParamDecl::new(
+            "color_transport",
+            ParamValue::String("raw".into()),
+            "colour image_transport: raw, or compressed (<topic>/compressed, JPEG or PNG)",
+        ),
+        ParamDecl::new(
+            "depth_transport",
+            ParamValue::String("raw".into()),
+            "depth image_transport: raw, or compressedDepth (<topic>/compressedDepth, 16-bit PNG)",
+        ),
     ]
+}
+
+/// image_transport's transports for colour and depth.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Transports {
+    /// Colour as `<topic>/compressed` (JPEG or PNG) instead of raw.
+    pub color_compressed: bool,
+    /// Depth as `<topic>/compressedDepth` instead of raw.
+    pub depth_compressed: bool,
+}
+
+/// The transports from resolved parameters (`raw` / `compressed`, `raw` / `compressedDepth`).
+pub fn transports(p: &Params) -> Result<Transports, ParamError> {
+    let color = p.string("color_transport")?;
+    let depth = p.string("depth_transport")?;
+    let color_compressed = match color.as_str() {
+        "raw" => false,
+        "compressed" => true,
+        _ => {
+            return Err(ParamError::Invalid {
+                name: "color_transport".into(),
+                why: format!("{color:?} is not raw or compressed"),
+            })
+        }
+    };
+    let depth_compressed = match depth.as_str() {
+        "raw" => false,
+        "compressedDepth" => true,
+        _ => {
+            return Err(ParamError::Invalid {
+                name: "depth_transport".into(),
+                why: format!("{depth:?} is not raw or compressedDepth"),
+            })
+        }
+    };
+    Ok(Transports {
+        color_compressed,
+        depth_compressed,
+    })
 }
 
 /// The pairing settings from resolved parameters.
