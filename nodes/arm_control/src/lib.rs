@@ -1,5 +1,18 @@
-//! `feeding-arm-control`'s core, without DDS. So far: the always-on safety monitor
-//! ([`safety`]): wrench watchdog, frozen-sensor detection and per-phase force limits.
-//! The AcquireFood action server and the closed-loop controller come with the acting issue.
+//! `feeding-arm-control`'s core, without DDS:
+//! - [`safety`]: the always-on safety monitor (wrench watchdog, frozen-sensor detection,
+//!   per-phase force limits);
+//! - [`controller`]: one AcquireFood attempt as a closed-loop state machine (tare, move
+//!   above, approach and skewer, lift, check food on fork; stops, cancel, back-away) that the
+//!   ROS shell drives at the control rate;
+//! - [`trajectory`]: joint trajectories as ros2_control takes them (timing, hold, checks).
 
+pub mod controller;
 pub mod safety;
+pub mod trajectory;
+
+pub use controller::{
+    Controller, ControllerConfig, Feedback, JointStateSample, Outcome, Output, StartError, Target,
+    TickInput, WorkspaceBounds, WrenchSample,
+};
+pub use safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
+pub use trajectory::{check_trajectory, hold, timed_path, Timing, TrajectoryError};

@@ -205,6 +205,12 @@ impl SafetyMonitor {
         self.window.clear();
     }
 
+    /// Clears a latched stop but keeps the sample history, so that a sensor still frozen is
+    /// still refused by [`Self::may_start`] (a new goal after a stop; a back-away move).
+    pub fn clear_latch(&mut self) {
+        self.stopped = None;
+    }
+
     /// The latched stop, if any.
     pub fn stopped(&self) -> Option<&StopReason> {
         self.stopped.as_ref()
