@@ -17,6 +17,9 @@ nodes:
   - name: action_selector
     executable: feeding-action-selector
     params: config/action_selector.yaml
+  - name: arm_control
+    executable: feeding-arm-control
+    params: config/arm_control.yaml
   - name: debug_image
     executable: feeding-debug-image
 # The simulator stands in for the JACO, the forque and the camera (run_graph.py --sim).

@@ -47,6 +47,19 @@ enum Command {
     Replay(ReplayArgs),
     /// Ask the action selector for a target (`/feeding/select_target`), as
     /// `ros2 service call` would; prints the response as JSON.
+    /// Send one AcquireFood goal to `/feeding/acquire_food` (as `ros2 action send_goal`
+    /// would): prints each feedback and the result as JSON lines.
+    Acquire {
+        /// The item to take (empty: the selector chooses).
+        #[arg(default_value = "")]
+        item_id: String,
+        /// Give up (and cancel the goal) after this many seconds.
+        #[arg(long, default_value_t = 120.0)]
+        timeout: f64,
+        /// Cancel the goal this many seconds after it was accepted.
+        #[arg(long)]
+        cancel_after: Option<f64>,
+    },
     SelectTarget {
         /// The item to take (empty: the best of all).
         #[arg(default_value = "")]
@@ -183,6 +196,20 @@ fn main() {
     let bag_command = match cli.command {
         Command::Analyze(a) => std::process::exit(analyze(&a)),
         Command::Replay(r) => std::process::exit(replay(&r)),
+        Command::Acquire {
+            item_id,
+            timeout,
+            cancel_after,
+        } => {
+            let config = match NodeConfig::from_parts("acquire_client", &[], ros, own) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("feeding: {e}");
+                    std::process::exit(e.exit_code());
+                }
+            };
+            std::process::exit(acquire(config, &item_id, timeout, cancel_after))
+        }
         Command::SelectTarget { item_id, timeout } => {
             let config = match NodeConfig::from_parts("select_target_client", &[], ros, own) {
                 Ok(c) => c,
@@ -908,4 +935,135 @@ fn print_target(r: &feeding_msgs::feeding::SelectTargetResponse) {
         r.success, r.message, t.item_id, t.action, t.expected_success, t.skewer_force_n,
         t.header.frame_id, t.header.stamp.sec, t.header.stamp.nanosec, p.x, p.y, p.z, q.x, q.y, q.z, q.w
     );
+}
+
+/// `feeding acquire`: one goal; exit 0 when the result came (whatever its status; it is
+/// printed), 3 when the server did not answer in time, 1 on other errors.
+fn acquire(config: NodeConfig, item_id: &str, timeout_s: f64, cancel_after: Option<f64>) -> i32 {
+    use feeding_msgs::feeding::{AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult};
+    use feeding_node_shell::node::Wire;
+    feeding_node_shell::logging::init(
+        "acquire_client",
+        config.ros_args.log_level.unwrap_or(log::LevelFilter::Warn),
+    );
+    let mut shell = match NodeShell::with_config(config, &Env::from_process()) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("feeding acquire: {e}");
+            return e.exit_code();
+        }
+    };
+    let client = match shell
+        .action_client::<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>(
+            "/feeding/acquire_food",
+            "feeding_msgs/action/AcquireFood",
+        ) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("feeding acquire: {e}");
+            return 1;
+        }
+    };
+    let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.max(0.1));
+    std::thread::sleep(Duration::from_millis(800));
+    let goal = AcquireFoodGoal {
+        item_id: item_id.to_owned(),
+    };
+    // Send (again, once a second, until the server answers: a request sent before it
+    // matched is lost).
+    let (goal_id, accepted_at) = loop {
+        if Instant::now() >= deadline {
+            eprintln!("feeding acquire: /feeding/acquire_food did not answer within {timeout_s} s");
+            return 3;
+        }
+        let (req, goal_id) = match client.send_goal(Wire(goal.clone())) {
+            Ok(x) => x,
+            Err(e) => {
+                eprintln!("feeding acquire: cannot send the goal: {e:?}");
+                return 1;
+            }
+        };
+        let resend = Instant::now() + Duration::from_secs(1);
+        let mut answer = None;
+        while Instant::now() < resend && answer.is_none() {
+            match client.receive_goal_response(req) {
+                Ok(Some(r)) => answer = Some(r),
+                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
+                Err(e) => {
+                    eprintln!("feeding acquire: goal response does not decode: {e:?}");
+                    return 1;
+                }
+            }
+        }
+        match answer {
+            Some(r) if r.accepted => break (goal_id, Instant::now()),
+            Some(_) => {
+                println!("{{\"accepted\": false}}");
+                return 1;
+            }
+            None => continue,
+        }
+    };
+    println!("{{\"accepted\": true}}");
+    let mut result_req = match client.request_result(goal_id) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("feeding acquire: cannot ask for the result: {e:?}");
+            return 1;
+        }
+    };
+    let mut last_ask = Instant::now();
+    let mut cancelled = false;
+    loop {
+        loop {
+            match client.receive_feedback(goal_id) {
+                Ok(Some(Wire(f))) => println!(
+                    "{{\"feedback\": {{\"phase\": {:?}, \"force_n\": {}}}}}",
+                    f.phase, f.force_n
+                ),
+                Ok(None) => break,
+                Err(e) => {
+                    eprintln!("feeding acquire: feedback does not decode: {e:?}");
+                    break;
+                }
+            }
+        }
+        match client.receive_result(result_req) {
+            Ok(Some((status, Wire(r)))) => {
+                let t = &r.target;
+                println!(
+                    "{{\"result\": {{\"goal_status\": {:?}, \"status\": {}, \"food_on_fork\": {}, \"item_id\": {:?}, \"action\": {}, \"expected_success\": {}}}}}",
+                    format!("{status:?}"), r.status, r.food_on_fork, t.item_id, t.action, t.expected_success
+                );
+                return 0;
+            }
+            Ok(None) => {}
+            Err(e) => {
+                eprintln!("feeding acquire: result does not decode: {e:?}");
+                return 1;
+            }
+        }
+        let over = Instant::now() >= deadline;
+        let cancel_due = cancel_after.is_some_and(|s| accepted_at.elapsed().as_secs_f64() >= s);
+        if (over || cancel_due) && !cancelled {
+            cancelled = true;
+            if let Err(e) = client.cancel_goal(goal_id) {
+                eprintln!("feeding acquire: cannot cancel: {e:?}");
+            }
+            println!("{{\"cancel_requested\": true}}");
+        }
+        if over && Instant::now() >= deadline + Duration::from_secs(10) {
+            eprintln!("feeding acquire: no result within {timeout_s} s");
+            return 3;
+        }
+        // The result request may have been sent before the server matched: ask again now
+        // and then (the server answers every request once the goal is done).
+        if last_ask.elapsed() > Duration::from_secs(2) {
+            if let Ok(r) = client.request_result(goal_id) {
+                result_req = r;
+            }
+            last_ask = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
 }

@@ -398,6 +398,92 @@ impl NodeShell {
     }
 }
 
+/// An action server as ros2-client makes it, with `Wire`-wrapped goal, result, feedback.
+pub type WireActionServer<G, R, F> = ros2_client::dds::ActionServer<Wire<G>, Wire<R>, Wire<F>>;
+/// An action client, likewise.
+pub type WireActionClient<G, R, F> = ros2_client::dds::ActionClient<Wire<G>, Wire<R>, Wire<F>>;
+
+fn action_qos() -> (QosProfile, QosProfile, QosProfile) {
+    // ROS 2's action defaults: services and feedback volatile; status transient-local.
+    (
+        crate::qos::reliable(10),
+        crate::qos::reliable(10),
+        crate::qos::latched(),
+    )
+}
+
+impl NodeShell {
+    fn action_name(&self, name: &str) -> Result<(Name, String), ShellError> {
+        let resolved = self.config.resolve_topic(name);
+        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
+            name: resolved.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        Ok((ros_name, resolved))
+    }
+
+    /// An action server for `action_type` (`pkg/action/Name`) on `name`, with ROS 2's
+    /// action QoS and the Enhanced (Fast DDS) service mapping.
+    pub fn action_server<G, R, F>(
+        &mut self,
+        name: &str,
+        action_type: &str,
+    ) -> Result<WireActionServer<G, R, F>, ShellError>
+    where
+        G: Serialize + DeserializeOwned + Clone + 'static,
+        R: Serialize + DeserializeOwned + Clone + 'static,
+        F: Serialize + DeserializeOwned + 'static,
+    {
+        let (ros_name, resolved) = self.action_name(name)?;
+        let (pkg, ty) = split_type(action_type);
+        let (service, feedback, status) = action_qos();
+        self.node
+            .create_action_server(
+                ros2_client::ServiceMapping::Enhanced,
+                &ros_name,
+                &ros2_client::ActionTypeName::new(pkg, ty),
+                ros2_client::action::ActionServerQosPolicies {
+                    goal_service: service.clone(),
+                    result_service: service.clone(),
+                    cancel_service: service,
+                    feedback_publisher: feedback,
+                    status_publisher: status,
+                },
+            )
+            .map_err(|e| ShellError::Dds(format!("action server {resolved}: {e:?}")))
+    }
+
+    /// An action client for `action_type` on `name`, as [`NodeShell::action_server`].
+    pub fn action_client<G, R, F>(
+        &mut self,
+        name: &str,
+        action_type: &str,
+    ) -> Result<WireActionClient<G, R, F>, ShellError>
+    where
+        G: Serialize + DeserializeOwned + Clone + 'static,
+        R: Serialize + DeserializeOwned + Clone + 'static,
+        F: Serialize + DeserializeOwned + 'static,
+    {
+        let (ros_name, resolved) = self.action_name(name)?;
+        let (pkg, ty) = split_type(action_type);
+        let (service, feedback, status) = action_qos();
+        self.node
+            .create_action_client(
+                ros2_client::ServiceMapping::Enhanced,
+                &ros_name,
+                &ros2_client::ActionTypeName::new(pkg, ty),
+                ros2_client::action::ActionClientQosPolicies {
+                    goal_service: service.clone(),
+                    result_service: service.clone(),
+                    cancel_service: service,
+                    feedback_subscription: feedback,
+                    status_subscription: status,
+                },
+            )
+            .map_err(|e| ShellError::Dds(format!("action client {resolved}: {e:?}")))
+    }
+}
+
 /// `pkg/msg/Name` -> (`pkg`, `Name`).
 fn split_type(full: &str) -> (&str, &str) {
     let mut parts = full.split('/');

@@ -1,4 +1,5 @@
-//! `feeding-arm-control`'s core, without DDS:
+//! `feeding-arm-control`'s core, without DDS (`main.rs` is the ROS shell; [`params`] its
+//! parameters):
 //! - [`safety`]: the always-on safety monitor (wrench watchdog, frozen-sensor detection,
 //!   per-phase force limits);
 //! - [`controller`]: one AcquireFood attempt as a closed-loop state machine (tare, move
@@ -7,6 +8,7 @@
 //! - [`trajectory`]: joint trajectories as ros2_control takes them (timing, hold, checks).
 
 pub mod controller;
+pub mod params;
 pub mod safety;
 pub mod trajectory;
 

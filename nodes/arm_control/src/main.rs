@@ -1,0 +1,641 @@
+//! `feeding-arm-control`: the ROS shell around [`feeding_arm_control::Controller`]. Hosts
+//! the action `/feeding/acquire_food` (`feeding_msgs/action/AcquireFood`, one goal at a
+//! time); for a goal it asks `/feeding/select_target` for a target, looks the item up in the
+//! newest `/feeding/food_items/scored` (food and environment), and runs the controller at
+//! `control_rate_hz`: commands on `/jaco_arm_controller/joint_trajectory`, every wrench
+//! sample of `/wireless_ft/ftSensor3` checked the moment it arrives (a hold goes out at
+//! once), feedback with the phase and force, the result, and an `AcquisitionTrial` on
+//! `/feeding/acquisition/trials`. The F/T sensor is tared in software (the mean of the last
+//! `tare_samples` samples while the arm is still). Safety state on `/diagnostics` at 1 Hz.
+//! A cancel request stops the current goal (one goal at a time, so it is the one meant).
+
+use std::collections::VecDeque;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use anyhow::Context as _;
+use feeding_arm_control::controller::{JointStateSample, Target, TickInput};
+use feeding_arm_control::{params, Controller, ControllerConfig};
+use feeding_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
+use feeding_msgs::feeding::{
+    AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, AcquisitionTrial, FoodItemArray,
+    SelectTargetRequest, SelectTargetResponse,
+};
+use feeding_msgs::geometry_msgs::WrenchStamped;
+use feeding_msgs::sensor_msgs::JointState;
+use feeding_msgs::trajectory_msgs::JointTrajectory;
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::node::Wire;
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell};
+use feeding_robot_model::{Chain, RobotModel};
+use ros2_client::action_msgs::{
+    CancelGoalResponse, CancelGoalResponseEnum, GoalInfo, GoalStatus, GoalStatusArray,
+    GoalStatusEnum,
+};
+use ros2_client::dds::Subscription;
+use ros2_client::unique_identifier_msgs::UUID;
+use ros2_client::{builtin_interfaces, service::request_id::RmwRequestId};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+fn main() {
+    let shell = NodeShell::start_or_exit("feeding-arm-control", "arm_control", &params::decls());
+    let cfg = match params::config(&shell.config.params) {
+        Ok(c) => c,
+        Err(e) => {
+            log::error!(target: "feeding", "{e}");
+            std::process::exit(2);
+        }
+    };
+    if let Err(e) = run(shell, cfg, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+fn warn_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
+    if let Some(held) = limiter.allow(key, Instant::now()) {
+        let more = if held > 0 {
+            format!(" ({held} more like it since the last report)")
+        } else {
+            String::new()
+        };
+        log::warn!(target: "feeding", "{msg}{more}");
+    }
+}
+
+/// Where the current goal is.
+enum GoalState {
+    /// No goal.
+    Idle,
+    /// Waiting for the selector's answer to request `request`.
+    Selecting {
+        goal: UUID,
+        request: RmwRequestId,
+        since: Instant,
+    },
+    /// The controller runs it.
+    Executing { goal: UUID },
+}
+
+struct Goals {
+    statuses: VecDeque<GoalStatus>,
+    results: Vec<(UUID, GoalStatusEnum, AcquireFoodResult)>,
+    waiting: Vec<(UUID, RmwRequestId)>,
+}
+
+impl Goals {
+    fn set(&mut self, goal: UUID, status: GoalStatusEnum) {
+        if let Some(s) = self
+            .statuses
+            .iter_mut()
+            .find(|s| s.goal_info.goal_id == goal)
+        {
+            s.status = status;
+        } else {
+            self.statuses.push_back(GoalStatus {
+                goal_info: GoalInfo {
+                    goal_id: goal,
+                    stamp: builtin_interfaces::Time::now(),
+                },
+                status,
+            });
+            while self.statuses.len() > 20 {
+                self.statuses.pop_front();
+            }
+        }
+    }
+}
+
+#[allow(clippy::too_many_lines)]
+fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let p = &shell.config.params;
+    let urdf = p.string("urdf_path")?;
+    let (base, tip) = (p.string("base_frame")?, p.string("tip_frame")?);
+    let selector_timeout = Duration::from_secs_f64(p.f64("selector_timeout_s")?);
+    let tare_samples = p.i64("tare_samples")?.max(1) as usize;
+    let model = RobotModel::from_file(&urdf).with_context(|| format!("URDF {urdf}"))?;
+    let chain: Chain = model
+        .chain(&base, &tip)
+        .with_context(|| format!("chain {base} -> {tip}"))?;
+    let period = Duration::from_nanos(cfg.control_period_ns.max(1_000_000));
+    let geometry = cfg.geometry.clone();
+    let mut ctl = Controller::new(chain.clone(), cfg);
+
+    let mut joints: Subscription<JointState> =
+        shell.subscription("/joint_states", &qos::sensor_data())?;
+    let mut wrench: Subscription<WrenchStamped> =
+        shell.subscription("/wireless_ft/ftSensor3", &qos::sensor_data())?;
+    let scored: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+    let commands = shell.publisher::<JointTrajectory>(
+        "/jaco_arm_controller/joint_trajectory",
+        &qos::reliable(10),
+    )?;
+    let trials =
+        shell.publisher::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
+    let diagnostics = shell.publisher::<DiagnosticArray>("/diagnostics", &qos::default_qos())?;
+    let selector = shell.client::<SelectTargetRequest, SelectTargetResponse>(
+        "/feeding/select_target",
+        "feeding_msgs/srv/SelectTarget",
+    )?;
+    let server = shell.action_server::<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>(
+        "/feeding/acquire_food",
+        "feeding_msgs/action/AcquireFood",
+    )?;
+    let mut poll = Poll::new()?;
+    poll.registry()
+        .register(&mut wrench, Token(0), Interest::READABLE)?;
+    poll.registry()
+        .register(&mut joints, Token(1), Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    log::info!(target: "feeding", "arm control: chain {base} -> {tip}, {} Hz; action /feeding/acquire_food",
+        1e9 / period.as_nanos() as f64);
+
+    let mut latest_js: Option<JointStateSample> = None;
+    let mut latest_scored: Option<FoodItemArray> = None;
+    let mut raw: VecDeque<[f64; 6]> = VecDeque::with_capacity(tare_samples + 1);
+    let mut bias = [0.0f64; 6];
+    let mut state = GoalState::Idle;
+    let mut executing_target: Option<feeding_msgs::feeding::AcquisitionTarget> = None;
+    let mut cancel = false;
+    let mut goals = Goals {
+        statuses: VecDeque::new(),
+        results: Vec::new(),
+        waiting: Vec::new(),
+    };
+    let mut next_tick = Instant::now();
+    let mut last_diag = Instant::now();
+    let mut stops = 0u64;
+    let publish_cmd = |cmd: JointTrajectory, limiter: &mut RateLimiter| {
+        if let Err(e) = commands.publish(cmd) {
+            warn_limited(
+                limiter,
+                "command",
+                format_args!("cannot publish a joint trajectory: {e:?}"),
+            );
+        }
+    };
+    while !shutdown.requested() {
+        let wait = next_tick.saturating_duration_since(Instant::now());
+        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
+        // Wrench first: a sample over the limit gets its hold at once.
+        for _ in 0..10_000 {
+            match wrench.take() {
+                Ok(Some((w, _))) => {
+                    let (f, t) = (&w.wrench.force, &w.wrench.torque);
+                    let sample = [f.x, f.y, f.z, t.x, t.y, t.z];
+                    raw.push_back(sample);
+                    while raw.len() > tare_samples {
+                        raw.pop_front();
+                    }
+                    let mut tared = sample;
+                    for (v, b) in tared.iter_mut().zip(&bias) {
+                        *v -= b;
+                    }
+                    if let Some(cmd) = ctl.on_wrench(now_ns(), tared) {
+                        stops += 1;
+                        publish_cmd(cmd, &mut limiter);
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "wrench",
+                    format_args!("wrench does not decode: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..10_000 {
+            match joints.take() {
+                Ok(Some((js, _))) => {
+                    match (
+                        chain.positions_from_named(&js.name, &js.position),
+                        chain.positions_from_named(&js.name, &js.velocity),
+                    ) {
+                        (Ok(position), velocity) => {
+                            latest_js = Some(JointStateSample {
+                                stamp_ns: now_ns(),
+                                position,
+                                velocity: velocity.unwrap_or_default(),
+                            })
+                        }
+                        (Err(e), _) => warn_limited(
+                            &mut limiter,
+                            "joints",
+                            format_args!("joint state dropped: {e}"),
+                        ),
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "joints_decode",
+                    format_args!("/joint_states does not decode: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..100 {
+            match scored.take() {
+                Ok(Some((s, _))) => latest_scored = Some(s),
+                Ok(None) => break,
+                Err(e) => warn_limited(
+                    &mut limiter,
+                    "scored",
+                    format_args!("scored items do not decode: {e:?}"),
+                ),
+            }
+        }
+        let finish = |goal: UUID, result: AcquireFoodResult, goals: &mut Goals| {
+            let status = match result.status {
+                AcquireFoodResult::SUCCESS => GoalStatusEnum::Succeeded,
+                AcquireFoodResult::CANCELED => GoalStatusEnum::Canceled,
+                _ => GoalStatusEnum::Aborted,
+            };
+            log::info!(target: "feeding", "goal done: status {} food on fork {} item {:?} action {}",
+                result.status, result.food_on_fork, result.target.item_id, result.target.action);
+            goals.set(goal, status);
+            goals.results.push((goal, status, result));
+            if goals.results.len() > 20 {
+                goals.results.remove(0);
+            }
+        };
+        // New goals: one at a time.
+        loop {
+            match server.receive_goal() {
+                Ok(Some((req_id, req))) => {
+                    let busy = !matches!(state, GoalState::Idle);
+                    let resp = ros2_client::action::SendGoalResponse {
+                        accepted: !busy,
+                        stamp: builtin_interfaces::Time::now(),
+                    };
+                    if let Err(e) = server.send_goal_response(req_id, resp) {
+                        warn_limited(
+                            &mut limiter,
+                            "goal_response",
+                            format_args!("cannot answer a goal: {e:?}"),
+                        );
+                        continue;
+                    }
+                    if busy {
+                        log::warn!(target: "feeding", "goal rejected: another goal is running");
+                        continue;
+                    }
+                    let goal = req.goal_id;
+                    goals.set(goal, GoalStatusEnum::Executing);
+                    cancel = false;
+                    let Wire(g) = req.goal;
+                    log::info!(target: "feeding", "goal accepted (item {:?}): asking the action selector", g.item_id);
+                    match selector.send_request(Wire(SelectTargetRequest { item_id: g.item_id })) {
+                        Ok(request) => {
+                            state = GoalState::Selecting {
+                                goal,
+                                request,
+                                since: Instant::now(),
+                            }
+                        }
+                        Err(e) => {
+                            log::warn!(target: "feeding", "cannot ask the selector: {e:?}");
+                            finish(
+                                goal,
+                                result_with(
+                                    AcquireFoodResult::PERCEPTION_FAILED,
+                                    Default::default(),
+                                    false,
+                                ),
+                                &mut goals,
+                            );
+                        }
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    warn_limited(
+                        &mut limiter,
+                        "goal",
+                        format_args!("goal request does not decode: {e:?}"),
+                    );
+                    break;
+                }
+            }
+        }
+        // Cancel requests apply to the current goal.
+        loop {
+            match server.receive_cancel_request() {
+                Ok(Some((req_id, _req))) => {
+                    let current = match &state {
+                        GoalState::Selecting { goal, .. } | GoalState::Executing { goal } => {
+                            Some(*goal)
+                        }
+                        GoalState::Idle => None,
+                    };
+                    let resp = CancelGoalResponse {
+                        return_code: if current.is_some() {
+                            CancelGoalResponseEnum::None
+                        } else {
+                            CancelGoalResponseEnum::UnknownGoal
+                        },
+                        goals_canceling: current
+                            .map(|g| {
+                                vec![GoalInfo {
+                                    goal_id: g,
+                                    stamp: builtin_interfaces::Time::now(),
+                                }]
+                            })
+                            .unwrap_or_default(),
+                    };
+                    if let Some(g) = current {
+                        log::info!(target: "feeding", "cancel requested");
+                        goals.set(g, GoalStatusEnum::Canceling);
+                        cancel = true;
+                    }
+                    if let Err(e) = server.send_cancel_response(req_id, resp) {
+                        warn_limited(
+                            &mut limiter,
+                            "cancel",
+                            format_args!("cannot answer a cancel: {e:?}"),
+                        );
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    warn_limited(
+                        &mut limiter,
+                        "cancel_decode",
+                        format_args!("cancel request does not decode: {e:?}"),
+                    );
+                    break;
+                }
+            }
+        }
+        // The selector's answer.
+        if let GoalState::Selecting {
+            goal,
+            request,
+            since,
+        } = &state
+        {
+            let (goal, request, since) = (*goal, *request, *since);
+            let mut answer = None;
+            loop {
+                match selector.receive_response() {
+                    Ok(Some((rid, Wire(resp)))) if rid == request => answer = Some(resp),
+                    Ok(Some(_)) => {}
+                    Ok(None) => break,
+                    Err(e) => {
+                        warn_limited(
+                            &mut limiter,
+                            "select",
+                            format_args!("selector answer does not decode: {e:?}"),
+                        );
+                        break;
+                    }
+                }
+            }
+            if cancel {
+                finish(
+                    goal,
+                    result_with(AcquireFoodResult::CANCELED, Default::default(), false),
+                    &mut goals,
+                );
+                state = GoalState::Idle;
+            } else if let Some(resp) = answer {
+                state = GoalState::Idle;
+                if !resp.success {
+                    let status = if resp.message.contains("no item can be chosen")
+                        && !resp.message.contains("old")
+                    {
+                        AcquireFoodResult::NO_FOOD
+                    } else {
+                        AcquireFoodResult::PERCEPTION_FAILED
+                    };
+                    log::warn!(target: "feeding", "no target: {}", resp.message);
+                    finish(goal, result_with(status, resp.target, false), &mut goals);
+                } else {
+                    let item = latest_scored
+                        .as_ref()
+                        .and_then(|s| s.items.iter().find(|i| i.id == resp.target.item_id));
+                    let started = match (item, &latest_js) {
+                        (None, _) => Err((
+                            AcquireFoodResult::PERCEPTION_FAILED,
+                            format!(
+                                "item {:?} is not in the newest scored items",
+                                resp.target.item_id
+                            ),
+                        )),
+                        (_, None) => Err((
+                            AcquireFoodResult::MOTION_FAILED,
+                            "no joint state received".to_string(),
+                        )),
+                        (Some(item), Some(js)) => Target::from_acquisition_target(
+                            &resp.target,
+                            &item.label,
+                            item.environment,
+                            &geometry,
+                        )
+                        .map_err(|e| (AcquireFoodResult::PLANNING_FAILED, e))
+                        .and_then(|t| {
+                            ctl.start(t, now_ns(), js)
+                                .map_err(|e| (e.status(), e.to_string()))
+                        }),
+                    };
+                    match started {
+                        Ok(()) => {
+                            log::info!(target: "feeding", "executing: {}", resp.message);
+                            state = GoalState::Executing { goal };
+                            executing_target = Some(resp.target);
+                        }
+                        Err((status, why)) => {
+                            log::warn!(target: "feeding", "goal refused: {why}");
+                            finish(goal, result_with(status, resp.target, false), &mut goals);
+                        }
+                    }
+                }
+            } else if since.elapsed() > selector_timeout {
+                log::warn!(target: "feeding", "no answer from /feeding/select_target in {:?}", selector_timeout);
+                finish(
+                    goal,
+                    result_with(
+                        AcquireFoodResult::PERCEPTION_FAILED,
+                        Default::default(),
+                        false,
+                    ),
+                    &mut goals,
+                );
+                state = GoalState::Idle;
+            }
+        }
+        // The control tick.
+        if Instant::now() >= next_tick {
+            next_tick += period;
+            if next_tick < Instant::now() {
+                next_tick = Instant::now() + period;
+            }
+            let out = ctl.tick(
+                now_ns(),
+                TickInput {
+                    joint_state: latest_js.as_ref(),
+                    wrench: &[],
+                    cancel_requested: cancel,
+                },
+            );
+            for cmd in out.commands {
+                publish_cmd(cmd, &mut limiter);
+            }
+            if out.tare_request {
+                // Software tare: the mean of the last samples, if they are recent enough.
+                let ok = raw.len() >= tare_samples;
+                if ok {
+                    let n = raw.len() as f64;
+                    for (k, b) in bias.iter_mut().enumerate() {
+                        *b = raw.iter().map(|s| s[k]).sum::<f64>() / n;
+                    }
+                }
+                ctl.tare_done(ok);
+            }
+            if let (Some(fb), GoalState::Executing { goal }) = (&out.feedback, &state) {
+                let f = AcquireFoodFeedback {
+                    phase: fb.phase.to_string(),
+                    force_n: fb.force_n as f32,
+                };
+                if let Err(e) = server.send_feedback(*goal, Wire(f)) {
+                    warn_limited(
+                        &mut limiter,
+                        "feedback",
+                        format_args!("cannot send feedback: {e:?}"),
+                    );
+                }
+            }
+            if let (Some(done), GoalState::Executing { goal }) = (out.done, &state) {
+                let goal = *goal;
+                let mut target = executing_target.take().unwrap_or_default();
+                target.action = done.action.index();
+                if let Some(trial) = done.trial {
+                    if let Err(e) = trials.publish(trial) {
+                        warn_limited(
+                            &mut limiter,
+                            "trial",
+                            format_args!("cannot publish the trial: {e:?}"),
+                        );
+                    }
+                }
+                if !done.reason.is_empty() {
+                    log::info!(target: "feeding", "attempt ended: {}", done.reason);
+                }
+                finish(
+                    goal,
+                    result_with(done.status, target, done.food_on_fork),
+                    &mut goals,
+                );
+                state = GoalState::Idle;
+            }
+        }
+        // Result requests: answered when the goal is done.
+        loop {
+            match server.receive_result_request() {
+                Ok(Some((rid, req))) => goals.waiting.push((req.goal_id, rid)),
+                Ok(None) => break,
+                Err(e) => {
+                    warn_limited(
+                        &mut limiter,
+                        "result",
+                        format_args!("result request does not decode: {e:?}"),
+                    );
+                    break;
+                }
+            }
+        }
+        let results = &goals.results;
+        goals.waiting.retain(|(goal, rid)| {
+            let Some((_, status, result)) = results.iter().find(|(g, _, _)| g == goal) else {
+                return true;
+            };
+            let resp = ros2_client::action::GetResultResponse {
+                status: *status,
+                result: Wire(result.clone()),
+            };
+            if let Err(e) = server.send_result(*rid, resp) {
+                log::warn!(target: "feeding", "cannot send a result: {e:?}");
+            }
+            false
+        });
+        if last_diag.elapsed() >= Duration::from_secs(1)
+            || !goals.statuses.is_empty() && last_diag.elapsed() >= Duration::from_millis(200)
+        {
+            let _ = server.send_goal_statuses(GoalStatusArray {
+                status_list: goals.statuses.iter().cloned().collect(),
+            });
+        }
+        if last_diag.elapsed() >= Duration::from_secs(1) {
+            last_diag = Instant::now();
+            let stopped = ctl.monitor().stopped().map(ToString::to_string);
+            let status = DiagnosticStatus {
+                level: if stopped.is_some() {
+                    DiagnosticStatus::ERROR
+                } else {
+                    DiagnosticStatus::OK
+                },
+                name: "arm_control: safety".into(),
+                message: stopped.clone().unwrap_or_else(|| "ok".into()),
+                hardware_id: "forque".into(),
+                values: vec![
+                    KeyValue {
+                        key: "phase".into(),
+                        value: ctl.phase().name().into(),
+                    },
+                    KeyValue {
+                        key: "force_n".into(),
+                        value: format!("{:.2}", ctl.force_n()),
+                    },
+                    KeyValue {
+                        key: "stops".into(),
+                        value: stops.to_string(),
+                    },
+                ],
+            };
+            let mut d = DiagnosticArray {
+                status: vec![status],
+                ..DiagnosticArray::default()
+            };
+            let t = now_ns();
+            d.header.stamp.sec = (t / 1_000_000_000) as i32;
+            d.header.stamp.nanosec = (t % 1_000_000_000) as u32;
+            if let Err(e) = diagnostics.publish(d) {
+                warn_limited(
+                    &mut limiter,
+                    "diag",
+                    format_args!("cannot publish diagnostics: {e:?}"),
+                );
+            }
+        }
+    }
+    // Leaving with the arm moving: hold where it is.
+    if ctl.is_active() {
+        if let Some(js) = &latest_js {
+            let hold = feeding_arm_control::trajectory::hold(&chain, &js.position, 0.05);
+            if let Ok(h) = hold {
+                let _ = commands.publish(h);
+            }
+        }
+    }
+    log::info!(target: "feeding", "shutting down: {stops} immediate stops");
+    Ok(())
+}
+
+fn result_with(
+    status: u8,
+    target: feeding_msgs::feeding::AcquisitionTarget,
+    food_on_fork: bool,
+) -> AcquireFoodResult {
+    AcquireFoodResult {
+        status,
+        target,
+        food_on_fork,
+    }
+}
