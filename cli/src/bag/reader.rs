@@ -223,6 +223,18 @@ impl BagReader {
                     }
                 }
                 LinearReadEvent::Record { data, opcode } => {
+                    // Only the records used below are parsed (the summary and index records
+                    // are not needed to stream the messages), and only when their strings fit.
+                    if !matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
+                        continue;
+                    }
+                    if !strings_fit(opcode, data) {
+                        let reason = format!(
+                            "record with opcode 0x{opcode:02x}: a string is longer than the record"
+                        );
+                        self.failed = true;
+                        return Some(Err(self.corrupt(reason)));
+                    }
                     let record = match mcap::parse_record(opcode, data) {
                         Ok(r) => r,
                         Err(e) => {
@@ -324,6 +336,54 @@ pub fn scan(path: &Path) -> Result<BagSummary, ReadError> {
     })
 }
 
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+
+/// Whether every length-prefixed string of a Schema or Channel record lies inside the
+/// record. The mcap crate reserves a string's declared length before it reads the bytes,
+/// so a 1 GB length in a 50-byte record would allocate 1 GB (found by fuzzing).
+fn strings_fit(opcode: u8, body: &[u8]) -> bool {
+    let u32_at = |at: usize| -> Option<usize> {
+        let b = body.get(at..at.checked_add(4)?)?;
+        Some(u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize)
+    };
+    // One string at `at`; false when its length runs past the end of the record.
+    let string = |at: &mut usize| -> bool {
+        match u32_at(*at) {
+            Some(len) if len <= body.len() - (*at + 4) => {
+                *at += 4 + len;
+                true
+            }
+            _ => false,
+        }
+    };
+    // Schema: id u16, name, encoding (then its data, which mcap checks).
+    // Channel: id u16, schema_id u16, topic, message_encoding, metadata map.
+    let mut at = match opcode {
+        OP_SCHEMA => 2,
+        OP_CHANNEL => 4,
+        _ => return true,
+    };
+    if !(string(&mut at) && string(&mut at)) {
+        return false;
+    }
+    if opcode == OP_CHANNEL {
+        // The map: its length in bytes, then key and value strings while inside it.
+        let Some(map_len) = u32_at(at) else {
+            return false;
+        };
+        at += 4;
+        let end = at.saturating_add(map_len);
+        while at < end {
+            if !(string(&mut at) && string(&mut at)) {
+                return false;
+            }
+        }
+    }
+    true
+}
+
 fn read_full(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
     let mut total = 0;
     while total < buf.len() {
@@ -366,5 +426,69 @@ pub fn complete_prefix_len(path: &Path) -> std::io::Result<(u64, u64)> {
             // Footer: the closing magic follows.
             return Ok(((offset + 8).min(file_len), file_len));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+
+    fn string(len: u32, text: &[u8]) -> Vec<u8> {
+        let mut v = len.to_le_bytes().to_vec();
+        v.extend_from_slice(text);
+        v
+    }
+
+    fn channel(map: &[u8]) -> Vec<u8> {
+        let mut body = vec![1, 0, 1, 0];
+        body.extend(string(3, b"/a:"));
+        body.extend(string(3, b"cdr"));
+        body.extend((map.len() as u32).to_le_bytes());
+        body.extend_from_slice(map);
+        body
+    }
+
+    #[test]
+    fn strings_must_lie_inside_their_record() {
+        let mut schema = vec![1, 0];
+        schema.extend(string(4, b"a/b1"));
+        schema.extend(string(7, b"ros2msg"));
+        schema.extend(string(0, b""));
+        assert!(strings_fit(OP_SCHEMA, &schema));
+        let mut long = vec![1, 0];
+        long.extend(string(0x3fff_ffff, b"ab"));
+        assert!(!strings_fit(OP_SCHEMA, &long));
+        assert!(!strings_fit(OP_SCHEMA, &[1, 0, 4]));
+
+        let mut map = string(1, b"k");
+        map.extend(string(1, b"v"));
+        assert!(strings_fit(OP_CHANNEL, &channel(&map)));
+        assert!(strings_fit(OP_CHANNEL, &channel(&[])));
+        let mut bad = string(1, b"k");
+        bad.extend(string(u32::MAX, b"v"));
+        assert!(!strings_fit(OP_CHANNEL, &channel(&bad)));
+        assert!(strings_fit(OP_MESSAGE, &[]));
+    }
+
+    #[test]
+    fn a_schema_name_longer_than_the_file_is_corrupt() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("long_string.mcap");
+        let mut body = vec![1, 0];
+        body.extend(string(0x3fff_ffff, b"ab"));
+        let mut file = MAGIC.to_vec();
+        file.push(OP_SCHEMA);
+        file.extend((body.len() as u64).to_le_bytes());
+        file.extend(body);
+        std::fs::write(&path, &file).unwrap();
+        let mut reader = BagReader::open(&path).unwrap();
+        match reader.next_message() {
+            Some(Err(ReadError::Corrupt { reason, .. })) => {
+                assert!(reason.contains("longer than the record"), "{reason}")
+            }
+            other => panic!("expected a corrupt-file error, got {other:?}"),
+        }
+        assert!(reader.next_message().is_none());
     }
 }

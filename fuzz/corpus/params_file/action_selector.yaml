@@ -1,0 +1,24 @@
+# Parameters of feeding-action-selector (ROS 2 parameter file: node name, then ros__parameters).
+# Subscribes /feeding/food_items/scored, /joint_states, /feeding/acquisition/trials; serves
+# /feeding/select_target (feeding_msgs/srv/SelectTarget); publishes /feeding/acquisition/target.
+action_selector:
+  ros__parameters:
+    # greedy (the paper: the highest predicted success), epsilon_greedy, or linucb (a
+    # contextual bandit on SPANet's rates that learns from each attempt's outcome).
+    policy: greedy
+    epsilon: 0.1
+    # LinUCB figures of the lab's later work (alpha 0.01, L2 regularisation 1000). With
+    # these the prior toward SPANet's rates is strong: a food that keeps failing with one
+    # action moves to the runner-up after about lambda * (p1/p2 - 1) / |x|^2 failures
+    # (acquisition/src/selector.rs); lambda 10 shifts after one or two.
+    linucb_alpha: 0.01
+    linucb_lambda: 1000.0
+    seed: 1
+    # Items whose rates are older than this are never chosen (s).
+    max_age_s: 1.0
+    urdf_path: urdf/jaco_forque.urdf
+    base_frame: j2n6s200_link_base
+    camera_frame: camera_color_optical_frame
+    joint_history: 200
+    joint_tolerance_s: 0.1
+    use_sim_time: false

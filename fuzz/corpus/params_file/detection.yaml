@@ -1,0 +1,23 @@
+# Parameters of feeding-detection (ROS 2 parameter file: node name, then ros__parameters).
+# Subscribes /feeding/rgbd, publishes /feeding/food_items/detected; rename with -r FROM:=TO.
+# Input size, layout and normalisation come from the model card, not from here.
+detection:
+  ros__parameters:
+    # The detector and its card (empty card_path: the model path with .card.yaml for .onnx).
+    # Relative paths are relative to the current directory (run from the repo root).
+    # The project's trained detector (training/detector.py; see its card for data and
+    # metrics). models/test_detector.onnx is a fixed-weight TEST model for the node's tests.
+    model_path: models/detector.onnx
+    card_path: ""
+    # ONNX Runtime library (file or directory). Empty: ORT_DYLIB_PATH, else the onnxruntime
+    # wheel in the repo's .venv (.venv/lib/python3*/site-packages/onnxruntime/capi/).
+    model_runtime: ""
+    score_threshold: 0.4
+    # Per-class NMS: suppress a box overlapping a better one of its class by more than this.
+    nms_threshold: 0.5
+    max_detections: 50
+    threads: 1
+    # Replaces the card's class names (same count); empty: the card's.
+    class_names: []
+    # QoS of /feeding/rgbd: default (reliable) or sensor_data.
+    input_qos: default

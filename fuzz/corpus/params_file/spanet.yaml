@@ -1,0 +1,23 @@
+# Parameters of feeding-spanet (ROS 2 parameter file: node name, then ros__parameters).
+# Subscribes /feeding/rgbd and /feeding/food_items/classified, publishes
+# /feeding/food_items/scored; rename with -r FROM:=TO.
+# Crop size, margin, padding and normalisation come from the model card, not from here.
+spanet:
+  ros__parameters:
+    # The model and its card (empty card_path: the model path with .card.yaml for .onnx).
+    # Relative paths are relative to the current directory (run from the repo root).
+    model_path: models/spanet.onnx
+    card_path: ""
+    # ONNX Runtime library (file or directory). Empty: ORT_DYLIB_PATH, else the onnxruntime
+    # wheel in the repo's .venv.
+    model_runtime: ""
+    threads: 1
+    # Environment assumed for items the classifier left UNKNOWN (the lab code: ISOLATED).
+    # Such items keep environment UNKNOWN in the output.
+    unknown_environment: ISOLATED
+    max_batch: 32
+    # RGB-D frames kept for matching by stamp, and item arrays waiting for their frame.
+    frame_queue: 4
+    pending_items: 8
+    # QoS of /feeding/rgbd: default (reliable) or sensor_data.
+    input_qos: default
