@@ -5,16 +5,18 @@ detection:
   ros__parameters:
     # The detector and its card (empty card_path: the model path with .card.yaml for .onnx).
     # Relative paths are relative to the current directory (run from the repo root).
-    # models/test_detector.onnx is a TEST model (training/make_test_detector.py), not trained.
-    model_path: models/test_detector.onnx
+    # The project's trained detector (training/detector.py; see its card for data and
+    # metrics). models/test_detector.onnx is a fixed-weight TEST model for the node's tests.
+    model_path: models/detector.onnx
     card_path: ""
     # ONNX Runtime library (file or directory). Empty: ORT_DYLIB_PATH, else the onnxruntime
     # wheel in the repo's .venv (.venv/lib/python3*/site-packages/onnxruntime/capi/).
     model_runtime: ""
-    score_threshold: 0.3
-    # The test model's anchors (32 px, stride 16) overlap their row/column neighbours at
-    # IoU 1/3 and diagonal ones at 1/7: 0.3 keeps one box per object edge-neighbourhood.
-    nms_threshold: 0.3
+    # Chosen on the validation plates by training/evaluate.py (the card's
+    # metrics.recommended_node_parameters): P 91.9 %, R 98.8 % on held-out plates.
+    score_threshold: 0.2
+    # Per-class NMS: suppress a box overlapping a better one of its class by more than this.
+    nms_threshold: 0.5
     max_detections: 50
     threads: 1
     # Replaces the card's class names (same count); empty: the card's.
