@@ -139,6 +139,18 @@ impl RateLimiter {
         }
     }
 
+    /// Logs `msg` as a warning unless a message for `key` was logged within the period;
+    /// the next one that gets through says how many were held back meanwhile.
+    pub fn warn(&mut self, key: &str, msg: std::fmt::Arguments<'_>) {
+        if let Some(held) = self.allow(key, Instant::now()) {
+            if held > 0 {
+                log::warn!(target: "feeding", "{msg} ({held} more like it since the last report)");
+            } else {
+                log::warn!(target: "feeding", "{msg}");
+            }
+        }
+    }
+
     /// `Some(n)` when a message for `key` may be logged now (`n` were held back since the
     /// last one); `None` when it should be held back.
     pub fn allow(&mut self, key: &str, now: Instant) -> Option<u64> {

@@ -351,11 +351,7 @@ impl NodeShell {
         Req: Serialize + DeserializeOwned + Clone + 'static,
         Resp: Serialize + DeserializeOwned + 'static,
     {
-        let resolved = self.config.resolve_topic(name);
-        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
-            name: resolved.clone(),
-            reason: format!("{e:?}"),
-        })?;
+        let (ros_name, resolved) = self.resolved_name(name)?;
         let (pkg, ty) = split_type(srv_type);
         let qos = crate::qos::reliable(10);
         self.node
@@ -379,11 +375,7 @@ impl NodeShell {
         Req: Serialize + DeserializeOwned + Clone + 'static,
         Resp: Serialize + DeserializeOwned + 'static,
     {
-        let resolved = self.config.resolve_topic(name);
-        let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
-            name: resolved.clone(),
-            reason: format!("{e:?}"),
-        })?;
+        let (ros_name, resolved) = self.resolved_name(name)?;
         let (pkg, ty) = split_type(srv_type);
         let qos = crate::qos::reliable(10);
         self.node
@@ -413,7 +405,8 @@ fn action_qos() -> (QosProfile, QosProfile, QosProfile) {
 }
 
 impl NodeShell {
-    fn action_name(&self, name: &str) -> Result<(Name, String), ShellError> {
+    /// `name` through the namespace and remappings, as a ROS name.
+    fn resolved_name(&self, name: &str) -> Result<(Name, String), ShellError> {
         let resolved = self.config.resolve_topic(name);
         let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
             name: resolved.clone(),
@@ -434,7 +427,7 @@ impl NodeShell {
         R: Serialize + DeserializeOwned + Clone + 'static,
         F: Serialize + DeserializeOwned + 'static,
     {
-        let (ros_name, resolved) = self.action_name(name)?;
+        let (ros_name, resolved) = self.resolved_name(name)?;
         let (pkg, ty) = split_type(action_type);
         let (service, feedback, status) = action_qos();
         self.node
@@ -464,7 +457,7 @@ impl NodeShell {
         R: Serialize + DeserializeOwned + Clone + 'static,
         F: Serialize + DeserializeOwned + 'static,
     {
-        let (ros_name, resolved) = self.action_name(name)?;
+        let (ros_name, resolved) = self.resolved_name(name)?;
         let (pkg, ty) = split_type(action_type);
         let (service, feedback, status) = action_qos();
         self.node

@@ -3,6 +3,7 @@
 //! sessions built with full graph optimisation and a thread count, with errors that name
 //! the model and the library.
 
+pub mod card;
 pub mod runtime;
 
 use std::path::{Path, PathBuf};

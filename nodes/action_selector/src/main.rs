@@ -5,7 +5,7 @@
 //! and publishes every target it returns on `/feeding/acquisition/target`.
 //! Parameters: `config/action_selector.yaml`; names are renamed with `-r FROM:=TO`.
 
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context as _;
 use feeding_action_selector::{params, CoreConfig, SelectorCore};
@@ -57,17 +57,6 @@ fn system_now() -> Time {
     }
 }
 
-fn warn_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
-    if let Some(held) = limiter.allow(key, Instant::now()) {
-        let more = if held > 0 {
-            format!(" ({held} more like it since the last report)")
-        } else {
-            String::new()
-        };
-        log::warn!(target: "feeding", "{msg}{more}");
-    }
-}
-
 fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let use_sim_time = shell.config.params.bool("use_sim_time")?;
     let mut core = SelectorCore::new(&cfg).context("cannot start the action selector")?;
@@ -108,27 +97,18 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
             match clock.take() {
                 Ok(Some((c, _))) => sim_now = Some(c.clock),
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
-                    "clock",
-                    format_args!("/clock does not decode: {e:?}"),
-                ),
+                Err(e) => limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
             }
         }
         for _ in 0..10_000 {
             match joints.take() {
                 Ok(Some((js, _))) => {
                     if let Err(e) = core.on_joint_state(&js) {
-                        warn_limited(
-                            &mut limiter,
-                            "joints",
-                            format_args!("joint state dropped: {e}"),
-                        );
+                        limiter.warn("joints", format_args!("joint state dropped: {e}"));
                     }
                 }
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
+                Err(e) => limiter.warn(
                     "joints_decode",
                     format_args!("/joint_states does not decode: {e:?}"),
                 ),
@@ -138,11 +118,7 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
             match scored.take() {
                 Ok(Some((items, _))) => core.on_scored(items),
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
-                    "scored",
-                    format_args!("scored items do not decode: {e:?}"),
-                ),
+                Err(e) => limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
             }
         }
         for _ in 0..10_000 {
@@ -153,11 +129,7 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
                         t.food, t.environment, t.action, t.success);
                 }
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
-                    "trials",
-                    format_args!("trial does not decode: {e:?}"),
-                ),
+                Err(e) => limiter.warn("trials", format_args!("trial does not decode: {e:?}")),
             }
         }
         loop {
@@ -173,31 +145,20 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
                         answered += 1;
                         log::info!(target: "feeding", "target: {}", resp.message);
                         if let Err(e) = targets.publish(resp.target.clone()) {
-                            warn_limited(
-                                &mut limiter,
-                                "publish",
-                                format_args!("cannot publish the target: {e:?}"),
-                            );
+                            limiter
+                                .warn("publish", format_args!("cannot publish the target: {e:?}"));
                         }
                     } else {
                         refused += 1;
                         log::warn!(target: "feeding", "no target for request {:?}: {}", req.item_id, resp.message);
                     }
                     if let Err(e) = server.send_response(id, Wire(resp)) {
-                        warn_limited(
-                            &mut limiter,
-                            "respond",
-                            format_args!("cannot answer a request: {e:?}"),
-                        );
+                        limiter.warn("respond", format_args!("cannot answer a request: {e:?}"));
                     }
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    warn_limited(
-                        &mut limiter,
-                        "request",
-                        format_args!("request does not decode: {e:?}"),
-                    );
+                    limiter.warn("request", format_args!("request does not decode: {e:?}"));
                     break;
                 }
             }

@@ -58,17 +58,6 @@ fn now_ns() -> u64 {
         .map_or(0, |d| d.as_nanos() as u64)
 }
 
-fn warn_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
-    if let Some(held) = limiter.allow(key, Instant::now()) {
-        let more = if held > 0 {
-            format!(" ({held} more like it since the last report)")
-        } else {
-            String::new()
-        };
-        log::warn!(target: "feeding", "{msg}{more}");
-    }
-}
-
 /// Where the current goal is.
 enum GoalState {
     /// No goal.
@@ -175,8 +164,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let mut stops = 0u64;
     let publish_cmd = |cmd: JointTrajectory, limiter: &mut RateLimiter| {
         if let Err(e) = commands.publish(cmd) {
-            warn_limited(
-                limiter,
+            limiter.warn(
                 "command",
                 format_args!("cannot publish a joint trajectory: {e:?}"),
             );
@@ -205,11 +193,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     }
                 }
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
-                    "wrench",
-                    format_args!("wrench does not decode: {e:?}"),
-                ),
+                Err(e) => limiter.warn("wrench", format_args!("wrench does not decode: {e:?}")),
             }
         }
         for _ in 0..10_000 {
@@ -226,16 +210,13 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                                 velocity: velocity.unwrap_or_default(),
                             })
                         }
-                        (Err(e), _) => warn_limited(
-                            &mut limiter,
-                            "joints",
-                            format_args!("joint state dropped: {e}"),
-                        ),
+                        (Err(e), _) => {
+                            limiter.warn("joints", format_args!("joint state dropped: {e}"))
+                        }
                     }
                 }
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
+                Err(e) => limiter.warn(
                     "joints_decode",
                     format_args!("/joint_states does not decode: {e:?}"),
                 ),
@@ -245,11 +226,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             match scored.take() {
                 Ok(Some((s, _))) => latest_scored = Some(s),
                 Ok(None) => break,
-                Err(e) => warn_limited(
-                    &mut limiter,
-                    "scored",
-                    format_args!("scored items do not decode: {e:?}"),
-                ),
+                Err(e) => limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
             }
         }
         let finish = |goal: UUID, result: AcquireFoodResult, goals: &mut Goals| {
@@ -276,11 +253,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                         stamp: builtin_interfaces::Time::now(),
                     };
                     if let Err(e) = server.send_goal_response(req_id, resp) {
-                        warn_limited(
-                            &mut limiter,
-                            "goal_response",
-                            format_args!("cannot answer a goal: {e:?}"),
-                        );
+                        limiter.warn("goal_response", format_args!("cannot answer a goal: {e:?}"));
                         continue;
                     }
                     if busy {
@@ -316,11 +289,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    warn_limited(
-                        &mut limiter,
-                        "goal",
-                        format_args!("goal request does not decode: {e:?}"),
-                    );
+                    limiter.warn("goal", format_args!("goal request does not decode: {e:?}"));
                     break;
                 }
             }
@@ -356,17 +325,12 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                         cancel = true;
                     }
                     if let Err(e) = server.send_cancel_response(req_id, resp) {
-                        warn_limited(
-                            &mut limiter,
-                            "cancel",
-                            format_args!("cannot answer a cancel: {e:?}"),
-                        );
+                        limiter.warn("cancel", format_args!("cannot answer a cancel: {e:?}"));
                     }
                 }
                 Ok(None) => break,
                 Err(e) => {
-                    warn_limited(
-                        &mut limiter,
+                    limiter.warn(
                         "cancel_decode",
                         format_args!("cancel request does not decode: {e:?}"),
                     );
@@ -389,8 +353,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     Ok(Some(_)) => {}
                     Ok(None) => break,
                     Err(e) => {
-                        warn_limited(
-                            &mut limiter,
+                        limiter.warn(
                             "select",
                             format_args!("selector answer does not decode: {e:?}"),
                         );
@@ -505,11 +468,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     force_n: fb.force_n as f32,
                 };
                 if let Err(e) = server.send_feedback(*goal, Wire(f)) {
-                    warn_limited(
-                        &mut limiter,
-                        "feedback",
-                        format_args!("cannot send feedback: {e:?}"),
-                    );
+                    limiter.warn("feedback", format_args!("cannot send feedback: {e:?}"));
                 }
             }
             if let (Some(done), GoalState::Executing { goal }) = (out.done, &state) {
@@ -518,11 +477,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 target.action = done.action.index();
                 if let Some(trial) = done.trial {
                     if let Err(e) = trials.publish(trial) {
-                        warn_limited(
-                            &mut limiter,
-                            "trial",
-                            format_args!("cannot publish the trial: {e:?}"),
-                        );
+                        limiter.warn("trial", format_args!("cannot publish the trial: {e:?}"));
                     }
                 }
                 if !done.reason.is_empty() {
@@ -542,8 +497,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 Ok(Some((rid, req))) => goals.waiting.push((req.goal_id, rid)),
                 Ok(None) => break,
                 Err(e) => {
-                    warn_limited(
-                        &mut limiter,
+                    limiter.warn(
                         "result",
                         format_args!("result request does not decode: {e:?}"),
                     );
@@ -607,11 +561,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             d.header.stamp.sec = (t / 1_000_000_000) as i32;
             d.header.stamp.nanosec = (t % 1_000_000_000) as u32;
             if let Err(e) = diagnostics.publish(d) {
-                warn_limited(
-                    &mut limiter,
-                    "diag",
-                    format_args!("cannot publish diagnostics: {e:?}"),
-                );
+                limiter.warn("diag", format_args!("cannot publish diagnostics: {e:?}"));
             }
         }
     }

@@ -2,38 +2,11 @@
 //! (input name, shape, layout, colour order, resize, normalisation) and what it gives
 //! (output names, class names). Nothing about the model is a constant in code.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 
-/// Why a card cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum CardError {
-    /// The file cannot be read.
-    #[error("model card {path}: cannot read: {source}")]
-    Read {
-        /// The card.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// Not YAML of the card's form.
-    #[error("model card {path}: not a model card: {source}")]
-    Parse {
-        /// The card.
-        path: PathBuf,
-        /// Why.
-        source: serde_yaml::Error,
-    },
-    /// A field with a value that cannot work.
-    #[error("model card {path}: {why}")]
-    Invalid {
-        /// The card.
-        path: PathBuf,
-        /// What is wrong.
-        why: String,
-    },
-}
+pub use feeding_onnx::card::CardError;
 
 /// Memory layout of the input tensor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -135,23 +108,14 @@ pub struct ModelCard {
 impl ModelCard {
     /// Reads and checks a card.
     pub fn load(path: &Path) -> Result<Self, CardError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CardError::Read {
-            path: path.to_owned(),
-            source,
-        })?;
+        let text = feeding_onnx::card::read(path)?;
         Self::parse(&text, path)
     }
 
     /// Parses and checks a card's text (`path` is for messages).
     pub fn parse(text: &str, path: &Path) -> Result<Self, CardError> {
-        let card: Self = serde_yaml::from_str(text).map_err(|source| CardError::Parse {
-            path: path.to_owned(),
-            source,
-        })?;
-        let bad = |why: String| CardError::Invalid {
-            path: path.to_owned(),
-            why,
-        };
+        let card: Self = feeding_onnx::card::parse(text, path, "detector")?;
+        let bad = |why: String| CardError::invalid(path, why);
         let i = &card.input;
         if i.dtype != "float32" {
             return Err(bad(format!(
@@ -173,15 +137,7 @@ impl ModelCard {
                 card.channels()
             )));
         }
-        if !(i.scale.is_finite() && i.scale > 0.0)
-            || i.std.iter().any(|s| !(s.is_finite() && *s > 0.0))
-            || i.mean.iter().any(|m| !m.is_finite())
-        {
-            return Err(bad(format!(
-                "normalisation scale {} mean {:?} std {:?}: scale and std must be finite and > 0",
-                i.scale, i.mean, i.std
-            )));
-        }
+        feeding_onnx::card::check_normalisation(i.scale, &i.mean, &i.std).map_err(bad)?;
         if card.class_names.is_empty() {
             return Err(bad("class_names is empty".into()));
         }

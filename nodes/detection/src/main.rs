@@ -43,17 +43,6 @@ struct Stats {
     publish_failed: u64,
 }
 
-fn log_limited(limiter: &mut RateLimiter, key: &str, msg: std::fmt::Arguments<'_>) {
-    if let Some(held) = limiter.allow(key, Instant::now()) {
-        let more = if held > 0 {
-            format!(" ({held} more like it since the last report)")
-        } else {
-            String::new()
-        };
-        log::warn!(target: "feeding", "{msg}{more}");
-    }
-}
-
 fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let p = &shell.config.params;
     let cfg = params::config(p)?;
@@ -90,8 +79,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                     }
                 }
                 Ok(None) => break,
-                Err(e) => log_limited(
-                    &mut limiter,
+                Err(e) => limiter.warn(
                     "decode",
                     format_args!("RgbdFrame does not decode, dropped: {e:?}"),
                 ),
@@ -103,16 +91,12 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                     Ok(()) => stats.detected += 1,
                     Err(e) => {
                         stats.publish_failed += 1;
-                        log_limited(
-                            &mut limiter,
-                            "publish",
-                            format_args!("cannot publish: {e:?}"),
-                        );
+                        limiter.warn("publish", format_args!("cannot publish: {e:?}"));
                     }
                 },
                 Err(e) => {
                     stats.bad_frames += 1;
-                    log_limited(&mut limiter, "frame", format_args!("frame skipped: {e}"));
+                    limiter.warn("frame", format_args!("frame skipped: {e}"));
                 }
             }
         }

@@ -3,7 +3,7 @@
 //! what it gives (the 10-vector layout, the feature vector). Nothing about the model is a
 //! constant in code, so a lab's own SPANet exported to this contract drops in.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde::Deserialize;
 
@@ -15,34 +15,7 @@ pub const OUTPUT_LAYOUT: [&str; 10] = [
 /// Environment names in the card's one-hot, as `FoodItem`'s constants name them.
 pub const ENVIRONMENTS: [&str; 3] = ["ISOLATED", "WALL", "STACK"];
 
-/// Why a card cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum CardError {
-    /// The file cannot be read.
-    #[error("model card {path}: cannot read: {source}")]
-    Read {
-        /// The card.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// Not YAML of the card's form.
-    #[error("model card {path}: not a SPANet model card: {source}")]
-    Parse {
-        /// The card.
-        path: PathBuf,
-        /// Why.
-        source: serde_yaml::Error,
-    },
-    /// A field with a value that cannot work.
-    #[error("model card {path}: {why}")]
-    Invalid {
-        /// The card.
-        path: PathBuf,
-        /// What is wrong.
-        why: String,
-    },
-}
+pub use feeding_onnx::card::CardError;
 
 /// The image input.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -127,23 +100,14 @@ pub struct SpanetCard {
 impl SpanetCard {
     /// Reads and checks a card.
     pub fn load(path: &Path) -> Result<Self, CardError> {
-        let text = std::fs::read_to_string(path).map_err(|source| CardError::Read {
-            path: path.to_owned(),
-            source,
-        })?;
+        let text = feeding_onnx::card::read(path)?;
         Self::parse(&text, path)
     }
 
     /// Parses and checks a card's text (`path` is for messages).
     pub fn parse(text: &str, path: &Path) -> Result<Self, CardError> {
-        let card: Self = serde_yaml::from_str(text).map_err(|source| CardError::Parse {
-            path: path.to_owned(),
-            source,
-        })?;
-        let bad = |why: String| CardError::Invalid {
-            path: path.to_owned(),
-            why,
-        };
+        let card: Self = feeding_onnx::card::parse(text, path, "SPANet")?;
+        let bad = |why: String| CardError::invalid(path, why);
         let i = &card.input;
         if i.size == 0 || i.size > 4096 {
             return Err(bad(format!("input size {} is not in 1..=4096", i.size)));
@@ -154,15 +118,7 @@ impl SpanetCard {
                 i.color_order
             )));
         }
-        if !(i.scale.is_finite() && i.scale > 0.0)
-            || i.std.iter().any(|s| !(s.is_finite() && *s > 0.0))
-            || i.mean.iter().any(|m| !m.is_finite())
-        {
-            return Err(bad(format!(
-                "normalisation scale {} mean {:?} std {:?}: scale and std must be finite and > 0",
-                i.scale, i.mean, i.std
-            )));
-        }
+        feeding_onnx::card::check_normalisation(i.scale, &i.mean, &i.std).map_err(bad)?;
         if !(i.crop_margin.is_finite() && (0.0..=2.0).contains(&i.crop_margin)) {
             return Err(bad(format!(
                 "crop_margin {} is not in [0, 2]",

@@ -50,14 +50,7 @@ struct Node {
 
 impl Node {
     fn log_limited(&mut self, key: &str, msg: std::fmt::Arguments<'_>) {
-        if let Some(held) = self.limiter.allow(key, Instant::now()) {
-            let more = if held > 0 {
-                format!(" ({held} more like it since the last report)")
-            } else {
-                String::new()
-            };
-            log::warn!(target: "feeding", "{msg}{more}");
-        }
+        self.limiter.warn(key, msg);
     }
 
     fn handle(&mut self, (frame, items): Matched) {
