@@ -664,6 +664,10 @@ fn spawn_topic_player(
                     log::error!(target: "feeding", "{topic} message {seq} not replayed: {e}");
                 }
             }
+            // Leaving drops the writer: first let reliable subscribers take the last samples.
+            if !shutdown.requested() && !writer.wait_for_acknowledgments(Duration::from_secs(3)) {
+                log::warn!(target: "feeding", "{topic}: the last messages were not acknowledged by every subscriber within 3 s");
+            }
             failed
         })?;
     Ok(TopicPlayer { tx, thread })

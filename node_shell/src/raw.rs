@@ -195,6 +195,15 @@ impl RawWriter {
             .write(sample, Some(rustdds::Timestamp::now()))
             .map_err(|e| RawError::Dds(format!("write: {e:?}")))
     }
+
+    /// Waits up to `max_wait` until every matched reliable reader has acknowledged every
+    /// sample written (so a process that exits next does not take its last samples with
+    /// it). `false` when some are still unacknowledged.
+    pub fn wait_for_acknowledgments(&self, max_wait: std::time::Duration) -> bool {
+        self.writer
+            .wait_for_acknowledgments(max_wait)
+            .unwrap_or(false)
+    }
 }
 
 /// An RTPS timestamp (seconds and 2^-32 fractions since the epoch) in nanoseconds.
