@@ -14,3 +14,5 @@ echo "== cargo test"
 cargo test --workspace --release --quiet 2>&1 | tee target/cargo-test.log
 echo "== pytest (in a loopback-only network namespace)"
 MUJOCO_GL=osmesa launch_scripts/netns_run.sh .venv/bin/python -m pytest tests -q -p no:cacheprovider "$@"
+echo "== pytest: the training helpers that need no PyTorch (crop equivalence with crop.rs, dataset labels)"
+MUJOCO_GL=osmesa .venv/bin/python -m pytest training/tests/test_crop.py training/tests/test_dataset.py -q -p no:cacheprovider
