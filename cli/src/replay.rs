@@ -255,6 +255,27 @@ enum Source {
     Camera(Box<FramePairer>),
 }
 
+/// Which input `input` holds (one pass over the bag): its `/feeding/rgbd` frames, else
+/// the RealSense topics with a pairer configured from the camera's parameters.
+fn frame_source(input: &Path, cfg: &ReplayConfig) -> Result<Source, ReplayError> {
+    let bag = scan(input)?;
+    let has = |topic: &str| bag.channels.iter().any(|c| c.topic == topic);
+    if has(RGBD_TOPIC) {
+        Ok(Source::Rgbd)
+    } else if has(COLOR_TOPIC) && has(DEPTH_TOPIC) && has(INFO_TOPIC) {
+        let p = cfg.params("camera", &feeding_camera::params::decls())?;
+        let pc = feeding_camera::params::pairer_config(&p).map_err(|e| ReplayError::Params {
+            node: "camera",
+            why: e.to_string(),
+        })?;
+        Ok(Source::Camera(Box::new(FramePairer::new(pc))))
+    } else {
+        Err(ReplayError::NoInput {
+            path: input.to_owned(),
+        })
+    }
+}
+
 /// Calls `f` with each RGB-D frame of `input` and the log time of the message that
 /// completed it, in bag order: the `/feeding/rgbd` frames when the bag has them, else the
 /// RealSense topics paired and normalised as `feeding-camera` does. Undecodable messages
@@ -263,24 +284,19 @@ pub fn for_each_frame(
     input: &Path,
     cfg: &ReplayConfig,
     summary: &mut ReplaySummary,
+    f: impl FnMut(RgbdFrame, u64, &mut ReplaySummary) -> Result<(), ReplayError>,
+) -> Result<(), ReplayError> {
+    let source = frame_source(input, cfg)?;
+    frames_of(input, source, summary, f)
+}
+
+/// The frames of `input` from `source`, as [`for_each_frame`] gives them.
+fn frames_of(
+    input: &Path,
+    mut source: Source,
+    summary: &mut ReplaySummary,
     mut f: impl FnMut(RgbdFrame, u64, &mut ReplaySummary) -> Result<(), ReplayError>,
 ) -> Result<(), ReplayError> {
-    let bag = scan(input)?;
-    let has = |topic: &str| bag.channels.iter().any(|c| c.topic == topic);
-    let mut source = if has(RGBD_TOPIC) {
-        Source::Rgbd
-    } else if has(COLOR_TOPIC) && has(DEPTH_TOPIC) && has(INFO_TOPIC) {
-        let p = cfg.params("camera", &feeding_camera::params::decls())?;
-        let pc = feeding_camera::params::pairer_config(&p).map_err(|e| ReplayError::Params {
-            node: "camera",
-            why: e.to_string(),
-        })?;
-        Source::Camera(Box::new(FramePairer::new(pc)))
-    } else {
-        return Err(ReplayError::NoInput {
-            path: input.to_owned(),
-        });
-    };
     let mut reader = BagReader::open(input)?;
     while let Some(m) = reader.next_message() {
         let m = m?;
@@ -335,14 +351,7 @@ pub fn replay(
     cfg: &ReplayConfig,
 ) -> Result<ReplaySummary, ReplayError> {
     // Fail on a bag without input before creating the output or loading models.
-    let bag = scan(input)?;
-    let has = |topic: &str| bag.channels.iter().any(|c| c.topic == topic);
-    let camera = has(COLOR_TOPIC) && has(DEPTH_TOPIC) && has(INFO_TOPIC);
-    if !has(RGBD_TOPIC) && !camera {
-        return Err(ReplayError::NoInput {
-            path: input.to_owned(),
-        });
-    }
+    let source = frame_source(input, cfg)?;
     let mut pipeline = Pipeline::new(cfg)?;
     let mut writer = BagWriter::create(output, Compression::Zstd, 4 * 1024 * 1024)?;
     let qos_yaml = qos::to_rosbag2_yaml(&qos::default_qos());
@@ -353,7 +362,7 @@ pub fn replay(
             .0;
     }
     let mut summary = ReplaySummary::default();
-    for_each_frame(input, cfg, &mut summary, |frame, log_time, summary| {
+    frames_of(input, source, &mut summary, |frame, log_time, summary| {
         let outs = pipeline.run(&frame, summary);
         for ((msg, ch), topic) in outs.iter().zip(channels).zip(OUTPUT_TOPICS) {
             let data = cdr::encode(msg).map_err(|e| ReplayError::Encode {

@@ -161,6 +161,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     };
     let mut next_tick = Instant::now();
     let mut last_diag = Instant::now();
+    let mut last_status = Instant::now();
     let mut stops = 0u64;
     let publish_cmd = |cmd: JointTrajectory, limiter: &mut RateLimiter| {
         if let Err(e) = commands.publish(cmd) {
@@ -519,9 +520,9 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             }
             false
         });
-        if last_diag.elapsed() >= Duration::from_secs(1)
-            || !goals.statuses.is_empty() && last_diag.elapsed() >= Duration::from_millis(200)
-        {
+        // Goal statuses at 5 Hz while there are any (transient-local: late clients get the last).
+        if !goals.statuses.is_empty() && last_status.elapsed() >= Duration::from_millis(200) {
+            last_status = Instant::now();
             let _ = server.send_goal_statuses(GoalStatusArray {
                 status_list: goals.statuses.iter().cloned().collect(),
             });
