@@ -19,6 +19,9 @@ arm_control:
     food_weight_threshold_n: 0.025
     # Success = food still on the fork this long after lifting (the paper: 5 s).
     check_s: 5.0
+    # Then move back to where the goal started: the camera's view of the plate, where the
+    # person takes the bite.
+    return_to_start: true
     # Workspace box around the plate in the base frame; targets outside are refused.
     workspace_min: [0.25, -0.2, 0.0]
     workspace_max: [0.65, 0.2, 0.45]

@@ -66,6 +66,8 @@ def main() -> int:
     ap.add_argument("--graph", type=Path, default=ROOT / "launch_scripts" / "graph.yaml")
     ap.add_argument("--sim", action="store_true", help="also start the MuJoCo simulator")
     ap.add_argument("--sim-args", default=None, help="simulator arguments instead of the graph file's")
+    ap.add_argument("--sim-time", action="store_true",
+                    help="simulated time: the simulator publishes /clock, every node takes config/sim_time.yaml")
     ap.add_argument("--only", default=None, help="comma-separated node names to start")
     ap.add_argument("--max-restarts", type=int, default=3)
     ap.add_argument("--stop-timeout", type=float, default=5.0)
@@ -88,6 +90,8 @@ def main() -> int:
         argv = [str(exe), "--ros-args"]
         if n.get("params"):
             argv += ["--params-file", str(ROOT / n["params"])]
+        if a.sim_time:
+            argv += ["--params-file", str(ROOT / "config" / "sim_time.yaml")]
         argv += extra
         procs.append(Managed(n["name"], argv, env))
     if only and not procs:
@@ -98,6 +102,8 @@ def main() -> int:
         sim_env = {**env, "PYTHONPATH": str(ROOT / "nodes" / "mujoco_bridge"),
                    "MUJOCO_GL": env.get("MUJOCO_GL", "osmesa")}
         args = a.sim_args.split() if a.sim_args is not None else [str(x) for x in sim.get("args", [])]
+        if a.sim_time and "--clock" not in args:
+            args.append("--clock")
         venv_py = ROOT / ".venv" / "bin" / "python"
         py = str(venv_py) if venv_py.exists() else sys.executable
         procs.insert(0, Managed(sim.get("name", "mujoco_bridge"), [py, "-m", sim.get("module", "mujoco_bridge"), *args],

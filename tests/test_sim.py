@@ -366,3 +366,45 @@ def test_ground_truth_boxes_cover_the_items_pixels(table):
         assert inside > 0.98, f"item {i}: only {inside:.0%} of its pixels inside its box"
         # Not much larger than the item either.
         assert w * h < 2.5 * (np.ptp(xs) + 1) * (np.ptp(ys) + 1), (box, np.ptp(xs), np.ptp(ys))
+
+
+def test_the_person_takes_the_bite_only_when_the_fork_is_back_up_and_still(table):
+    sim = make_sim(table, items=[("celery", 0.0, 0.0, 0.0, "isolated")], seed=3)
+    for _ in range(20):
+        a = attempt(sim, 0, "VS0")
+        if a is not None and a.success:
+            break
+        sim.reset_items()
+    assert a is not None and a.success, "no successful attempt in 20 tries"
+    rot = sim.data.xmat[sim.tip_body].reshape(3, 3)
+    lift, _, _ = sim.ik(sim.body_pose(sim.tip_body)[0] + np.array([0, 0, 0.08]), rot, q0=sim.q())
+    sim.set_trajectory(ARM_JOINTS, [(1.5, list(lift))])
+    sim.step(int(5.0 / sim.model.opt.timestep))  # lifted and held as long as the check
+    assert not sim.eaten, "the bite was taken at the check height"
+    home, _, _ = home_pose(sim, 0.26)
+    sim.set_trajectory(ARM_JOINTS, [(2.0, list(home))])
+    sim.step(int(1.5 / sim.model.opt.timestep))
+    assert not sim.eaten, "the bite was taken while the arm was moving"
+    sim.step(int(2.5 / sim.model.opt.timestep))
+    assert [i for _, i in sim.eaten] == [0]
+    p, _ = sim.body_pose(sim.item_body[0])
+    assert np.linalg.norm(p[:2]) > 3.0, f"the eaten item is still near the plate at {p}"
+    assert sim.environment(0) in ("isolated", "wall", "stack")  # still answers
+    sim.reset_items()
+    assert not sim.eaten and sim.body_pose(sim.item_body[0])[0][2] < 0.1
+
+
+def test_outcome_draws_do_not_depend_on_the_noise_drawn_before(table):
+    runs = []
+    for noise_steps in (0, 777):
+        sim = make_sim(table, items=[("banana", 0.0, 0.0, 0.0, "isolated")], seed=5)
+        for _ in range(noise_steps):
+            sim.wrench()  # draws sensor noise, as a faster or slower publisher would
+        outcomes = []
+        for _ in range(6):
+            sim.reset_items()
+            a = attempt(sim, 0, "VS0")
+            outcomes.append(None if a is None else a.success)
+        runs.append(outcomes)
+    assert runs[0] == runs[1], runs
+    assert None not in runs[0]

@@ -26,6 +26,8 @@ use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{args, NodeShell};
 use rustdds::mio1::{Events, Interest, Poll, Token};
 
+mod acquire_client;
+
 #[derive(Parser)]
 #[command(name = "feeding", about = "The feeding robot's command line")]
 struct Cli {
@@ -59,6 +61,37 @@ enum Command {
         /// Cancel the goal this many seconds after it was accepted.
         #[arg(long)]
         cancel_after: Option<f64>,
+    },
+    /// Clear the plate: AcquireFood goals until no item is in view or every item in view
+    /// was tried `--max-attempts-per-item` times; one line per attempt and a summary.
+    /// Exit 0: the plate is clear; 5: items left; 4: a safety stop, motion failure or
+    /// cancel ended it; 3: the graph did not answer.
+    ClearPlate {
+        /// Tries per item before it is left on the plate.
+        #[arg(long, default_value_t = 3)]
+        max_attempts_per_item: u32,
+        /// Session limit, s.
+        #[arg(long, default_value_t = 900.0)]
+        timeout: f64,
+        /// Limit of one goal, s.
+        #[arg(long, default_value_t = 90.0)]
+        goal_timeout: f64,
+        /// After each attempt, wait this long (the person takes the bite) before choosing
+        /// again from frames taken after it, s.
+        #[arg(long, default_value_t = 2.5)]
+        settle: f64,
+        /// The plate is clear after this many scored frames in a row with no item.
+        #[arg(long, default_value_t = 5)]
+        empty_frames: usize,
+        /// Give up when no usable perception comes for this long, s.
+        #[arg(long, default_value_t = 60.0)]
+        perception_timeout: f64,
+        /// Write a JSON report of the session here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Write the plate (the first debug image) with the attempts marked here (PNG).
+        #[arg(long)]
+        image: Option<PathBuf>,
     },
     SelectTarget {
         /// The item to take (empty: the best of all).
@@ -208,7 +241,41 @@ fn main() {
                     std::process::exit(e.exit_code());
                 }
             };
-            std::process::exit(acquire(config, &item_id, timeout, cancel_after))
+            std::process::exit(acquire_client::acquire(
+                config,
+                &item_id,
+                timeout,
+                cancel_after,
+            ))
+        }
+        Command::ClearPlate {
+            max_attempts_per_item,
+            timeout,
+            goal_timeout,
+            settle,
+            empty_frames,
+            perception_timeout,
+            report,
+            image,
+        } => {
+            let config = match NodeConfig::from_parts("clear_plate", &[], ros, own) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("feeding: {e}");
+                    std::process::exit(e.exit_code());
+                }
+            };
+            let o = acquire_client::ClearPlateOptions {
+                max_attempts_per_item,
+                timeout_s: timeout,
+                goal_timeout_s: goal_timeout,
+                settle_s: settle,
+                empty_frames,
+                perception_timeout_s: perception_timeout,
+                report,
+                image,
+            };
+            std::process::exit(acquire_client::clear_plate(config, &o))
         }
         Command::SelectTarget { item_id, timeout } => {
             let config = match NodeConfig::from_parts("select_target_client", &[], ros, own) {
@@ -939,135 +1006,4 @@ fn print_target(r: &feeding_msgs::feeding::SelectTargetResponse) {
         r.success, r.message, t.item_id, t.action, t.expected_success, t.skewer_force_n,
         t.header.frame_id, t.header.stamp.sec, t.header.stamp.nanosec, p.x, p.y, p.z, q.x, q.y, q.z, q.w
     );
-}
-
-/// `feeding acquire`: one goal; exit 0 when the result came (whatever its status; it is
-/// printed), 3 when the server did not answer in time, 1 on other errors.
-fn acquire(config: NodeConfig, item_id: &str, timeout_s: f64, cancel_after: Option<f64>) -> i32 {
-    use feeding_msgs::feeding::{AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult};
-    use feeding_node_shell::node::Wire;
-    feeding_node_shell::logging::init(
-        "acquire_client",
-        config.ros_args.log_level.unwrap_or(log::LevelFilter::Warn),
-    );
-    let mut shell = match NodeShell::with_config(config, &Env::from_process()) {
-        Ok(s) => s,
-        Err(e) => {
-            eprintln!("feeding acquire: {e}");
-            return e.exit_code();
-        }
-    };
-    let client = match shell
-        .action_client::<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>(
-            "/feeding/acquire_food",
-            "feeding_msgs/action/AcquireFood",
-        ) {
-        Ok(c) => c,
-        Err(e) => {
-            eprintln!("feeding acquire: {e}");
-            return 1;
-        }
-    };
-    let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.max(0.1));
-    std::thread::sleep(Duration::from_millis(800));
-    let goal = AcquireFoodGoal {
-        item_id: item_id.to_owned(),
-    };
-    // Send (again, once a second, until the server answers: a request sent before it
-    // matched is lost).
-    let (goal_id, accepted_at) = loop {
-        if Instant::now() >= deadline {
-            eprintln!("feeding acquire: /feeding/acquire_food did not answer within {timeout_s} s");
-            return 3;
-        }
-        let (req, goal_id) = match client.send_goal(Wire(goal.clone())) {
-            Ok(x) => x,
-            Err(e) => {
-                eprintln!("feeding acquire: cannot send the goal: {e:?}");
-                return 1;
-            }
-        };
-        let resend = Instant::now() + Duration::from_secs(1);
-        let mut answer = None;
-        while Instant::now() < resend && answer.is_none() {
-            match client.receive_goal_response(req) {
-                Ok(Some(r)) => answer = Some(r),
-                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-                Err(e) => {
-                    eprintln!("feeding acquire: goal response does not decode: {e:?}");
-                    return 1;
-                }
-            }
-        }
-        match answer {
-            Some(r) if r.accepted => break (goal_id, Instant::now()),
-            Some(_) => {
-                println!("{{\"accepted\": false}}");
-                return 1;
-            }
-            None => continue,
-        }
-    };
-    println!("{{\"accepted\": true}}");
-    let mut result_req = match client.request_result(goal_id) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("feeding acquire: cannot ask for the result: {e:?}");
-            return 1;
-        }
-    };
-    let mut last_ask = Instant::now();
-    let mut cancelled = false;
-    loop {
-        loop {
-            match client.receive_feedback(goal_id) {
-                Ok(Some(Wire(f))) => println!(
-                    "{{\"feedback\": {{\"phase\": {:?}, \"force_n\": {}}}}}",
-                    f.phase, f.force_n
-                ),
-                Ok(None) => break,
-                Err(e) => {
-                    eprintln!("feeding acquire: feedback does not decode: {e:?}");
-                    break;
-                }
-            }
-        }
-        match client.receive_result(result_req) {
-            Ok(Some((status, Wire(r)))) => {
-                let t = &r.target;
-                println!(
-                    "{{\"result\": {{\"goal_status\": {:?}, \"status\": {}, \"food_on_fork\": {}, \"item_id\": {:?}, \"action\": {}, \"expected_success\": {}}}}}",
-                    format!("{status:?}"), r.status, r.food_on_fork, t.item_id, t.action, t.expected_success
-                );
-                return 0;
-            }
-            Ok(None) => {}
-            Err(e) => {
-                eprintln!("feeding acquire: result does not decode: {e:?}");
-                return 1;
-            }
-        }
-        let over = Instant::now() >= deadline;
-        let cancel_due = cancel_after.is_some_and(|s| accepted_at.elapsed().as_secs_f64() >= s);
-        if (over || cancel_due) && !cancelled {
-            cancelled = true;
-            if let Err(e) = client.cancel_goal(goal_id) {
-                eprintln!("feeding acquire: cannot cancel: {e:?}");
-            }
-            println!("{{\"cancel_requested\": true}}");
-        }
-        if over && Instant::now() >= deadline + Duration::from_secs(10) {
-            eprintln!("feeding acquire: no result within {timeout_s} s");
-            return 3;
-        }
-        // The result request may have been sent before the server matched: ask again now
-        // and then (the server answers every request once the goal is done).
-        if last_ask.elapsed() > Duration::from_secs(2) {
-            if let Ok(r) = client.request_result(goal_id) {
-                result_req = r;
-            }
-            last_ask = Instant::now();
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    }
 }

@@ -13,6 +13,7 @@
 //! - [`stamp_match`]: exact-stamp matching of item lists to the RGB-D frames they came from.
 
 pub mod args;
+pub mod clock;
 pub mod logging;
 pub mod node;
 pub mod params;

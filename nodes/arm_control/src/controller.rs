@@ -122,6 +122,8 @@ pub struct ControllerConfig {
     pub baseline_s: f64,
     /// Holding time after the lift (the paper: the food must stay on for 5 s), s.
     pub check_s: f64,
+    /// After the check, move back to the joint values the goal started at.
+    pub return_to_start: bool,
     /// Averaging window at the end of the check, s.
     pub weigh_window_s: f64,
     /// Weight change (N) from which food is on the fork. A skewered item weighs 5..20 g
@@ -180,6 +182,7 @@ impl Default for ControllerConfig {
             settle_s: 0.3,
             baseline_s: 0.5,
             check_s: 5.0,
+            return_to_start: true,
             weigh_window_s: 1.0,
             food_weight_threshold_n: 0.025,
             contact_force_n: 1.0,
@@ -399,6 +402,7 @@ enum State {
     Checking {
         since_ns: u64,
     },
+    Returning(Motion),
     Stopping {
         since_ns: u64,
         status: u8,
@@ -418,6 +422,7 @@ struct Attempt {
     target: Target,
     plan: ActionPlan,
     q_above: Vec<f64>,
+    q_start: Vec<f64>,
     skewer_force_n: f64,
     peak_force_n: f64,
     weight_n: Option<f64>,
@@ -541,6 +546,7 @@ impl Controller {
             State::Skewering(_) | State::SkewerStopped => Phase::Skewering,
             State::Lifting(_) => Phase::Lifting,
             State::Checking { .. } => Phase::Checking,
+            State::Returning(_) => Phase::Returning,
             State::Stopping { .. } | State::BackingAway { .. } => Phase::BackingAway,
         }
     }
@@ -611,6 +617,7 @@ impl Controller {
             target,
             plan,
             q_above,
+            q_start: joint.position.clone(),
             skewer_force_n: force,
             peak_force_n: 0.0,
             weight_n: None,
@@ -1204,6 +1211,7 @@ impl Controller {
             | State::Approaching(m)
             | State::Skewering(m)
             | State::Lifting(m)
+            | State::Returning(m)
                 if now_ns > m.deadline_ns =>
             {
                 let reason = format!("the arm did not arrive while {}", self.phase().name());
@@ -1291,12 +1299,40 @@ impl Controller {
                 if let Some(a) = self.attempt.as_mut() {
                     a.weight_n = weight;
                 }
-                let reason = if weight.is_none() {
-                    "no wrench sample to weigh".to_string()
-                } else {
-                    String::new()
-                };
-                out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, reason);
+                if weight.is_none() {
+                    out.done = self.finish(
+                        now_ns,
+                        AcquireFoodResult::SUCCESS,
+                        "no wrench sample to weigh".to_string(),
+                    );
+                    return;
+                }
+                let q_start = self.attempt.as_ref().map(|a| a.q_start.clone());
+                match q_start.filter(|_| self.cfg.return_to_start) {
+                    None => {
+                        out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, String::new())
+                    }
+                    Some(q_start) => match self.joint_move(&q, &q_start) {
+                        Ok((traj, d)) => {
+                            self.state =
+                                State::Returning(self.motion(now_ns, Self::final_q(&traj), d));
+                            out.commands.push(traj);
+                        }
+                        Err(e) => {
+                            // Weighed already: the attempt counts; the arm stays here.
+                            out.done = self.finish(
+                                now_ns,
+                                AcquireFoodResult::SUCCESS,
+                                format!("no return to the start: {e}"),
+                            );
+                        }
+                    },
+                }
+            }
+            State::Returning(m) => {
+                if self.arrived(&m, now_ns) {
+                    out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, String::new());
+                }
             }
             State::Stopping {
                 since_ns,

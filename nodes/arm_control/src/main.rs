@@ -10,7 +10,7 @@
 //! A cancel request stops the current goal (one goal at a time, so it is the one meant).
 
 use std::collections::VecDeque;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use feeding_arm_control::controller::{JointStateSample, Target, TickInput};
@@ -21,8 +21,10 @@ use feeding_msgs::feeding::{
     SelectTargetRequest, SelectTargetResponse,
 };
 use feeding_msgs::geometry_msgs::WrenchStamped;
+use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_msgs::trajectory_msgs::JointTrajectory;
+use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -50,12 +52,6 @@ fn main() {
         log::error!(target: "feeding", "{e:#}");
         std::process::exit(1);
     }
-}
-
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// Where the current goal is.
@@ -115,6 +111,13 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let period = Duration::from_nanos(cfg.control_period_ns.max(1_000_000));
     let geometry = cfg.geometry.clone();
     let mut ctl = Controller::new(chain.clone(), cfg);
+    // use_sim_time: the simulator's /clock, and each sample's stamp as its arrival time.
+    let mut clock = NodeClock::new(p.bool("use_sim_time")?);
+    let clock_sub: Option<Subscription<ClockMsg>> = if clock.is_simulated() {
+        Some(shell.subscription("/clock", &qos::sensor_data())?)
+    } else {
+        None
+    };
 
     let mut joints: Subscription<JointState> =
         shell.subscription("/joint_states", &qos::sensor_data())?;
@@ -174,6 +177,14 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     while !shutdown.requested() {
         let wait = next_tick.saturating_duration_since(Instant::now());
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
+        for _ in 0..10_000 {
+            let Some(sub) = &clock_sub else { break };
+            match sub.take() {
+                Ok(Some((c, _))) => clock.on_clock(&c.clock),
+                Ok(None) => break,
+                Err(e) => limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
+            }
+        }
         // Wrench first: a sample over the limit gets its hold at once.
         for _ in 0..10_000 {
             match wrench.take() {
@@ -188,7 +199,8 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     for (v, b) in tared.iter_mut().zip(&bias) {
                         *v -= b;
                     }
-                    if let Some(cmd) = ctl.on_wrench(now_ns(), tared) {
+                    let arrival = clock.arrival_ns(&w.header.stamp);
+                    if let Some(cmd) = ctl.on_wrench(arrival, tared) {
                         stops += 1;
                         publish_cmd(cmd, &mut limiter);
                     }
@@ -206,7 +218,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     ) {
                         (Ok(position), velocity) => {
                             latest_js = Some(JointStateSample {
-                                stamp_ns: now_ns(),
+                                stamp_ns: clock.arrival_ns(&js.header.stamp),
                                 position,
                                 velocity: velocity.unwrap_or_default(),
                             })
@@ -405,7 +417,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                         )
                         .map_err(|e| (AcquireFoodResult::PLANNING_FAILED, e))
                         .and_then(|t| {
-                            ctl.start(t, now_ns(), js)
+                            ctl.start(t, clock.now_ns(), js)
                                 .map_err(|e| (e.status(), e.to_string()))
                         }),
                     };
@@ -442,7 +454,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 next_tick = Instant::now() + period;
             }
             let out = ctl.tick(
-                now_ns(),
+                clock.now_ns(),
                 TickInput {
                     joint_state: latest_js.as_ref(),
                     wrench: &[],
@@ -558,7 +570,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 status: vec![status],
                 ..DiagnosticArray::default()
             };
-            let t = now_ns();
+            let t = clock.now_ns();
             d.header.stamp.sec = (t / 1_000_000_000) as i32;
             d.header.stamp.nanosec = (t % 1_000_000_000) as u32;
             if let Err(e) = diagnostics.publish(d) {

@@ -66,6 +66,11 @@ pub fn decls() -> Vec<ParamDecl> {
         )
         .range(0.0, 60.0),
         ParamDecl::new(
+            "return_to_start",
+            ParamValue::Bool(true),
+            "after the check, move back to where the goal started (the view of the plate)",
+        ),
+        ParamDecl::new(
             "workspace_min",
             ParamValue::DoubleArray(vec![0.25, -0.2, 0.0]),
             "workspace box around the plate, base frame, min corner (m)",
@@ -88,6 +93,11 @@ pub fn decls() -> Vec<ParamDecl> {
         )
         .range(0.1, 60.0),
         ParamDecl::new(
+            "use_sim_time",
+            ParamValue::Bool(false),
+            "take the time from /clock (the simulator's) and each sample's stamp as its arrival",
+        ),
+        ParamDecl::new(
             "tare_samples",
             ParamValue::Integer(25),
             "wrench samples averaged by the software tare",
@@ -108,6 +118,7 @@ pub fn config(p: &Params) -> Result<ControllerConfig, ParamError> {
     c.safety.food_on_fork.force_n = p.f64("food_on_fork_force_n")?;
     c.food_weight_threshold_n = p.f64("food_weight_threshold_n")?;
     c.check_s = p.f64("check_s")?;
+    c.return_to_start = p.bool("return_to_start")?;
     c.perception_max_age_ns = (p.f64("perception_max_age_s")? * 1e9) as u64;
     let corner = |name: &str| -> Result<[f64; 3], ParamError> {
         let v = p.f64s(name)?;

@@ -36,6 +36,8 @@ pub enum Phase {
     Checking,
     /// Moving away after a stop or cancel.
     BackingAway,
+    /// Back to where the goal started (the camera's view of the plate), after the check.
+    Returning,
 }
 
 impl Phase {
@@ -51,6 +53,7 @@ impl Phase {
             Phase::Lifting => "lifting",
             Phase::Checking => "checking",
             Phase::BackingAway => "backing_away",
+            Phase::Returning => "returning",
         }
     }
 }
@@ -194,7 +197,7 @@ impl SafetyMonitor {
                 force_n: self.skewer_force_n + self.cfg.skewer_margin_n,
                 torque_nm: self.cfg.skewer_torque_nm,
             }),
-            Phase::Lifting | Phase::Checking => Some(self.cfg.food_on_fork),
+            Phase::Lifting | Phase::Checking | Phase::Returning => Some(self.cfg.food_on_fork),
         }
     }
 

@@ -163,9 +163,18 @@ fn a_vs0_attempt_skewers_lifts_and_weighs_the_food() {
         Phase::Skewering,
         Phase::Lifting,
         Phase::Checking,
+        Phase::Returning,
     ] {
         assert!(sim.saw(p), "no {} feedback", p.name());
     }
+    // The goal ends back where it started (the camera's view of the plate).
+    let home = home_q(&sim.chain).unwrap();
+    let back = sim.arm.position(sim.now_ns);
+    let off = home
+        .iter()
+        .zip(&back)
+        .fold(0.0_f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(off < 0.03, "ended {off} rad from the start");
     let err = orientation_at_bottom(&sim, &t, Action::Vs0);
     assert!(
         err < 0.01,
@@ -199,7 +208,7 @@ fn a_vs0_attempt_skewers_lifts_and_weighs_the_food() {
         .sent
         .iter()
         .any(|s| s.from_wrench && s.traj.points.len() == 1));
-    // Tip ended higher than the food by the lift.
+    // Tip ended higher than the food by at least the lift.
     let top = sim.tip().translation.vector.z;
     assert!(top > sim.lowest.0 + 0.07, "{top} vs {}", sim.lowest.0);
     eprintln!(
@@ -334,6 +343,7 @@ fn cancel_in_every_phase_holds_and_backs_away() {
         Phase::Skewering,
         Phase::Lifting,
         Phase::Checking,
+        Phase::Returning,
     ] {
         let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
         let mut at = None;

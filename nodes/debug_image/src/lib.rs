@@ -27,6 +27,9 @@ pub enum DebugImageError {
         /// Data length.
         len: usize,
     },
+    /// The image file could not be written.
+    #[error("cannot write the image {0}")]
+    Write(String),
     /// OpenCV failed.
     #[error("OpenCV: {0}")]
     OpenCv(#[from] opencv::Error),
@@ -42,7 +45,8 @@ pub fn env_colour(env: u8) -> [u8; 3] {
     }
 }
 
-fn env_name(env: u8) -> &'static str {
+/// The environment's name as the debug image and logs write it.
+pub fn env_name(env: u8) -> &'static str {
     match env {
         FoodItem::ISOLATED => "isolated",
         FoodItem::WALL => "wall",
@@ -175,6 +179,114 @@ pub fn annotate(frame: &RgbdFrame, items: &FoodItemArray) -> Result<Image, Debug
     })
 }
 
+/// One acquisition attempt to mark on a plate image: where (pixels), its number, the
+/// action and whether the food came up on the fork.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttemptMark {
+    /// 1-based attempt number.
+    pub number: usize,
+    /// Image position of the item (its box centre), px.
+    pub u: f64,
+    /// Image position, px.
+    pub v: f64,
+    /// The action performed (`VS0` .. `TA90`).
+    pub action: String,
+    /// Food on the fork.
+    pub acquired: bool,
+}
+
+/// `image` (rgb8, e.g. a `/feeding/debug_image` of the full plate) with each attempt
+/// marked: a disc (green: food on the fork, red: not) and "#n ACTION".
+pub fn mark_attempts(image: &Image, marks: &[AttemptMark]) -> Result<Image, DebugImageError> {
+    let (w, h) = (image.width as i32, image.height as i32);
+    if image.encoding != "rgb8"
+        || image.step != image.width * 3
+        || image.data.len() != image.width as usize * image.height as usize * 3
+        || w <= 0
+        || h <= 0
+    {
+        return Err(DebugImageError::BadColour {
+            w: image.width,
+            h: image.height,
+            step: image.step,
+            len: image.data.len(),
+        });
+    }
+    let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0))?;
+    img.data_bytes_mut()?.copy_from_slice(&image.data);
+    for (k, m) in marks.iter().enumerate() {
+        if !(m.u.is_finite() && m.v.is_finite()) {
+            continue;
+        }
+        let (u, v) = (
+            m.u.clamp(0.0, f64::from(w - 1)) as i32,
+            m.v.clamp(0.0, f64::from(h - 1)) as i32,
+        );
+        let colour = if m.acquired {
+            [40, 200, 60]
+        } else {
+            [230, 40, 40]
+        };
+        imgproc::circle(
+            &mut img,
+            Point::new(u, v),
+            6,
+            scalar(colour),
+            -1,
+            imgproc::LINE_AA,
+            0,
+        )?;
+        // Several attempts on one spot: stack their labels.
+        let label = format!("#{} {}", m.number, m.action);
+        let y = (v + 18 + 14 * (k as i32 % 3)).min(h - 4);
+        for (thick, c) in [(3, [0, 0, 0]), (1, colour)] {
+            imgproc::put_text(
+                &mut img,
+                &label,
+                Point::new((u - 20).max(0), y),
+                imgproc::FONT_HERSHEY_SIMPLEX,
+                0.45,
+                scalar(c),
+                thick,
+                imgproc::LINE_AA,
+                false,
+            )?;
+        }
+    }
+    Ok(Image {
+        data: img.data_bytes()?.to_vec(),
+        ..image.clone()
+    })
+}
+
+/// Writes an rgb8 image to `path` (PNG, or any format OpenCV knows by the extension).
+pub fn save_image(image: &Image, path: &std::path::Path) -> Result<(), DebugImageError> {
+    let (w, h) = (image.width as i32, image.height as i32);
+    if image.encoding != "rgb8"
+        || image.step != image.width * 3
+        || image.data.len() != image.width as usize * image.height as usize * 3
+        || w <= 0
+        || h <= 0
+    {
+        return Err(DebugImageError::BadColour {
+            w: image.width,
+            h: image.height,
+            step: image.step,
+            len: image.data.len(),
+        });
+    }
+    let mut rgb = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0))?;
+    rgb.data_bytes_mut()?.copy_from_slice(&image.data);
+    let mut bgr = Mat::default();
+    imgproc::cvt_color_def(&rgb, &mut bgr, imgproc::COLOR_RGB2BGR)?;
+    let name = path.to_string_lossy();
+    if opencv::imgcodecs::imwrite_def(path, &bgr)? {
+        Ok(())
+    } else {
+        Err(DebugImageError::Write(name.into_owned()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -283,5 +395,46 @@ mod tests {
         };
         assert!(annotate(&f, &items).is_ok());
         assert_eq!(best_action(&items.items[0]), None);
+    }
+
+    #[test]
+    fn attempts_are_marked_green_when_acquired_and_red_when_not() {
+        let base = frame(200, 100).color;
+        let marks = [
+            AttemptMark {
+                number: 1,
+                u: 50.0,
+                v: 30.0,
+                action: "TA90".into(),
+                acquired: true,
+            },
+            AttemptMark {
+                number: 2,
+                u: 150.0,
+                v: 30.0,
+                action: "VS0".into(),
+                acquired: false,
+            },
+            AttemptMark {
+                number: 3,
+                u: f64::NAN,
+                v: 1e9,
+                action: "VS0".into(),
+                acquired: false,
+            },
+        ];
+        let out = mark_attempts(&base, &marks).unwrap();
+        assert_eq!(
+            (out.width, out.height, out.data.len()),
+            (200, 100, base.data.len())
+        );
+        assert_eq!(px(&out, 50, 30), [40, 200, 60]);
+        assert_eq!(px(&out, 150, 30), [230, 40, 40]);
+        assert_eq!(px(&out, 100, 90), [255, 255, 255]);
+        let bad = Image {
+            data: vec![0; 5],
+            ..base
+        };
+        assert!(mark_attempts(&bad, &marks).is_err());
     }
 }

@@ -38,6 +38,10 @@ def parse_args(argv):
     p.add_argument("--outcome-seed", type=int, default=0, help="seed of the success draws and sensor noise")
     p.add_argument("--transport", choices=("auto", "cyclonedds", "rclpy"), default="auto",
                    help="rclpy where a ROS 2 installation provides it (auto), else Cyclone DDS")
+    p.add_argument("--bite-delay", type=float, default=1.0,
+                   help="the person takes the food off the fork once it is held still this long above "
+                        "--bite-height (s; negative: never)")
+    p.add_argument("--bite-height", type=float, default=0.18, help="fork tip height above the plate for a bite (m)")
     p.add_argument("--home-height", type=float, default=0.26, help="fork tip height above the plate at start (m)")
     a = p.parse_args(argv)
     for name in ("camera_rate", "wrench_rate", "joint_rate", "real_time_factor"):
@@ -106,7 +110,8 @@ def main(argv=None):
     if not domain.isdigit() or int(domain) > 232:
         print(f"mujoco_bridge: ROS_DOMAIN_ID={domain!r} is not a domain id (0..232)", file=sys.stderr)
         return 2
-    sim = Sim(scene, args.urdf, table, seed=args.outcome_seed)
+    sim = Sim(scene, args.urdf, table, seed=args.outcome_seed,
+              bite_delay=args.bite_delay if args.bite_delay >= 0 else None, bite_height=args.bite_height)
     q, ep, er = home_pose(sim, args.home_height)
     sim.set_arm(q)
     sim.step(200)
@@ -129,6 +134,7 @@ def main(argv=None):
     if args.camera_rate == 0:
         due["cam"] = math.inf
     sent_attempts = 0
+    sent_bites = 0
     frames = 0
 
     def now_ns():
@@ -182,8 +188,17 @@ def main(argv=None):
             if due["cam"] <= sim.time:
                 due["cam"] = sim.time + periods["cam"]
         while sent_attempts < len(sim.attempts):
-            tx.publish_attempt(dataclasses.asdict(sim.attempts[sent_attempts]))
+            a = sim.attempts[sent_attempts]
+            tx.publish_attempt(dataclasses.asdict(a))
+            print(f"[INFO] [mujoco_bridge]: skewering attempt on item_{a.item} ({a.food}, {a.environment}): "
+                  f"the fork did {a.action} (tilt {math.degrees(a.tilt_rad):.0f} deg, roll {a.roll_deg:.0f} deg), "
+                  f"rate {a.rate:.2f}: {'on the fork' if a.success else 'pushed off'}", file=sys.stderr, flush=True)
             sent_attempts += 1
+        while sent_bites < len(sim.eaten):
+            t, item = sim.eaten[sent_bites]
+            print(f"[INFO] [mujoco_bridge]: the person took item_{item} ({sim.items[item].kind.name}) off the fork",
+                  file=sys.stderr, flush=True)
+            sent_bites += 1
         if sim.time >= due["gt"]:
             tx.publish_truth(ground_truth(sim))
             due["gt"] += periods["gt"]
@@ -215,8 +230,10 @@ def ground_truth(sim) -> dict:
         items.append({"id": f"item_{i}", "food": spec.food, "placement": spec.placement,
                       "position": [round(float(x), 5) for x in p], "yaw_deg": round(yaw, 2),
                       "environment": sim.environment(i), "attached": i in sim.attached,
+                      "eaten": sim.is_eaten(i),
                       "box_px": sim.item_box_px(i)})
-    return {"time": round(sim.time, 4), "items": items, "attempts": len(sim.attempts)}
+    return {"time": round(sim.time, 4), "items": items, "attempts": len(sim.attempts),
+            "eaten": len(sim.eaten)}
 
 
 if __name__ == "__main__":

@@ -8,7 +8,13 @@ against the item's axis at contact are mapped to the nearest of the six actions,
 item's actual environment is measured from the scene geometry, and success is drawn from
 the measured success rate of (food, environment, action). Success welds the item to the
 fork (it lifts with it); failure pushes it aside. Nothing of this is told to the robot
-side: it sees only the camera and the wrench. ``attempts`` records every decision.
+side: it sees only the camera and the wrench. ``attempts`` records every decision. Each
+draw has its own generator seeded by (outcome seed, item, attempt on that item), so the
+outcomes of a run do not depend on timing or on the sensor noise drawn before.
+
+The person's bite: food held on the fork high above the plate (``bite_height`` over the
+plate surface) and still for ``bite_delay`` seconds is taken off the fork and leaves the
+scene (``eaten``), as when the arm brings the bite back to the person.
 
 Action conventions (shared with arm control): the sim's forque has straight tines; an
 action is known by the tines' tilt from vertical, VS 0, TV 0.5 rad (the lab's extra 0.5 rad
@@ -115,9 +121,13 @@ def load_success_table(path) -> dict:
 class Sim:
     def __init__(self, scene: Scene, urdf: str | Path, success_table: dict, seed: int = 0,
                  timestep: float = 0.002, intrinsics: Intrinsics | None = None,
-                 ft_noise: tuple = (0.03, 0.0015)):
+                 ft_noise: tuple = (0.03, 0.0015), bite_delay: float | None = 1.0,
+                 bite_height: float = 0.18):
         self.scene = scene
+        self.seed = seed
         self.rng = np.random.default_rng(seed)
+        self.bite_delay = bite_delay
+        self.bite_height = bite_height
         self.table = success_table
         self.intr = intrinsics or Intrinsics()
         self.ft_noise = ft_noise
@@ -147,6 +157,9 @@ class Sim:
         self.cmd = np.zeros(6)
         self.traj: Trajectory | None = None
         self.attached: set[int] = set()
+        self.eaten: list[tuple[float, int]] = []  # (time, item) of each bite taken
+        self._item_alpha = {g: float(m.geom_rgba[g][3]) for g in self.geom_item}
+        self._still_since: float | None = None
         self.decided: dict[int, float] = {}  # item -> time of its last decision
         self.attempts: list[Attempt] = []
         self.press: dict[int, float] = {}  # item -> fork contact normal force this step
@@ -364,6 +377,7 @@ class Sim:
             d.ctrl[:6] = self.cmd
             mujoco.mj_step(m, d)
             self._check_skewer()
+            self._check_bite()
 
     def _check_skewer(self) -> None:
         m, d = self.model, self.data
@@ -466,7 +480,9 @@ class Sim:
         env = self.environment(item)
         food = self.items[item].kind.name
         rate = self.table[food][env][action]
-        success = bool(self.rng.random() < rate)
+        nth = sum(1 for a in self.attempts if a.item == item)
+        draw = np.random.default_rng([self.seed, item, nth])
+        success = bool(draw.random() < rate)
         self.decided[item] = self.time
         self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force))
         if success:
@@ -475,7 +491,7 @@ class Sim:
             # Pushed aside: a shove across the fork's tine row.
             _, row = self.fork_axes()
             adr = self.model.jnt_dofadr[self.model.body_jntadr[self.item_body[item]]]
-            v = row * (0.15 if self.rng.random() < 0.5 else -0.15)
+            v = row * (0.15 if draw.random() < 0.5 else -0.15)
             self.data.qvel[adr:adr + 3] += v
 
     def attach(self, item: int) -> None:
@@ -500,6 +516,45 @@ class Sim:
                 m.geom_contype[g] = 0
                 m.geom_conaffinity[g] = 0
 
+    def _check_bite(self) -> None:
+        held = [i for i in self.attached if not self.is_eaten(i)]
+        if self.bite_delay is None or not held:
+            self._still_since = None
+            return
+        p_tip, _ = self.body_pose(self.tip_body)
+        speed = float(np.linalg.norm(self.qd()))
+        if p_tip[2] < PLATE_TOP + self.bite_height or speed > 0.02:
+            self._still_since = None
+            return
+        if self._still_since is None:
+            self._still_since = self.time
+        elif self.time - self._still_since >= self.bite_delay:
+            for item in held:
+                self.take_bite(item)
+            self._still_since = None
+
+    def is_eaten(self, item: int) -> bool:
+        return any(i == item for _, i in self.eaten)
+
+    def take_bite(self, item: int) -> None:
+        """The person takes ``item`` off the fork: it leaves the scene (parked far from the
+        table, weightless, without contacts, invisible)."""
+        m, d = self.model, self.data
+        d.eq_active[self.item_weld[item]] = 0
+        body = self.item_body[item]
+        adr = m.jnt_qposadr[m.body_jntadr[body]]
+        dadr = m.jnt_dofadr[m.body_jntadr[body]]
+        d.qpos[adr:adr + 3] = [5.0 + 0.2 * item, 5.0, 0.5]
+        d.qvel[dadr:dadr + 6] = 0
+        m.body_gravcomp[body] = 1.0
+        for g, it in self.geom_item.items():
+            if it == item:
+                m.geom_contype[g] = 0
+                m.geom_conaffinity[g] = 0
+                m.geom_rgba[g][3] = 0.0
+        self.eaten.append((self.time, item))
+        mujoco.mj_forward(m, d)
+
     def reset_items(self) -> None:
         """Puts every item back where the scene placed it, detached (scripted trials)."""
         m, d = self.model, self.data
@@ -512,6 +567,11 @@ class Sim:
         for g in self.geom_item:
             m.geom_contype[g] = 1
             m.geom_conaffinity[g] = 1
+        for _, item in self.eaten:
+            m.body_gravcomp[self.item_body[item]] = 0.0
+        for g in self.geom_item:
+            m.geom_rgba[g][3] = self._item_alpha[g]
+        self.eaten.clear()
         self.attached.clear()
         self.decided.clear()
         self.contact_since.clear()
