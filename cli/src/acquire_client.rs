@@ -43,14 +43,14 @@ enum Event<'a> {
 
 /// Sends one goal and waits for its result: resends until the server answers (a request
 /// sent before it matched is lost), cancels at `deadline`, at `cancel_after` seconds after
-/// acceptance, or when `shutdown` is requested.
+/// acceptance, when `shutdown` is requested, or when `on_event` returns true (on feedback).
 fn run_goal(
     client: &Client,
     item_id: &str,
     deadline: Instant,
     cancel_after: Option<f64>,
     shutdown: Option<&ShutdownFlag>,
-    on_event: &mut dyn FnMut(Event<'_>),
+    on_event: &mut dyn FnMut(Event<'_>) -> bool,
 ) -> Result<(String, AcquireFoodResult), GoalError> {
     let goal = AcquireFoodGoal {
         item_id: item_id.to_owned(),
@@ -82,6 +82,7 @@ fn run_goal(
         }
     };
     on_event(Event::Accepted);
+    let mut cancel_asked = false;
     let mut result_req = client
         .request_result(goal_id)
         .map_err(|e| GoalError::Other(format!("cannot ask for the result: {e:?}")))?;
@@ -90,7 +91,7 @@ fn run_goal(
     loop {
         loop {
             match client.receive_feedback(goal_id) {
-                Ok(Some(Wire(f))) => on_event(Event::Feedback(&f)),
+                Ok(Some(Wire(f))) => cancel_asked |= on_event(Event::Feedback(&f)),
                 Ok(None) => break,
                 Err(e) => {
                     // One undecodable feedback is not the result: report it, go on.
@@ -106,7 +107,7 @@ fn run_goal(
         }
         let over = Instant::now() >= deadline || shutdown.is_some_and(|s| s.requested());
         let cancel_due = cancel_after.is_some_and(|s| accepted_at.elapsed().as_secs_f64() >= s);
-        if (over || cancel_due) && !cancelled {
+        if (over || cancel_due || cancel_asked) && !cancelled {
             cancelled = true;
             if let Err(e) = client.cancel_goal(goal_id) {
                 log::error!(target: "feeding", "cannot cancel the goal: {e:?}");
@@ -150,11 +151,13 @@ fn shell_and_client(config: NodeConfig, what: &str) -> Result<(NodeShell, Client
 
 /// `feeding acquire`: one goal; exit 0 when the result came (whatever its status; it is
 /// printed), 3 when the server did not answer in time, 1 on other errors.
+/// `cancel_in_phase`: cancel once the feedback names that phase.
 pub fn acquire(
     config: NodeConfig,
     item_id: &str,
     timeout_s: f64,
     cancel_after: Option<f64>,
+    cancel_in_phase: Option<&str>,
 ) -> i32 {
     feeding_node_shell::logging::init(
         "acquire_client",
@@ -167,12 +170,21 @@ pub fn acquire(
     let deadline = Instant::now() + Duration::from_secs_f64(timeout_s.max(0.1));
     std::thread::sleep(Duration::from_millis(800));
     let mut print = |e: Event<'_>| match e {
-        Event::Accepted => println!("{{\"accepted\": true}}"),
-        Event::Feedback(f) => println!(
-            "{{\"feedback\": {{\"phase\": {:?}, \"force_n\": {}}}}}",
-            f.phase, f.force_n
-        ),
-        Event::CancelRequested => println!("{{\"cancel_requested\": true}}"),
+        Event::Accepted => {
+            println!("{{\"accepted\": true}}");
+            false
+        }
+        Event::Feedback(f) => {
+            println!(
+                "{{\"feedback\": {{\"phase\": {:?}, \"force_n\": {}}}}}",
+                f.phase, f.force_n
+            );
+            cancel_in_phase.is_some_and(|p| p == f.phase)
+        }
+        Event::CancelRequested => {
+            println!("{{\"cancel_requested\": true}}");
+            false
+        }
     };
     match run_goal(&client, item_id, deadline, cancel_after, None, &mut print) {
         Ok((goal_status, r)) => {
@@ -394,6 +406,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
                 if let Event::Feedback(f) = e {
                     log::debug!(target: "feeding", "phase {} force {:.2} N", f.phase, f.force_n);
                 }
+                false
             },
         );
         let (_, r) = match res {

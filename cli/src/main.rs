@@ -61,6 +61,10 @@ enum Command {
         /// Cancel the goal this many seconds after it was accepted.
         #[arg(long)]
         cancel_after: Option<f64>,
+        /// Cancel the goal once its feedback names this phase (taring, moving_above,
+        /// approaching, skewering, lifting, checking, returning).
+        #[arg(long)]
+        cancel_in_phase: Option<String>,
     },
     /// Clear the plate: AcquireFood goals until no item is in view or every item in view
     /// was tried `--max-attempts-per-item` times; one line per attempt and a summary.
@@ -233,6 +237,7 @@ fn main() {
             item_id,
             timeout,
             cancel_after,
+            cancel_in_phase,
         } => {
             let config = match NodeConfig::from_parts("acquire_client", &[], ros, own) {
                 Ok(c) => c,
@@ -246,6 +251,7 @@ fn main() {
                 &item_id,
                 timeout,
                 cancel_after,
+                cancel_in_phase.as_deref(),
             ))
         }
         Command::ClearPlate {

@@ -133,6 +133,7 @@ def main(argv=None):
     due = {k: sim.time for k in periods}
     if args.camera_rate == 0:
         due["cam"] = math.inf
+    faults = Faults()
     sent_attempts = 0
     sent_bites = 0
     frames = 0
@@ -151,10 +152,13 @@ def main(argv=None):
             st = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             if st > 0 and args.clock:
                 start = st
+            faults.trajectory(sim.time, len(pts))
             try:
                 sim.set_trajectory(list(msg.joint_names), pts, start)
             except BridgeError as e:
                 log("trajectory", f"trajectory refused, arm holds: {e}")
+        for text in tx.faults():
+            faults.command(text, sim.time, log)
         for req in tx.tare_requests():
             if req.data:
                 sim.tare()
@@ -170,7 +174,9 @@ def main(argv=None):
             sim.step(1)
             steps += 1
             if sim.time >= due["ft"]:
-                tx.publish_wrench(now_ns(), sim.wrench())
+                w = faults.wrench(sim.time, sim.wrench())
+                if w is not None:
+                    tx.publish_wrench(now_ns(), w)
                 due["ft"] += periods["ft"]
             if sim.time >= due["js"]:
                 tx.publish_joints(now_ns(), ARM_JOINTS, sim.q(), sim.qd())
@@ -200,12 +206,65 @@ def main(argv=None):
                   file=sys.stderr, flush=True)
             sent_bites += 1
         if sim.time >= due["gt"]:
-            tx.publish_truth(ground_truth(sim))
+            tx.publish_truth({**ground_truth(sim), **faults.report()})
             due["gt"] += periods["gt"]
     wall = time.monotonic() - wall0
     print(f"[INFO] [mujoco_bridge]: stopped: {sim.time - sim0:.1f} s simulated in {wall:.1f} s, "
           f"{frames} camera frames, {len(sim.attempts)} skewering attempts", file=sys.stderr, flush=True)
     return 0
+
+
+class Faults:
+    """Faults injected for tests through ``/sim/faults`` (std_msgs/String, JSON):
+    ``{"wrench": "silent"}`` stops the F/T stream, ``{"wrench": "normal"}`` restarts it,
+    ``{"spike_n": 30, "spike_s": 0.05}`` adds that force along the sensor's z for that
+    long. The ground truth reports when each began and the trajectories received since
+    (sim time, number of points), so a test can measure the stop delay."""
+
+    def __init__(self):
+        self.silent = False
+        self.spike = None  # (until, newtons)
+        self.log: list[dict] = []
+        self.received: list[list] = []
+
+    def command(self, text, t, log):
+        try:
+            doc = json.loads(text)
+            if not isinstance(doc, dict):
+                raise ValueError("not a JSON object")
+            if "wrench" in doc:
+                if doc["wrench"] not in ("silent", "normal"):
+                    raise ValueError(f"wrench: {doc['wrench']!r} is not silent or normal")
+                self.silent = doc["wrench"] == "silent"
+                self.log.append({"kind": f"wrench_{doc['wrench']}", "t": round(t, 4)})
+            if "spike_n" in doc:
+                n, dur = float(doc["spike_n"]), float(doc.get("spike_s", 0.05))
+                if not (math.isfinite(n) and math.isfinite(dur) and 0 < dur <= 10):
+                    raise ValueError("spike_n and spike_s must be finite, 0 < spike_s <= 10")
+                self.spike = (t + dur, n)
+                self.log.append({"kind": "spike", "t": round(t, 4), "n": n})
+            self.received = []
+            print(f"[INFO] [mujoco_bridge]: fault injected at {t:.3f} s: {doc}", file=sys.stderr, flush=True)
+        except (ValueError, TypeError, KeyError) as e:
+            log("faults", f"fault command ignored: {e}: {text[:200]!r}")
+
+    def wrench(self, t, w):
+        if self.silent:
+            return None
+        if self.spike is not None:
+            if t <= self.spike[0]:
+                w = w.copy()
+                w[2] += self.spike[1]
+            else:
+                self.spike = None
+        return w
+
+    def trajectory(self, t, points):
+        if self.log and len(self.received) < 50:
+            self.received.append([round(t, 4), points])
+
+    def report(self):
+        return {"faults": self.log[-10:], "trajectories_since_fault": self.received}
 
 
 def make_transport(choice, domain, clock):

@@ -28,6 +28,7 @@ class Topics:
     clock: str = "/clock"
     ground_truth: str = "/sim/ground_truth"
     attempts: str = "/sim/skewer_attempts"
+    faults: str = "/sim/faults"
 
 
 def stamp(t_ns: int) -> "rt.Time":
@@ -55,6 +56,7 @@ class Transport:
                                  rt.qos(transient_local=True, depth=1))
         self.w_attempts = rt.writer(self.dp, "std_msgs/msg/String", self.t.attempts,
                                     rt.qos(transient_local=True, depth=1000))
+        self.r_faults = rt.reader(self.dp, "std_msgs/msg/String", self.t.faults, rt.qos(depth=10))
         self.r_traj = rt.reader(self.dp, "trajectory_msgs/msg/JointTrajectory", self.t.trajectory, rt.qos(depth=10))
         rq, rr = rt.service_topics(self.t.tare_service)
         self.r_tare = DataReader(self.dp, Topic(self.dp, rq, rt.SetBoolRequest), qos=rt.qos(depth=10))
@@ -92,6 +94,9 @@ class Transport:
 
     def publish_attempt(self, doc: dict):
         self.w_attempts.write(rt.String(data=json.dumps(doc)))
+
+    def faults(self) -> list:
+        return [m.data for m in rt.take_all(self.r_faults)]
 
     def trajectories(self) -> list:
         return rt.take_all(self.r_traj)

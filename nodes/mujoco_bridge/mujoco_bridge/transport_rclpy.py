@@ -42,8 +42,9 @@ class RclpyTransport:
         self.w_truth = n.create_publisher(String, self.t.ground_truth, latched)
         self.w_attempts = n.create_publisher(String, self.t.attempts, QoSProfile(
             depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-        self._traj, self._tare = [], []
+        self._traj, self._tare, self._faults = [], [], []
         n.create_subscription(JointTrajectory, self.t.trajectory, self._traj.append, 10)
+        n.create_subscription(String, self.t.faults, lambda m: self._faults.append(m.data), 10)
         n.create_service(SetBool, self.t.tare_service, self._on_tare)
         self._tare_handler = None
 
@@ -100,6 +101,11 @@ class RclpyTransport:
 
     def publish_attempt(self, doc):
         self.w_attempts.publish(self._m["String"](data=json.dumps(doc)))
+
+    def faults(self):
+        self._spin()
+        out, self._faults[:] = list(self._faults), []
+        return out
 
     def trajectories(self):
         self._spin()

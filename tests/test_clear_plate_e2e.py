@@ -1,0 +1,62 @@
+"""The main job end to end (issue 6): the MuJoCo bridge with a plate of five foods of
+different kinds, the whole graph over DDS (launch_scripts/run_graph.py: camera,
+detection, environment classifier, SPANet, action selector, arm control, debug image) in
+simulated time, and `feeding clear-plate` sending AcquireFood goals until the plate is
+empty or each item was tried three times. Passes when the simulator's ground truth (read
+by a Cyclone DDS peer) says every item was skewered and eaten; prints the success rate
+per attempt."""
+
+import json
+import os
+import subprocess
+import sys
+import time
+
+from conftest import REPO_ROOT, wait_until
+from mujoco_bridge import ros2_types as rt
+
+SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
+
+
+def test_the_graph_clears_a_plate_of_five_foods(participant, launch, bin_path, domain_id, tmp_path):
+    bin_path("feeding-arm-control")
+    truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(depth=5))
+    graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
+                    "--sim-args", f"--scene {SCENE} --camera-rate 10 --outcome-seed 3", "--max-restarts", "0"],
+                   env={"MUJOCO_GL": "osmesa"}, tag="graph")
+    wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
+               what="the graph to start")
+    assert graph.running(), graph.describe()
+    report, image = tmp_path / "report.json", tmp_path / "plate.png"
+    t0 = time.monotonic()
+    r = subprocess.run([str(bin_path("feeding")), "clear-plate", "--report", str(report), "--image", str(image),
+                        "--timeout", "600"], capture_output=True, text=True, timeout=700, cwd=REPO_ROOT,
+                       env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+    wall = time.monotonic() - t0
+    print(r.stdout)
+    assert "panicked" not in r.stderr, r.stderr
+    assert graph.running(), "a process of the graph stopped during the run\n" + graph.describe()
+    docs = []
+
+    def truth_came():
+        docs.extend(json.loads(m.data) for m in rt.take_all(truth))
+        return docs
+
+    wait_until(truth_came, timeout=5, what="the simulator's ground truth")
+    last = docs[-1]
+    left = [f"{i['id']} ({i['food']})" for i in last["items"] if not i["eaten"]]
+    rep = json.loads(report.read_text())
+    per_attempt = rep["acquired"] / max(rep["tries"], 1)
+    print(f"clear-plate: {rep['acquired']} acquired in {rep['tries']} tries, success rate per attempt "
+          f"{per_attempt:.2f}, {wall:.0f} s; simulator: {last['attempts']} skewering attempts, "
+          f"{last['eaten']} eaten")
+    assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}\n{graph.stderr()[-6000:]}"
+    assert not left, f"left on the plate: {left}\n{r.stdout}"
+    assert last["eaten"] == len(last["items"]) == 5
+    # One line per attempt, as the report lists them; the tries are the simulator's eaten
+    # items plus the misses.
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("attempt")]
+    assert len(lines) == rep["tries"] == len(rep["attempts"]) >= 5
+    assert rep["acquired"] == 5 and "summary:" in r.stdout
+    assert all(a["action"] in ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90") for a in rep["attempts"])
+    assert image.stat().st_size > 10_000
