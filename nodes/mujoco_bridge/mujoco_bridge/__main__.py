@@ -158,7 +158,12 @@ def main(argv=None):
             except BridgeError as e:
                 log("trajectory", f"trajectory refused, arm holds: {e}")
         for text in tx.faults():
-            faults.command(text, sim.time, log)
+            if faults.command(text, sim.time, log) == "reset":
+                # Test set-up: every item back in its place, the arm at home, tared.
+                sim.reset_items()
+                sim.set_arm(q)
+                sim.step(100)
+                sim.tare()
         for req in tx.tare_requests():
             if req.data:
                 sim.tare()
@@ -218,7 +223,7 @@ class Faults:
     """Faults injected for tests through ``/sim/faults`` (std_msgs/String, JSON):
     ``{"wrench": "silent"}`` stops the F/T stream, ``{"wrench": "normal"}`` restarts it,
     ``{"spike_n": 30, "spike_s": 0.05}`` adds that force along the sensor's z for that
-    long. The ground truth reports when each began and the trajectories received since
+    long; ``{"reset": true}`` (test set-up) puts the items back and the arm at home. The ground truth reports when each began and the trajectories received since
     (sim time, number of points), so a test can measure the stop delay."""
 
     def __init__(self):
@@ -232,6 +237,11 @@ class Faults:
             doc = json.loads(text)
             if not isinstance(doc, dict):
                 raise ValueError("not a JSON object")
+            if doc.get("reset") is True:
+                self.silent, self.spike, self.log, self.received = False, None, [], []
+                print(f"[INFO] [mujoco_bridge]: reset at {t:.3f} s: items back, arm at home", file=sys.stderr,
+                      flush=True)
+                return "reset"
             if "wrench" in doc:
                 if doc["wrench"] not in ("silent", "normal"):
                     raise ValueError(f"wrench: {doc['wrench']!r} is not silent or normal")
@@ -245,8 +255,10 @@ class Faults:
                 self.log.append({"kind": "spike", "t": round(t, 4), "n": n})
             self.received = []
             print(f"[INFO] [mujoco_bridge]: fault injected at {t:.3f} s: {doc}", file=sys.stderr, flush=True)
+            return "fault"
         except (ValueError, TypeError, KeyError) as e:
             log("faults", f"fault command ignored: {e}: {text[:200]!r}")
+            return None
 
     def wrench(self, t, w):
         if self.silent:
