@@ -139,6 +139,8 @@ pub enum Policy {
     },
     /// The contextual bandit.
     LinUcb(LinUcbParams),
+    /// The greedy item, a uniformly random action (the paper's random baseline).
+    RandomAction,
 }
 
 impl Policy {
@@ -153,8 +155,9 @@ impl Policy {
             "greedy" => Ok(Policy::Greedy),
             "epsilon_greedy" => Ok(Policy::EpsilonGreedy { epsilon }),
             "linucb" => Ok(Policy::LinUcb(linucb)),
+            "random_action" => Ok(Policy::RandomAction),
             other => Err(SelectorError::InvalidParams(format!(
-                "unknown policy {other:?} (greedy, epsilon_greedy or linucb)"
+                "unknown policy {other:?} (greedy, epsilon_greedy, linucb or random_action)"
             ))),
         }
     }
@@ -165,6 +168,7 @@ impl Policy {
             Policy::Greedy => "greedy",
             Policy::EpsilonGreedy { .. } => "epsilon_greedy",
             Policy::LinUcb(_) => "linucb",
+            Policy::RandomAction => "random_action",
         }
     }
 }
@@ -479,7 +483,7 @@ impl Selector {
             )));
         }
         let bandit = match &params.policy {
-            Policy::Greedy => None,
+            Policy::Greedy | Policy::RandomAction => None,
             Policy::EpsilonGreedy { epsilon } => {
                 if !(0.0..=1.0).contains(epsilon) {
                     return Err(SelectorError::InvalidParams(format!(
@@ -714,6 +718,10 @@ impl Selector {
             }
         }
         let (i, a, s) = best.unwrap_or((0, Action::Vs0, candidates[0].rates[0]));
+        if self.params.policy == Policy::RandomAction {
+            let a = Action::ALL[self.rng.below(6)];
+            return (i, a, candidates[i].rates[a as usize], true);
+        }
         (i, a, s, false)
     }
 

@@ -539,3 +539,32 @@ fn a_selection_becomes_an_acquisition_target() {
     assert!(!force.known);
     assert_eq!(target.skewer_force_n, 10.0);
 }
+
+#[test]
+fn random_action_takes_the_greedy_item_with_every_action_about_equally() {
+    let mut s = selector(Policy::RandomAction);
+    let items = vec![
+        item("a", "carrot", [0.2, 0.3, 0.1, 0.4, 0.1, 0.2], NOW_MS),
+        item("b", "banana", [0.1, 0.2, 0.3, 0.2, 0.9, 0.5], NOW_MS),
+    ];
+    let mut counts = [0usize; 6];
+    for _ in 0..600 {
+        let sel = s.select(&items, t(NOW_MS), None).unwrap();
+        assert_eq!(sel.item_id, "b");
+        assert!(sel.explored);
+        assert!(
+            (sel.predicted_success - items[1].item.success_rates[sel.action as usize] as f64).abs()
+                < 1e-6
+        );
+        counts[sel.action as usize] += 1;
+    }
+    // 100 expected each; 60..140 is far outside chance for a uniform draw.
+    assert!(
+        counts.iter().all(|&c| (60..=140).contains(&c)),
+        "{counts:?}"
+    );
+    assert_eq!(
+        Policy::from_name("random_action", 0.0, LinUcbParams::default()).unwrap(),
+        Policy::RandomAction
+    );
+}

@@ -6,6 +6,7 @@
 //! the robot base frame through the URDF chain at the joint state of the frame's stamp.
 //! Outcomes (`AcquisitionTrial`) feed the LinUCB policy.
 
+pub mod oracle;
 pub mod params;
 
 use std::path::PathBuf;
@@ -59,6 +60,8 @@ pub struct CoreConfig {
     pub joint_history: usize,
     /// How far past the newest joint state a frame's stamp may be (s).
     pub joint_tolerance_s: f64,
+    /// The oracle policy (simulation only): the success table for [`oracle::Oracle`].
+    pub oracle_table: Option<PathBuf>,
 }
 
 /// The selector's state.

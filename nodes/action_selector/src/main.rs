@@ -8,6 +8,7 @@
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::Context as _;
+use feeding_action_selector::oracle::Oracle;
 use feeding_action_selector::{params, CoreConfig, SelectorCore};
 use feeding_msgs::builtin_interfaces::Time;
 use feeding_msgs::feeding::{
@@ -15,6 +16,7 @@ use feeding_msgs::feeding::{
 };
 use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::JointState;
+use feeding_msgs::std_msgs::String as StringMsg;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -70,6 +72,18 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
     let mut trials: Subscription<AcquisitionTrial> =
         shell.subscription("/feeding/acquisition/trials", &qos::reliable(50))?;
     let mut clock: Subscription<Clock> = shell.subscription("/clock", &qos::sensor_data())?;
+    // The oracle policy (simulation only): the truth and the simulator's success table.
+    let mut oracle = match &cfg.oracle_table {
+        None => None,
+        Some(path) => {
+            let o = Oracle::from_table_file(&path.to_string_lossy())?;
+            let truth: Subscription<StringMsg> =
+                shell.subscription("/sim/ground_truth", &qos::latched())?;
+            log::warn!(target: "feeding", "oracle policy: the true rates from /sim/ground_truth \
+                and {} replace SPANet's (simulation only)", path.display());
+            Some((o, truth))
+        }
+    };
     let mut server = shell.server::<SelectTargetRequest, SelectTargetResponse>(
         "/feeding/select_target",
         "feeding_msgs/srv/SelectTarget",
@@ -114,9 +128,27 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
                 ),
             }
         }
+        if let Some((o, truth)) = oracle.as_mut() {
+            for _ in 0..100 {
+                match truth.take() {
+                    Ok(Some((doc, _))) => {
+                        if let Err(e) = o.on_truth(&doc.data) {
+                            limiter.warn("truth", format_args!("{e}"));
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        limiter.warn("truth", format_args!("ground truth does not decode: {e:?}"))
+                    }
+                }
+            }
+        }
         for _ in 0..10_000 {
             match scored.take() {
-                Ok(Some((items, _))) => core.on_scored(items),
+                Ok(Some((items, _))) => match oracle.as_mut() {
+                    Some((o, _)) => core.on_scored(o.apply(items)),
+                    None => core.on_scored(items),
+                },
                 Ok(None) => break,
                 Err(e) => limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
             }

@@ -15,7 +15,13 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new(
             "policy",
             ParamValue::String("greedy".into()),
-            "greedy (the paper), epsilon_greedy or linucb",
+            "greedy (the paper), epsilon_greedy, linucb, random_action (the greedy item, a random \
+             action) or oracle (simulation only: greedy over the true rates, see oracle_table)",
+        ),
+        ParamDecl::new(
+            "oracle_table",
+            ParamValue::String("config/food_success_rates.yaml".into()),
+            "oracle: the success table the simulator draws from (with /sim/ground_truth)",
         ),
         ParamDecl::new(
             "epsilon",
@@ -90,11 +96,14 @@ pub fn config(p: &Params) -> Result<CoreConfig, ParamError> {
         ..LinUcbParams::default()
     };
     let name = p.string("policy")?;
-    let policy =
-        Policy::from_name(&name, p.f64("epsilon")?, linucb).map_err(|e| ParamError::Invalid {
+    let oracle = name.trim().eq_ignore_ascii_case("oracle");
+    let policy_name = if oracle { "greedy" } else { name.as_str() };
+    let policy = Policy::from_name(policy_name, p.f64("epsilon")?, linucb).map_err(|e| {
+        ParamError::Invalid {
             name: "policy".into(),
             why: e.to_string(),
-        })?;
+        }
+    })?;
     Ok(CoreConfig {
         selector: SelectorParams {
             max_age_s: p.f64("max_age_s")?,
@@ -107,5 +116,6 @@ pub fn config(p: &Params) -> Result<CoreConfig, ParamError> {
         camera_frame: p.string("camera_frame")?,
         joint_history: p.i64("joint_history")?.max(2) as usize,
         joint_tolerance_s: p.f64("joint_tolerance_s")?,
+        oracle_table: oracle.then(|| PathBuf::from(p.string("oracle_table").unwrap_or_default())),
     })
 }

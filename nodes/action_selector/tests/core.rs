@@ -29,6 +29,7 @@ fn cfg() -> CoreConfig {
         camera_frame: "camera_color_optical_frame".into(),
         joint_history: 50,
         joint_tolerance_s: 0.1,
+        oracle_table: None,
     }
 }
 
