@@ -166,6 +166,9 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let mut last_diag = Instant::now();
     let mut last_status = Instant::now();
     let mut stops = 0u64;
+    // Control loop timing since the last diagnostics: tick-to-tick intervals (us).
+    let mut last_tick: Option<Instant> = None;
+    let mut tick_intervals_us: Vec<u64> = Vec::with_capacity(200);
     let publish_cmd = |cmd: JointTrajectory, limiter: &mut RateLimiter| {
         if let Err(e) = commands.publish(cmd) {
             limiter.warn(
@@ -449,6 +452,12 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         }
         // The control tick.
         if Instant::now() >= next_tick {
+            let now = Instant::now();
+            if let Some(prev) = last_tick.replace(now) {
+                if tick_intervals_us.len() < 10_000 {
+                    tick_intervals_us.push(now.duration_since(prev).as_micros() as u64);
+                }
+            }
             next_tick += period;
             if next_tick < Instant::now() {
                 next_tick = Instant::now() + period;
@@ -540,8 +549,24 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             });
         }
         if last_diag.elapsed() >= Duration::from_secs(1) {
+            let window_s = last_diag.elapsed().as_secs_f64();
             last_diag = Instant::now();
             let stopped = ctl.monitor().stopped().map(ToString::to_string);
+            tick_intervals_us.sort_unstable();
+            let pct = |p: f64| {
+                let n = tick_intervals_us.len();
+                if n == 0 {
+                    return f64::NAN;
+                }
+                tick_intervals_us[((n - 1) as f64 * p).round() as usize] as f64 / 1e3
+            };
+            let (rate_hz, p50_ms, p99_ms, max_ms) = (
+                tick_intervals_us.len() as f64 / window_s.max(1e-9),
+                pct(0.5),
+                pct(0.99),
+                pct(1.0),
+            );
+            tick_intervals_us.clear();
             let status = DiagnosticStatus {
                 level: if stopped.is_some() {
                     DiagnosticStatus::ERROR
@@ -563,6 +588,22 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     KeyValue {
                         key: "stops".into(),
                         value: stops.to_string(),
+                    },
+                    KeyValue {
+                        key: "loop_rate_hz".into(),
+                        value: format!("{rate_hz:.1}"),
+                    },
+                    KeyValue {
+                        key: "loop_period_p50_ms".into(),
+                        value: format!("{p50_ms:.3}"),
+                    },
+                    KeyValue {
+                        key: "loop_period_p99_ms".into(),
+                        value: format!("{p99_ms:.3}"),
+                    },
+                    KeyValue {
+                        key: "loop_period_max_ms".into(),
+                        value: format!("{max_ms:.3}"),
                     },
                 ],
             };
