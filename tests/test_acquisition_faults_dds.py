@@ -137,8 +137,8 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
     holds = [t for t, n in truth["trajectories_since_fault"] if n == 1]
     assert holds, truth
     delay = holds[0] - t_fault
-    print(f"F/T silent mid-skewer: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the last sample")
-    assert 0.09 <= delay <= 0.1 + 0.01 + 0.03, f"hold {delay:.3f} s after the wrench went silent"
+    print(f"F/T silent mid-skewer: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the stream stopped (timeout 100 ms)")
+    assert 0.085 <= delay <= 0.1 + 0.01 + 0.03, f"hold {delay:.3f} s after the wrench went silent"
 
     # 3. A force spike in free space (moving above the food).
     rig.reset()

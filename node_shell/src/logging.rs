@@ -1,7 +1,9 @@
 //! Logging for nodes: `log` records go to stderr in ROS 2's console format and, once the
 //! node exists, to `/rosout` (through a bounded queue and a named thread, so a slow
 //! network never blocks the caller). [`RateLimiter`] keeps a repeated error to one line
-//! per period, with the count of what it held back.
+//! per period, with the count of what it held back. Libraries' lines (RustDDS) are held to
+//! one per second per source the same way: a peer that floods malformed samples cannot
+//! flood the log.
 
 use std::collections::HashMap;
 use std::io::Write;
@@ -23,7 +25,12 @@ struct ShellLogger {
     name: Mutex<String>,
     rosout: OnceLock<Sender<Record>>,
     dropped: AtomicU64,
+    /// Library target -> (last line written, lines held back since).
+    libraries: Mutex<HashMap<String, (Instant, u64)>>,
 }
+
+/// How often a library's source may write a line.
+const LIBRARY_PERIOD: Duration = Duration::from_secs(1);
 
 static LOGGER: OnceLock<ShellLogger> = OnceLock::new();
 
@@ -43,6 +50,29 @@ impl log::Log for ShellLogger {
         {
             return;
         }
+        let mut held = 0;
+        if !ours {
+            let Ok(mut libs) = self.libraries.lock() else {
+                return;
+            };
+            let t = Instant::now();
+            match libs.get_mut(record.target()) {
+                Some((last, n)) if t.duration_since(*last) < LIBRARY_PERIOD => {
+                    *n += 1;
+                    return;
+                }
+                Some((last, n)) => {
+                    held = *n;
+                    *last = t;
+                    *n = 0;
+                }
+                None => {
+                    if libs.len() < 1000 {
+                        libs.insert(record.target().to_owned(), (t, 0));
+                    }
+                }
+            }
+        }
         let now = feeding_msgs::builtin_interfaces::Time::now();
         let name = self.name.lock().map(|n| n.clone()).unwrap_or_default();
         let level = match record.level() {
@@ -51,7 +81,13 @@ impl log::Log for ShellLogger {
             log::Level::Info => "INFO",
             log::Level::Debug | log::Level::Trace => "DEBUG",
         };
-        let msg = record.args().to_string();
+        let mut msg = record.args().to_string();
+        if held > 0 {
+            msg.push_str(&format!(
+                " ({held} more from {} since the last report)",
+                record.target()
+            ));
+        }
         // stderr is the log of last resort: if it fails there is nowhere to report it.
         let _ = writeln!(
             std::io::stderr().lock(),
@@ -81,6 +117,7 @@ pub fn init(node_name: &str, level: log::LevelFilter) {
         name: Mutex::new(node_name.to_owned()),
         rosout: OnceLock::new(),
         dropped: AtomicU64::new(0),
+        libraries: Mutex::new(HashMap::new()),
     });
     if let Ok(mut n) = logger.name.lock() {
         *n = node_name.to_owned();

@@ -27,6 +27,7 @@ use feeding_msgs::trajectory_msgs::JointTrajectory;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
+use feeding_node_shell::qos::History;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
 use feeding_robot_model::{Chain, RobotModel};
@@ -119,10 +120,13 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         None
     };
 
+    // Best effort as the drivers publish, but a deep history: every sample of a burst (a
+    // loaded machine, a simulator catching up) is checked, none is overwritten unread.
+    let burst_tolerant = qos::sensor_data().history(History::KeepLast { depth: 200 });
     let mut joints: Subscription<JointState> =
-        shell.subscription("/joint_states", &qos::sensor_data())?;
+        shell.subscription("/joint_states", &burst_tolerant)?;
     let mut wrench: Subscription<WrenchStamped> =
-        shell.subscription("/wireless_ft/ftSensor3", &qos::sensor_data())?;
+        shell.subscription("/wireless_ft/ftSensor3", &burst_tolerant)?;
     let scored: Subscription<FoodItemArray> =
         shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
     let commands = shell.publisher::<JointTrajectory>(
@@ -154,6 +158,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let mut latest_scored: Option<FoodItemArray> = None;
     let mut raw: VecDeque<[f64; 6]> = VecDeque::with_capacity(tare_samples + 1);
     let mut bias = [0.0f64; 6];
+    let mut tare_pending = false;
     let mut state = GoalState::Idle;
     let mut executing_target: Option<feeding_msgs::feeding::AcquisitionTarget> = None;
     let mut cancel = false;
@@ -194,9 +199,22 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 Ok(Some((w, _))) => {
                     let (f, t) = (&w.wrench.force, &w.wrench.torque);
                     let sample = [f.x, f.y, f.z, t.x, t.y, t.z];
-                    raw.push_back(sample);
-                    while raw.len() > tare_samples {
-                        raw.pop_front();
+                    if sample.iter().all(|v| v.is_finite()) {
+                        raw.push_back(sample);
+                        while raw.len() > tare_samples {
+                            raw.pop_front();
+                        }
+                    }
+                    // Software tare: the mean of `tare_samples` samples taken after the
+                    // request (the arm is still), however long they take to come; the
+                    // controller gives up after its tare timeout.
+                    if tare_pending && raw.len() >= tare_samples {
+                        let n = raw.len() as f64;
+                        for (k, b) in bias.iter_mut().enumerate() {
+                            *b = raw.iter().map(|s| s[k]).sum::<f64>() / n;
+                        }
+                        tare_pending = false;
+                        ctl.tare_done(true);
                     }
                     let mut tared = sample;
                     for (v, b) in tared.iter_mut().zip(&bias) {
@@ -474,15 +492,11 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 publish_cmd(cmd, &mut limiter);
             }
             if out.tare_request {
-                // Software tare: the mean of the last samples, if they are recent enough.
-                let ok = raw.len() >= tare_samples;
-                if ok {
-                    let n = raw.len() as f64;
-                    for (k, b) in bias.iter_mut().enumerate() {
-                        *b = raw.iter().map(|s| s[k]).sum::<f64>() / n;
-                    }
-                }
-                ctl.tare_done(ok);
+                raw.clear();
+                tare_pending = true;
+            }
+            if !ctl.is_active() {
+                tare_pending = false;
             }
             if let (Some(fb), GoalState::Executing { goal }) = (&out.feedback, &state) {
                 let f = AcquireFoodFeedback {

@@ -21,6 +21,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[3]
 
 
+# With --clock: the most simulated time stepped at once when the wall clock ran ahead (s).
+MAX_LAG_S = 0.04
+
+
 def parse_args(argv):
     p = argparse.ArgumentParser(prog="mujoco_bridge", description=__doc__.split("\n\n")[0])
     g = p.add_mutually_exclusive_group()
@@ -143,9 +147,9 @@ def main(argv=None):
             return int(round(sim.time * 1e9))
         return epoch_ns + int(round((sim.time - sim0) / args.real_time_factor * 1e9))
 
-    while not stop["flag"]:
-        if args.duration is not None and sim.time - sim0 >= args.duration:
-            break
+    def take_trajectories():
+        """Joint trajectory commands, checked between physics steps (a stop takes effect
+        on the next 2 ms step, whatever the render and publish rates)."""
         for msg in tx.trajectories():
             pts = [(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, list(p.positions)) for p in msg.points]
             start = None
@@ -157,6 +161,11 @@ def main(argv=None):
                 sim.set_trajectory(list(msg.joint_names), pts, start)
             except BridgeError as e:
                 log("trajectory", f"trajectory refused, arm holds: {e}")
+
+    while not stop["flag"]:
+        if args.duration is not None and sim.time - sim0 >= args.duration:
+            break
+        take_trajectories()
         for text in tx.faults():
             if faults.command(text, sim.time, log) == "reset":
                 # Test set-up: every item back in its place, the arm at home, tared.
@@ -171,11 +180,18 @@ def main(argv=None):
             else:
                 tx.reply_tare(req, True, "bias kept")
         target = sim0 + (time.monotonic() - wall0) * args.real_time_factor
+        if args.clock and target - sim.time > MAX_LAG_S:
+            # Simulated time: when the machine cannot keep up, slow down rather than
+            # catch up in a burst (a burst lets /clock run ahead of the sensor streams).
+            wall0 += (target - sim.time - MAX_LAG_S) / args.real_time_factor
+            target = sim.time + MAX_LAG_S
         if sim.time >= target:
             time.sleep(min(0.002, sim.model.opt.timestep))
             continue
         steps = 0
         while sim.time < target and steps < 200:
+            if steps:
+                take_trajectories()
             sim.step(1)
             steps += 1
             if sim.time >= due["ft"]:
