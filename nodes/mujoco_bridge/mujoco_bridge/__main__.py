@@ -11,6 +11,7 @@ import dataclasses
 import json
 import math
 import os
+import random
 import signal
 import sys
 import time
@@ -206,9 +207,10 @@ def main(argv=None):
                 tx.publish_clock(now_ns())
                 due["clock"] += periods["clock"]
         if sim.time >= due["cam"]:
-            rgb, mm = sim.render()
-            tx.publish_camera(now_ns(), rgb, mm, sim.intr)
-            frames += 1
+            if not faults.drop_frame():
+                rgb, mm = sim.render()
+                tx.publish_camera(now_ns(), rgb, mm, sim.intr)
+                frames += 1
             # Never queue frames: when rendering fell behind, the next one is due a full
             # period after this one (frames are dropped, never sent in a burst).
             due["cam"] += periods["cam"]
@@ -239,12 +241,14 @@ class Faults:
     """Faults injected for tests through ``/sim/faults`` (std_msgs/String, JSON):
     ``{"wrench": "silent"}`` stops the F/T stream, ``{"wrench": "normal"}`` restarts it,
     ``{"spike_n": 30, "spike_s": 0.05}`` adds that force along the sensor's z for that
-    long; ``{"reset": true}`` (test set-up) puts the items back and the arm at home. The ground truth reports when each began and the trajectories received since
+    long; ``{"camera_drop": 0.5}`` leaves out that fraction of camera frames; ``{"reset": true}`` (test set-up) puts the items back and the arm at home. The ground truth reports when each began and the trajectories received since
     (sim time, number of points), so a test can measure the stop delay."""
 
     def __init__(self):
         self.silent = False
         self.spike = None  # (until, newtons)
+        self.camera_drop = 0.0  # fraction of camera frames not published
+        self._drop_rng = random.Random(0)
         self.log: list[dict] = []
         self.received: list[list] = []
 
@@ -255,6 +259,7 @@ class Faults:
                 raise ValueError("not a JSON object")
             if doc.get("reset") is True:
                 self.silent, self.spike, self.log, self.received = False, None, [], []
+                self.camera_drop = 0.0
                 print(f"[INFO] [mujoco_bridge]: reset at {t:.3f} s: items back, arm at home", file=sys.stderr,
                       flush=True)
                 return "reset"
@@ -263,6 +268,12 @@ class Faults:
                     raise ValueError(f"wrench: {doc['wrench']!r} is not silent or normal")
                 self.silent = doc["wrench"] == "silent"
                 self.log.append({"kind": f"wrench_{doc['wrench']}", "t": round(t, 4)})
+            if "camera_drop" in doc:
+                p = float(doc["camera_drop"])
+                if not 0.0 <= p <= 1.0:
+                    raise ValueError("camera_drop must be in [0, 1]")
+                self.camera_drop = p
+                self.log.append({"kind": "camera_drop", "t": round(t, 4), "p": p})
             if "spike_n" in doc:
                 n, dur = float(doc["spike_n"]), float(doc.get("spike_s", 0.05))
                 if not (math.isfinite(n) and math.isfinite(dur) and 0 < dur <= 10):
@@ -275,6 +286,9 @@ class Faults:
         except (ValueError, TypeError, KeyError) as e:
             log("faults", f"fault command ignored: {e}: {text[:200]!r}")
             return None
+
+    def drop_frame(self):
+        return self.camera_drop > 0 and self._drop_rng.random() < self.camera_drop
 
     def wrench(self, t, w):
         if self.silent:
