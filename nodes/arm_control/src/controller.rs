@@ -552,12 +552,17 @@ impl Controller {
     }
 
     /// The phase whose limits the safety monitor applies. Backing away (maybe with the
-    /// fork still in the food, or food on it) uses the food-on-fork limits; stopping keeps
-    /// the limits of the phase that stopped (the monitor is latched anyway).
+    /// fork still in the food, or food on it) and the stop at the skewering force use the
+    /// food-on-fork limits; stopping keeps the limits of the phase that stopped (the
+    /// monitor is latched anyway).
     fn monitor_phase(&self) -> Phase {
-        match self.phase() {
-            Phase::BackingAway => Phase::Lifting,
-            p => p,
+        match (&self.state, self.phase()) {
+            // The skewering force was reached and the hold is out: while the arm
+            // decelerates the force overshoots (a stiff food, 0.05 m/s); the fork is in the
+            // food, so the food-on-fork limits apply, as in the lift that follows.
+            (State::SkewerStopped, _) => Phase::Lifting,
+            (_, Phase::BackingAway) => Phase::Lifting,
+            (_, p) => p,
         }
     }
 
