@@ -75,7 +75,7 @@ def main():
     w_sc = rt.writer(dp, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=5))
     r_cmd = rt.reader(dp, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
                       rt.qos(depth=100))
-    r_diag = rt.reader(dp, "diagnostic_msgs/msg/DiagnosticArray", "/diagnostics", rt.qos(depth=10))
+    r_diag = rt.reader(dp, "diagnostic_msgs/msg/DiagnosticArray", "/diagnostics", rt.qos(depth=1000))
     q = home_q()
     g = golden_item()
     x, y, w, h = g["box"]
