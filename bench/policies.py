@@ -68,6 +68,58 @@ def run(policy, seed, items, tmp, domain):
             "stdout": r.stdout}
 
 
+def plot(per_policy, path):
+    """Bars per policy (Pillow: the test environment has no matplotlib): the median over
+    plates of the success rate per attempt and of the true rate of the performed actions,
+    with each plate as a dot."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    w, h, left, bottom, top = 640, 360, 60, 50, 30
+    img = Image.new("RGB", (w, h), "white")
+    d = ImageDraw.Draw(img)
+    try:
+        font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", 13)
+    except OSError:
+        font = ImageFont.load_default()
+    y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
+    for k in range(6):
+        v = k / 5
+        d.line([(left, y(v)), (w - 10, y(v))], fill=(225, 225, 225))
+        d.text((10, y(v) - 7), f"{v:.1f}", fill="black", font=font)
+    colours = [(60, 110, 200), (230, 140, 40)]
+    slot = (w - left - 10) / len(per_policy)
+    for k, (name, series) in enumerate(per_policy.items()):
+        x0 = left + k * slot + slot * 0.15
+        for j, values in enumerate(series):
+            vals = [v for v in values if v == v]
+            bx = x0 + j * slot * 0.35
+            if vals:
+                m = statistics.median(vals)
+                d.rectangle([bx, y(m), bx + slot * 0.3, y(0)], fill=colours[j])
+                for v in vals:
+                    cx = bx + slot * 0.15
+                    d.ellipse([cx - 3, y(v) - 3, cx + 3, y(v) + 3], outline="black")
+        d.text((x0, h - bottom + 8), name, fill="black", font=font)
+    d.rectangle([left, 6, left + 12, 18], fill=colours[0])
+    d.text((left + 18, 5), "success per attempt", fill="black", font=font)
+    d.rectangle([left + 200, 6, left + 212, 18], fill=colours[1])
+    d.text((left + 218, 5), "true rate of the action performed", fill="black", font=font)
+    img.save(path)
+
+
+def replot():
+    """bench/policies.png from the runs table of bench/POLICIES.md (the same figures)."""
+    per = {p: ([], []) for p in POLICIES}
+    for line in (ROOT / "bench" / "POLICIES.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 7 and cells[0] in per and cells[1].isdigit():
+            tries, acquired = int(cells[4]), int(cells[5])
+            rates = [float(c.split("/")[3]) for c in cells[6].split("; ") if c.count("/") == 4]
+            per[cells[0]][0].append(acquired / tries if tries else float("nan"))
+            per[cells[0]][1].append(statistics.mean(rates) if rates else float("nan"))
+    plot(per, ROOT / "bench" / "policies.png")
+
+
 def med(v):
     v = [x for x in v if x == x]
     return f"{statistics.median(v):.2f} ({min(v):.2f}-{max(v):.2f})" if v else "n/a"
@@ -77,7 +129,10 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, nargs="+", default=[11, 12, 13])
     ap.add_argument("--items", type=int, default=5)
+    ap.add_argument("--replot", action="store_true", help="only redraw bench/policies.png from bench/POLICIES.md")
     a = ap.parse_args()
+    if a.replot:
+        return replot()
     tmp = Path(tempfile.mkdtemp(prefix="policies-"))
     runs = []
     domain = 60
@@ -126,26 +181,7 @@ def main():
         lines.append(f"| {r['policy']} | {r['seed']} | {r['plate']} | {r['exit']} | {r['tries']} | {r['acquired']} "
                      f"| {perf} |")
     (ROOT / "bench" / "POLICIES.md").write_text("\n".join(lines) + "\n")
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-        for k, p in enumerate(POLICIES):
-            rate, true_rate = per_policy[p]
-            ax.scatter([k - 0.1] * len(rate), rate, label="success per attempt" if k == 0 else None, color="C0")
-            ax.scatter([k + 0.1] * len(true_rate), true_rate, label="true rate of action" if k == 0 else None,
-                       color="C1", marker="s")
-        ax.set_xticks(range(len(POLICIES)), POLICIES)
-        ax.set_ylim(0, 1.05)
-        ax.set_ylabel("per plate")
-        ax.legend(loc="lower right")
-        fig.tight_layout()
-        fig.savefig(ROOT / "bench" / "policies.png", dpi=100)
-    except ImportError:
-        print("matplotlib is missing: no plot", file=sys.stderr)
+    plot(per_policy, ROOT / "bench" / "policies.png")
     print("\n".join(lines))
 
 
