@@ -294,14 +294,19 @@ def test_skewering_outcomes_follow_the_success_table(table, food, x, y, placemen
     assert lo <= k <= hi, f"{k}/{ATTEMPTS} successes outside [{lo}, {hi}] for rate {rate}"
 
 
-def test_a_skewered_item_lifts_with_the_fork(table):
+def skewered_celery(table):
+    """A sim with a celery stick on the fork (attempts repeated until one succeeds)."""
     sim = make_sim(table, items=[("celery", 0.0, 0.0, 0.0, "isolated")], seed=3)
     for _ in range(20):
         a = attempt(sim, 0, "VS0")
         if a is not None and a.success:
-            break
+            return sim
         sim.reset_items()
-    assert a is not None and a.success, "no successful attempt in 20 tries"
+    pytest.fail("no successful attempt in 20 tries")
+
+
+def test_a_skewered_item_lifts_with_the_fork(table):
+    sim = skewered_celery(table)
     z0 = sim.body_pose(sim.item_body[0])[0][2]
     q = sim.q()
     lift, _, _ = sim.ik(sim.body_pose(sim.tip_body)[0] + np.array([0, 0, 0.08]), sim.data.xmat[sim.tip_body].reshape(3, 3), q0=q)
@@ -369,13 +374,7 @@ def test_ground_truth_boxes_cover_the_items_pixels(table):
 
 
 def test_the_person_takes_the_bite_only_when_the_fork_is_back_up_and_still(table):
-    sim = make_sim(table, items=[("celery", 0.0, 0.0, 0.0, "isolated")], seed=3)
-    for _ in range(20):
-        a = attempt(sim, 0, "VS0")
-        if a is not None and a.success:
-            break
-        sim.reset_items()
-    assert a is not None and a.success, "no successful attempt in 20 tries"
+    sim = skewered_celery(table)
     rot = sim.data.xmat[sim.tip_body].reshape(3, 3)
     lift, _, _ = sim.ik(sim.body_pose(sim.tip_body)[0] + np.array([0, 0, 0.08]), rot, q0=sim.q())
     sim.set_trajectory(ARM_JOINTS, [(1.5, list(lift))])

@@ -76,15 +76,7 @@ impl AttemptRecord {
     }
 }
 
-/// The environment's name, as logs write it.
-pub fn env_name(env: u8) -> &'static str {
-    match env {
-        FoodItem::ISOLATED => "isolated",
-        FoodItem::WALL => "wall",
-        FoodItem::STACK => "stack",
-        _ => "unknown",
-    }
-}
+pub use feeding_debug_image::env_name;
 
 /// What to do next.
 #[derive(Debug, Clone, PartialEq)]

@@ -75,25 +75,31 @@ pub fn best_action(item: &FoodItem) -> Option<(&'static str, f32)> {
     Some((ACTIONS[i], r))
 }
 
-/// The annotated image (rgb8), with the frame's header.
-pub fn annotate(frame: &RgbdFrame, items: &FoodItemArray) -> Result<Image, DebugImageError> {
-    let c = &frame.color;
-    let (w, h) = (c.width as i32, c.height as i32);
-    if c.encoding != "rgb8"
-        || c.step != c.width * 3
-        || c.data.len() != c.width as usize * c.height as usize * 3
+/// A tight rgb8 image as an OpenCV matrix (a copy), or why it is not one.
+fn rgb8_mat(image: &Image) -> Result<Mat, DebugImageError> {
+    let (w, h) = (image.width as i32, image.height as i32);
+    if image.encoding != "rgb8"
+        || image.step != image.width * 3
+        || image.data.len() != image.width as usize * image.height as usize * 3
         || w <= 0
         || h <= 0
     {
         return Err(DebugImageError::BadColour {
-            w: c.width,
-            h: c.height,
-            step: c.step,
-            len: c.data.len(),
+            w: image.width,
+            h: image.height,
+            step: image.step,
+            len: image.data.len(),
         });
     }
     let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0))?;
-    img.data_bytes_mut()?.copy_from_slice(&c.data);
+    img.data_bytes_mut()?.copy_from_slice(&image.data);
+    Ok(img)
+}
+
+/// The annotated image (rgb8), with the frame's header.
+pub fn annotate(frame: &RgbdFrame, items: &FoodItemArray) -> Result<Image, DebugImageError> {
+    let c = &frame.color;
+    let mut img = rgb8_mat(c)?;
     let font = imgproc::FONT_HERSHEY_SIMPLEX;
     if items.plate.found
         && items.plate.radius_px.is_finite()
@@ -198,22 +204,8 @@ pub struct AttemptMark {
 /// `image` (rgb8, e.g. a `/feeding/debug_image` of the full plate) with each attempt
 /// marked: a disc (green: food on the fork, red: not) and "#n ACTION".
 pub fn mark_attempts(image: &Image, marks: &[AttemptMark]) -> Result<Image, DebugImageError> {
-    let (w, h) = (image.width as i32, image.height as i32);
-    if image.encoding != "rgb8"
-        || image.step != image.width * 3
-        || image.data.len() != image.width as usize * image.height as usize * 3
-        || w <= 0
-        || h <= 0
-    {
-        return Err(DebugImageError::BadColour {
-            w: image.width,
-            h: image.height,
-            step: image.step,
-            len: image.data.len(),
-        });
-    }
-    let mut img = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0))?;
-    img.data_bytes_mut()?.copy_from_slice(&image.data);
+    let mut img = rgb8_mat(image)?;
+    let (w, h) = (img.cols(), img.rows());
     for (k, m) in marks.iter().enumerate() {
         if !(m.u.is_finite() && m.v.is_finite()) {
             continue;
@@ -261,22 +253,7 @@ pub fn mark_attempts(image: &Image, marks: &[AttemptMark]) -> Result<Image, Debu
 
 /// Writes an rgb8 image to `path` (PNG, or any format OpenCV knows by the extension).
 pub fn save_image(image: &Image, path: &std::path::Path) -> Result<(), DebugImageError> {
-    let (w, h) = (image.width as i32, image.height as i32);
-    if image.encoding != "rgb8"
-        || image.step != image.width * 3
-        || image.data.len() != image.width as usize * image.height as usize * 3
-        || w <= 0
-        || h <= 0
-    {
-        return Err(DebugImageError::BadColour {
-            w: image.width,
-            h: image.height,
-            step: image.step,
-            len: image.data.len(),
-        });
-    }
-    let mut rgb = Mat::new_rows_cols_with_default(h, w, CV_8UC3, Scalar::all(0.0))?;
-    rgb.data_bytes_mut()?.copy_from_slice(&image.data);
+    let rgb = rgb8_mat(image)?;
     let mut bgr = Mat::default();
     imgproc::cvt_color_def(&rgb, &mut bgr, imgproc::COLOR_RGB2BGR)?;
     let name = path.to_string_lossy();
