@@ -4,7 +4,13 @@ SPANet) on 640x480 frames of the simulated demo plate (6 items), in process as
 onnxruntime and PyTorch eager on the same model, batch and thread count; and the whole
 graph over DDS: a recording played at 30 Hz through feeding-camera, -detection,
 -env-classifier and -spanet, latency from the camera's publish (its camera_info, sent with
-the colour image, same stamp) to the scored items, matched by stamp.
+the colour image, same stamp) to the scored items, matched by stamp, with when each stage's
+output arrived (detected, classified), each node's CPU use and the UDP datagrams the
+namespace dropped for full receive buffers.
+
+`--graph-only` runs just the graph (BENCH_REPEATS times) and prints one JSON line per run
+without writing the report; `--bag FILE` reuses a recording instead of making one, so two
+builds can be compared on the same frames.
 
 Run by `scripts/bench.sh` inside a loopback-only network namespace; writes
 bench/PERCEPTION.md. PyTorch comes from the training environment (.venv-train,
@@ -130,16 +136,38 @@ def pytorch_eager(size: int, reps: int):
     return d["times"], f"PyTorch {d['torch']} eager, 1 thread, weights {d['weights']}"
 
 
+def udp_counters() -> dict:
+    """This network namespace's UDP counters (/proc/net/snmp): datagrams dropped for a full
+    socket receive buffer show up in RcvbufErrors."""
+    try:
+        rows = [ln.split() for ln in Path("/proc/net/snmp").read_text().splitlines() if ln.startswith("Udp:")]
+        return {k: int(v) for k, v in zip(rows[0][1:], rows[1][1:])}
+    except (OSError, IndexError, ValueError):
+        return {}
+
+
+def cpu_ticks(pid: int) -> float:
+    """User + system CPU seconds of a process so far."""
+    try:
+        f = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
 def graph_latency(bag: Path, play_rate: float, seconds_expected: float):
-    """Plays `bag` at `play_rate` through the four nodes; latency camera_info -> scored."""
+    """Plays `bag` at `play_rate` through the four nodes; latency camera_info -> scored, and
+    when each stage's output arrived (detected, classified), all matched by stamp."""
     from cyclonedds.domain import DomainParticipant
 
     from mujoco_bridge import ros2_types as rt
 
     dp = DomainParticipant(int(ENV["ROS_DOMAIN_ID"]))
     info = rt.reader(dp, "sensor_msgs/msg/CameraInfo", "/camera/color/camera_info", rt.qos(depth=100))
-    scored = rt.reader(dp, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=100))
+    outs = {name: rt.reader(dp, "feeding_msgs/msg/FoodItemArray", f"/feeding/food_items/{name}", rt.qos(depth=100))
+            for name in ["detected", "classified", "scored"]}
     cfg = ROOT / "config"
+    names = ["camera", "detection", "env_classifier", "spanet"]
     procs = [subprocess.Popen([BIN / name, "--ros-args", "--params-file", cfg / f"{p}.yaml"], cwd=ROOT, env=ENV,
                               stderr=subprocess.DEVNULL)
              for name, p in [("feeding-camera", "camera"), ("feeding-detection", "detection"),
@@ -147,21 +175,29 @@ def graph_latency(bag: Path, play_rate: float, seconds_expected: float):
     rss = {}
     try:
         time.sleep(3.0)
-        sent, got, items = {}, {}, []
+        sent, arrived, items = {}, {k: {} for k in outs}, []
+        udp0 = udp_counters()
+        cpu0 = {n: cpu_ticks(p.pid) for n, p in zip(names, procs)}
         play = subprocess.Popen([BIN / "feeding", "bag", "play", bag, "--rate", str(play_rate)], cwd=ROOT, env=ENV,
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        got = arrived["scored"]
         deadline = time.monotonic() + seconds_expected + 20
         while time.monotonic() < deadline:
             now = time.monotonic()
             for m in rt.take_all(info):
                 sent.setdefault((m.header.stamp.sec, m.header.stamp.nanosec), now)
-            for m in rt.take_all(scored):
-                got.setdefault((m.header.stamp.sec, m.header.stamp.nanosec), now)
-                items.append(len(m.items))
+            for name, rd in outs.items():
+                for m in rt.take_all(rd):
+                    arrived[name].setdefault((m.header.stamp.sec, m.header.stamp.nanosec), now)
+                    if name == "scored":
+                        items.append(len(m.items))
             if play.poll() is not None and now - max(list(got.values()) or [now]) > 2.0:
                 break
             time.sleep(0.0005)
-        for p, name in zip(procs, ["camera", "detection", "env_classifier", "spanet"]):
+        # CPU time of each node over the run, per frame the camera sent.
+        cpu = {n: (cpu_ticks(p.pid) - cpu0[n]) * 1e3 / max(len(sent), 1) for n, p in zip(names, procs)}
+        udp1 = udp_counters()
+        for p, name in zip(procs, names):
             try:
                 status = Path(f"/proc/{p.pid}/status").read_text()
                 rss[name] = int(next(ln.split()[1] for ln in status.splitlines() if ln.startswith("VmHWM"))) / 1024
@@ -176,10 +212,18 @@ def graph_latency(bag: Path, play_rate: float, seconds_expected: float):
             except subprocess.TimeoutExpired:
                 p.kill()
     lat = [(got[k] - sent[k]) * 1e3 for k in sorted(got) if k in sent]
+    # Per stage: from the previous stage's output (the camera publish for detection) to this
+    # stage's, over the frames every stage handled.
+    full = [k for k in sorted(got) if k in sent and all(k in arrived[n] for n in ["detected", "classified"])]
+    chain = [("detection", sent, arrived["detected"]), ("env_classifier", arrived["detected"], arrived["classified"]),
+             ("spanet", arrived["classified"], got)]
+    hops = {name: [(b[k] - a[k]) * 1e3 for k in full] for name, a, b in chain}
     half = len(lat) // 2
     return {"frames_sent": len(sent), "frames_scored": len(got), "latency_ms": lat,
             "first_half_p50": pct(lat[:half], 50), "second_half_p50": pct(lat[half:], 50),
-            "items": statistics.mean(items) if items else 0, "rss_mb": rss}
+            "items": statistics.mean(items) if items else 0, "rss_mb": rss, "hops_ms": hops,
+            "cpu": cpu, "udp_rcvbuf_errors": udp1.get("RcvbufErrors", 0) - udp0.get("RcvbufErrors", 0),
+            "udp_in": udp1.get("InDatagrams", 0) - udp0.get("InDatagrams", 0)}
 
 
 def main():
@@ -187,7 +231,23 @@ def main():
         print(f"{SPANET} missing: train it first (training/README.md)")
         return 1
     tmp = Path(tempfile.mkdtemp(prefix="perception-bench-"))
-    bag = record_plate(tmp, 15, 4.0)
+    args = sys.argv[1:]
+    # --bag FILE: reuse a recording (e.g. one kept from an earlier run) instead of a new one.
+    bag = Path(args[args.index("--bag") + 1]) if "--bag" in args else record_plate(tmp, 15, 4.0)
+    if "--graph-only" in args:
+        # A quick look at the running graph alone (nothing written): p50 end to end, per
+        # stage, fraction scored, CPU per node, UDP receive-buffer drops.
+        for _ in range(REPEATS):
+            g = graph_latency(bag, 2.0, 4.0)
+            print(json.dumps({"p50_ms": round(pct(g["latency_ms"], 50), 2),
+                              "p99_ms": round(pct(g["latency_ms"], 99), 2),
+                              "scored": g["frames_scored"], "sent": g["frames_sent"],
+                              "halves_p50": [round(g["first_half_p50"], 1), round(g["second_half_p50"], 1)],
+                              "stage_p50_ms": {k: round(pct(v, 50), 2) for k, v in g["hops_ms"].items()},
+                              "cpu_ms_per_frame": {k: round(v, 2) for k, v in g["cpu"].items()},
+                              "udp_rcvbuf_errors": g["udp_rcvbuf_errors"], "udp_in": g["udp_in"],
+                              "loadavg": os.getloadavg()[0]}), flush=True)
+        return 0
     st = [stages(bag) for _ in range(REPEATS)]
     size = st[0]["spanet_inference"]["input_size"]
     ort_rust = [t for s in st for t in [s["spanet_inference"]["timing"]["p50_ms"]]]
@@ -211,10 +271,14 @@ def main():
     cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True,
                          text=True).stdout.strip()
     rows = []
-    for stage in ["detection", "env_classifier", "spanet", "total"]:
+    names = {"env_classifier_frame": "env_classifier, frame-level half (decode, plate, table plane)",
+             "env_classifier_items": "env_classifier, per-item half"}
+    for stage in ["detection", "env_classifier", "spanet", "total", "env_classifier_frame", "env_classifier_items"]:
+        if stage not in st[0]["stages"]:
+            continue
         p50 = [s["stages"][stage]["p50_ms"] for s in st]
         p99 = [s["stages"][stage]["p99_ms"] for s in st]
-        rows.append(f"| {stage} | {spread(p50)} | {spread(p99)} |")
+        rows.append(f"| {names.get(stage, stage)} | {spread(p50)} | {spread(p99)} |")
     g_p50 = [pct(g["latency_ms"], 50) for g in graph]
     g_p99 = [pct(g["latency_ms"], 99) for g in graph]
     kept = [g["frames_scored"] / max(g["frames_sent"], 1) for g in graph]
@@ -247,7 +311,12 @@ def main():
         "## The running graph over DDS (loopback), recording played at 30 Hz",
         "",
         "Camera publish (its camera_info, same stamp as the colour image) to scored items, through "
-        "feeding-camera, -detection, -env-classifier and -spanet, each its own process.",
+        "feeding-camera, -detection, -env-classifier and -spanet, each its own process, with the "
+        "parameter files in config/ (frames best effort; the classifier prepares the newest frame "
+        "while the detector works on it; SPANet runs ahead on the detections). Per stage: from the "
+        "previous stage's output arriving here to this stage's arriving (detection: from the camera "
+        "publish, so it includes feeding-camera and the frame's transfer). The machine's other work "
+        "shows in the load average; on 2 cores it moves these figures a lot.",
         "",
         "| measure | result |",
         "|---|---|",
@@ -256,6 +325,14 @@ def main():
         f"| frames scored / frames sent | {spread(kept)} |",
         f"| p50 first half / second half of the run (no growing queue) | "
         f"{med([g['first_half_p50'] for g in graph]):.1f} / {med([g['second_half_p50'] for g in graph]):.1f} ms |",
+        *[f"| {stage}: previous stage's output -> its output, p50 | "
+          f"{spread([pct(g['hops_ms'][stage], 50) for g in graph])} ms |"
+          for stage in ["detection", "env_classifier", "spanet"]],
+        "| CPU time per frame sent (ms): camera, detection, env_classifier, spanet | "
+        + ", ".join(f"{med([g['cpu'][n] for g in graph]):.1f}" for n in ["camera", "detection", "env_classifier", "spanet"])
+        + " |",
+        f"| UDP datagrams dropped for a full receive buffer | {spread([g['udp_rcvbuf_errors'] for g in graph])} |",
+        f"| load average (1 min) at the end, other work on the machine included | {os.getloadavg()[0]:.2f} |",
         f"| peak RSS (MB): camera, detection, env_classifier, spanet | "
         + ", ".join(f"{med([g['rss_mb'][n] for g in graph]):.0f}" for n in ["camera", "detection", "env_classifier", "spanet"])
         + " |",

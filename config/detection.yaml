@@ -21,5 +21,7 @@ detection:
     threads: 1
     # Replaces the card's class names (same count); empty: the card's.
     class_names: []
-    # QoS of /feeding/rgbd: default (reliable) or sensor_data.
-    input_qos: default
+    # QoS of /feeding/rgbd: sensor_data (best effort: a 1.5 MB frame that lost a fragment
+    # under load is skipped, the next one is 33 ms away; reliable would hold the newer
+    # frames back until it is repaired) or default (reliable).
+    input_qos: sensor_data

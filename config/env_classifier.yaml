@@ -82,6 +82,15 @@ env_classifier:
     # their frame.
     frame_queue: 5
     pending_detections: 5
-    # QoS of both subscriptions: default (reliable, as the publishers of the graph) or
+    # Decode the newest frame and find its plate (about two thirds of the classifier's
+    # work, none of it needing the items) while the detector works on that frame, so only
+    # the per-item work waits for the detections. Costs that work on frames the detector
+    # then skips.
+    prepare_ahead: true
+    # QoS of the detections: default (reliable, as the publishers of the graph) or
     # sensor_data.
     input_qos: default
+    # QoS of /feeding/rgbd: sensor_data (best effort: a 1.5 MB frame that lost a fragment
+    # under load is skipped, the next one is 33 ms away; reliable would hold the newer
+    # frames back until it is repaired) or default.
+    frames_qos: sensor_data

@@ -16,8 +16,16 @@ spanet:
     # Such items keep environment UNKNOWN in the output.
     unknown_environment: ISOLATED
     max_batch: 32
+    # Run the model on the detections (/feeding/food_items/detected) with each item's
+    # environment from the last classified frame while the classifier works on the frame;
+    # the result is used only when the classified items have the same ids, boxes and
+    # environments (the classifier smooths labels over frames, so they rarely change),
+    # otherwise the items are scored again. Takes SPANet off the classifier's heels.
+    speculate: true
     # RGB-D frames kept for matching by stamp, and item arrays waiting for their frame.
     frame_queue: 4
     pending_items: 8
-    # QoS of /feeding/rgbd: default (reliable) or sensor_data.
-    input_qos: default
+    # QoS of /feeding/rgbd: sensor_data (best effort: a 1.5 MB frame that lost a fragment
+    # under load is skipped rather than holding the newer ones back while it is repaired)
+    # or default (reliable). The classified items always come reliable.
+    input_qos: sensor_data

@@ -1,7 +1,8 @@
 //! Benchmark helper (bench/perception.py runs it): times each perception stage on the
 //! frames of a recording, in process, as `feeding replay` runs them, and SPANet inference
-//! alone on a fixed batch (the same batch shape the Python peers time). Prints one JSON
-//! object: per stage p50/p99 in ms, items per frame, and the inference figures.
+//! alone on a fixed batch (the same batch shape the Python peers time), and the environment
+//! classifier's frame-level and per-item halves apart. Prints one JSON object: per stage
+//! p50/p99 in ms, items per frame, and the inference figures.
 //!
 //! `cargo run --release -p feeding-cli --example perception_stages -- BAG [--reps N]
 //!  [--config-dir DIR] [--batch N] [-p NODE:NAME:=VALUE ...]`
@@ -76,6 +77,7 @@ fn main() -> anyhow::Result<()> {
     let mut spa = Vec::new();
     let mut total = Vec::new();
     let mut items = Vec::new();
+    let mut detected = Vec::new();
     // One warm-up pass, then `reps` timed passes over every frame.
     for rep in 0..=reps {
         for f in &frames {
@@ -86,6 +88,28 @@ fn main() -> anyhow::Result<()> {
                 spa.push(t[2]);
                 total.push(t[0] + t[1] + t[2]);
                 items.push(outs[2].items.len());
+            }
+            if rep == 0 {
+                detected.push(outs[0].clone());
+            }
+        }
+    }
+    // The classifier's two halves apart: the frame-level one (decoding, plate, table
+    // plane), which the node runs while detection works on the same frame, and the
+    // per-item one, which waits for the detections.
+    let mut env_frame = Vec::new();
+    let mut env_items = Vec::new();
+    for rep in 0..=reps {
+        for (f, dets) in frames.iter().zip(&detected) {
+            let t = Instant::now();
+            let prepared = pipeline.classifier().prepare(f)?;
+            let t1 = Instant::now();
+            let c = pipeline.classifier().classify_prepared(&prepared, dets);
+            let t2 = Instant::now();
+            std::hint::black_box(c);
+            if rep > 0 {
+                env_frame.push(t1 - t);
+                env_items.push(t2 - t1);
             }
         }
     }
@@ -120,6 +144,8 @@ fn main() -> anyhow::Result<()> {
             "env_classifier": stats(&env),
             "spanet": stats(&spa),
             "total": stats(&total),
+            "env_classifier_frame": stats(&env_frame),
+            "env_classifier_items": stats(&env_items),
         },
         "spanet_inference": {
             "batch": n,

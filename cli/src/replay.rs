@@ -248,6 +248,11 @@ impl Pipeline {
     pub fn spanet(&mut self) -> &mut Spanet {
         &mut self.spanet
     }
+
+    /// The environment classifier stage (for benchmarks).
+    pub fn classifier(&mut self) -> &mut EnvClassifier {
+        &mut self.classifier
+    }
 }
 
 enum Source {

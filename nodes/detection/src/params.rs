@@ -17,7 +17,7 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new("max_detections", ParamValue::Integer(50), "at most this many items per frame").range(1.0, 10000.0),
         ParamDecl::new("threads", ParamValue::Integer(1), "ONNX Runtime intra-op threads (0: its default)").range(0.0, 64.0),
         ParamDecl::new("class_names", ParamValue::StringArray(Vec::new()), "replace the card's class names (same count; empty: the card's)"),
-        ParamDecl::new("input_qos", ParamValue::String("default".into()), "QoS of /feeding/rgbd: default or sensor_data"),
+        ParamDecl::new("input_qos", ParamValue::String("sensor_data".into()), "QoS of /feeding/rgbd: sensor_data (best effort) or default (reliable)"),
     ]
 }
 

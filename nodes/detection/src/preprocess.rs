@@ -115,7 +115,9 @@ impl Rgb<'_> {
         }
     }
 
-    /// Bilinear sample at continuous pixel-centre coordinates.
+    /// Bilinear sample at continuous pixel-centre coordinates (the per-pixel reference
+    /// that `preprocess`'s separable sampling must equal).
+    #[cfg(test)]
     fn sample(&self, x: f32, y: f32) -> [f32; 3] {
         let x = x.clamp(0.0, (self.w - 1) as f32);
         let y = y.clamp(0.0, (self.h - 1) as f32);
@@ -180,15 +182,40 @@ pub fn preprocess(img: &Image, card: &ModelCard) -> Result<(Vec<f32>, Mapping), 
         map.pad_x + img.width as f32 * map.sx,
         map.pad_y + img.height as f32 * map.sy,
     );
-    for y in 0..mh {
-        let cy = y as f32 + 0.5;
-        for x in 0..mw {
-            let cx = x as f32 + 0.5;
-            let rgb = if cx < x_lo || cx >= x_hi || cy < y_lo || cy >= y_hi {
-                [spec.pad_value; 3]
-            } else {
-                let (ix, iy) = map.to_image(cx, cy);
-                src.sample(ix - 0.5, iy - 0.5)
+    // The mapping is separable: each output column's source columns and weight (or
+    // padding), and each row's, are worked out once, with the same arithmetic as a
+    // per-pixel `sample(to_image(..))`.
+    let taps = |n: usize, lo: f32, hi: f32, to_image: &dyn Fn(f32) -> f32, len: usize| {
+        (0..n)
+            .map(|i| {
+                let c = i as f32 + 0.5;
+                if c < lo || c >= hi {
+                    return None;
+                }
+                let s = (to_image(c) - 0.5).clamp(0.0, (len - 1) as f32);
+                let s0 = s.floor() as usize;
+                let f = s - s0 as f32;
+                Some((s0.min(len - 1), (s0 + 1).min(len - 1), f))
+            })
+            .collect::<Vec<_>>()
+    };
+    let cols = taps(mw, x_lo, x_hi, &|c| map.to_image(c, 0.0).0, src.w);
+    let rows = taps(mh, y_lo, y_hi, &|c| map.to_image(0.0, c).1, src.h);
+    for (y, row) in rows.iter().enumerate() {
+        for (x, col) in cols.iter().enumerate() {
+            let rgb = match (row, col) {
+                (Some((y0, y1, fy)), Some((x0, x1, fx))) => {
+                    let (a, b) = (src.px(*x0, *y0), src.px(*x1, *y0));
+                    let (c, d) = (src.px(*x0, *y1), src.px(*x1, *y1));
+                    let mut v = [0.0; 3];
+                    for k in 0..3 {
+                        let top = a[k] + (b[k] - a[k]) * fx;
+                        let bot = c[k] + (d[k] - c[k]) * fx;
+                        v[k] = top + (bot - top) * fy;
+                    }
+                    v
+                }
+                _ => [spec.pad_value; 3],
             };
             let ordered = match spec.color_order {
                 ColorOrder::Rgb => rgb,
@@ -267,6 +294,53 @@ mod tests {
         assert!((at(0, 0, 0) - 1.0).abs() < 1e-6 && (at(1, 0, 0) - 1.0).abs() < 1e-6);
         assert!((at(0, 120, 160) - 1.0).abs() < 1e-6 && at(1, 120, 160).abs() < 1e-6);
         assert_eq!(t.len(), 3 * 240 * 320);
+    }
+
+    /// The straightforward per-pixel version of `preprocess`: what the separable one must
+    /// give, value for value.
+    fn reference(img: &Image, card: &ModelCard) -> Vec<f32> {
+        let src = check(img).unwrap();
+        let spec = &card.input;
+        let (mw, mh) = (card.width() as usize, card.height() as usize);
+        let map = Mapping::new(spec.resize, img.width, img.height, mw as u32, mh as u32);
+        let (x_hi, y_hi) = (
+            map.pad_x + img.width as f32 * map.sx,
+            map.pad_y + img.height as f32 * map.sy,
+        );
+        let mut out = vec![0.0f32; 3 * mw * mh];
+        for y in 0..mh {
+            let cy = y as f32 + 0.5;
+            for x in 0..mw {
+                let cx = x as f32 + 0.5;
+                let rgb = if cx < map.pad_x || cx >= x_hi || cy < map.pad_y || cy >= y_hi {
+                    [spec.pad_value; 3]
+                } else {
+                    let (ix, iy) = map.to_image(cx, cy);
+                    src.sample(ix - 0.5, iy - 0.5)
+                };
+                for k in 0..3 {
+                    out[(k * mh + y) * mw + x] = (rgb[k] * spec.scale - spec.mean[k]) / spec.std[k];
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn separable_sampling_equals_per_pixel_sampling() {
+        let c = card();
+        for (w, h) in [(640u32, 480u32), (1280, 720), (333, 517), (7, 5)] {
+            let mut img = image(w, h, [0; 3]);
+            for (i, b) in img.data.iter_mut().enumerate() {
+                *b = (i * 7919 % 251) as u8;
+            }
+            let (t, _) = preprocess(&img, &c).unwrap();
+            let r = reference(&img, &c);
+            assert_eq!(t.len(), r.len());
+            for (k, (a, b)) in t.iter().zip(&r).enumerate() {
+                assert_eq!(a.to_bits(), b.to_bits(), "{w}x{h} value {k}: {a} vs {b}");
+            }
+        }
     }
 
     #[test]

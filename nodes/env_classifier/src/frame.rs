@@ -110,6 +110,21 @@ fn checked(img: &Image, which: &'static str, bpp: u64) -> Result<(), FrameError>
     Ok(())
 }
 
+/// `x.round().clamp(0.0, 255.0) as u8` (halves away from zero, NaN to 0), without the
+/// libm call `round` becomes on baseline x86-64: for 0 <= x < 255.5 the fraction
+/// `x - trunc(x)` is exact, so comparing it with 0.5 rounds exactly as `round` does.
+pub fn round_u8(x: f32) -> u8 {
+    if x.is_nan() || x <= 0.0 {
+        return 0;
+    }
+    if x >= 255.5 {
+        return 255;
+    }
+    let t = x as u32;
+    let up = u32::from(x - t as f32 >= 0.5);
+    (t + up).min(255) as u8
+}
+
 impl FrameView {
     /// Decodes and checks a frame.
     pub fn from_frame(f: &RgbdFrame) -> Result<Self, FrameError> {
@@ -157,27 +172,41 @@ impl FrameView {
             )));
         }
         let (w, h) = (c.width as usize, c.height as usize);
-        let mut rgb = Vec::with_capacity(w * h * 3);
-        let mut gray = Vec::with_capacity(w * h);
-        for v in 0..h {
-            let row = &c.data[v * c.step as usize..v * c.step as usize + w * 3];
-            for px in row.chunks_exact(3) {
-                let (r, g, b) = if swap {
-                    (px[2], px[1], px[0])
-                } else {
-                    (px[0], px[1], px[2])
-                };
-                rgb.extend_from_slice(&[r, g, b]);
-                let y = 0.299 * f32::from(r) + 0.587 * f32::from(g) + 0.114 * f32::from(b);
-                gray.push(y.round().clamp(0.0, 255.0) as u8);
+        // Grey = 0.299 R + 0.587 G + 0.114 B in f32, as three per-channel tables (the same
+        // products, added in the same order) and an inline rounding (no libm call).
+        let mut lut = [[0f32; 256]; 3];
+        for (k, weight) in [0.299f32, 0.587, 0.114].into_iter().enumerate() {
+            for (i, x) in lut[k].iter_mut().enumerate() {
+                *x = weight * f32::from(i as u8);
             }
         }
+        let mut rgb = Vec::with_capacity(w * h * 3);
+        for v in 0..h {
+            let row = &c.data[v * c.step as usize..v * c.step as usize + w * 3];
+            if swap {
+                for px in row.chunks_exact(3) {
+                    rgb.extend_from_slice(&[px[2], px[1], px[0]]);
+                }
+            } else {
+                rgb.extend_from_slice(row);
+            }
+        }
+        let gray: Vec<u8> = rgb
+            .chunks_exact(3)
+            .map(|px| {
+                round_u8(
+                    lut[0][usize::from(px[0])]
+                        + lut[1][usize::from(px[1])]
+                        + lut[2][usize::from(px[2])],
+                )
+            })
+            .collect();
         let mut depth = Vec::with_capacity(w * h);
         let big = d.is_bigendian != 0;
         for v in 0..h {
             let start = v * d.step as usize;
             if float {
-                for px in d.data[start..start + w * 4].chunks_exact(4) {
+                depth.extend(d.data[start..start + w * 4].chunks_exact(4).map(|px| {
                     let b = [px[0], px[1], px[2], px[3]];
                     let m = if big {
                         f32::from_be_bytes(b)
@@ -185,22 +214,26 @@ impl FrameView {
                         f32::from_le_bytes(b)
                     };
                     let mm = m * 1000.0;
-                    depth.push(if mm.is_finite() && mm > 0.0 {
+                    if mm.is_finite() && mm > 0.0 {
                         mm
                     } else {
                         f32::NAN
-                    });
-                }
+                    }
+                }));
             } else {
-                for px in d.data[start..start + w * 2].chunks_exact(2) {
+                depth.extend(d.data[start..start + w * 2].chunks_exact(2).map(|px| {
                     let b = [px[0], px[1]];
                     let mm = if big {
                         u16::from_be_bytes(b)
                     } else {
                         u16::from_le_bytes(b)
                     };
-                    depth.push(if mm == 0 { f32::NAN } else { f32::from(mm) });
-                }
+                    if mm == 0 {
+                        f32::NAN
+                    } else {
+                        f32::from(mm)
+                    }
+                }));
             }
         }
         Ok(Self {
@@ -231,5 +264,47 @@ impl FrameView {
             Some(p) => [p[0], p[1], p[2]],
             None => [0, 0, 0],
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round_u8;
+
+    #[test]
+    fn round_u8_is_round_then_clamp() {
+        let reference = |x: f32| x.round().clamp(0.0, 255.0) as u8;
+        // Every f32 from -2 to 300 whose bit pattern is a multiple of 61, plus the halves
+        // and their neighbours (where rounding decides), NaN and the infinities.
+        let mut checked = 0u64;
+        for bits in (0u32..=300f32.to_bits()).step_by(61) {
+            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
+                if x >= -2.0 {
+                    assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+                    checked += 1;
+                }
+            }
+        }
+        for k in 0..600 {
+            let half = k as f32 / 2.0;
+            for x in [
+                half,
+                f32::from_bits(half.to_bits() + 1),
+                f32::from_bits(half.to_bits().saturating_sub(1)),
+            ] {
+                assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+            }
+        }
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            255.49998,
+            255.5,
+            0.49999997,
+        ] {
+            assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+        }
+        assert!(checked > 10_000_000);
     }
 }

@@ -11,6 +11,7 @@
 pub mod frame;
 pub mod params;
 pub mod plane;
+pub mod queue;
 pub mod smoothing;
 
 use feeding_msgs::feeding::{FoodItem, FoodItemArray, Plate, RgbdFrame};
@@ -401,29 +402,33 @@ fn median(v: &mut [f64]) -> f64 {
 pub fn find_plate(view: &FrameView, cfg: &Config) -> Result<PlateFound, NoPlate> {
     let cv = |e: opencv::Error| NoPlate::OpenCv(e.to_string());
     let (w, h) = (view.width, view.height);
-    let gray: Mat = Mat::new_rows_cols_with_data(h as i32, w as i32, &view.gray)
-        .and_then(|m| m.try_clone())
-        .map_err(cv)?;
-    let mut blurred = Mat::default();
-    let src: &Mat = if cfg.hough_blur_px > 1 {
-        opencv::imgproc::median_blur(&gray, &mut blurred, cfg.hough_blur_px).map_err(cv)?;
-        &blurred
-    } else {
-        &gray
-    };
+    // The grey image borrowed, not copied.
+    let gray = Mat::new_rows_cols_with_data(h as i32, w as i32, &view.gray).map_err(cv)?;
     let mut circles = Vector::<Vec3f>::new();
-    opencv::imgproc::hough_circles(
-        src,
-        &mut circles,
-        opencv::imgproc::HOUGH_GRADIENT,
-        cfg.hough_dp,
-        cfg.hough_min_dist,
-        cfg.hough_param1,
-        cfg.hough_param2,
-        cfg.plate_min_radius_px,
-        cfg.plate_max_radius_px,
-    )
-    .map_err(cv)?;
+    fn hough(
+        src: &impl opencv::core::ToInputArray,
+        out: &mut Vector<Vec3f>,
+        cfg: &Config,
+    ) -> opencv::Result<()> {
+        opencv::imgproc::hough_circles(
+            src,
+            out,
+            opencv::imgproc::HOUGH_GRADIENT,
+            cfg.hough_dp,
+            cfg.hough_min_dist,
+            cfg.hough_param1,
+            cfg.hough_param2,
+            cfg.plate_min_radius_px,
+            cfg.plate_max_radius_px,
+        )
+    }
+    if cfg.hough_blur_px > 1 {
+        let mut blurred = Mat::default();
+        opencv::imgproc::median_blur(&gray, &mut blurred, cfg.hough_blur_px).map_err(cv)?;
+        hough(&blurred, &mut circles, cfg).map_err(cv)?;
+    } else {
+        hough(&gray, &mut circles, cfg).map_err(cv)?;
+    }
     if circles.is_empty() {
         return Err(NoPlate::NoCircle {
             min: cfg.plate_min_radius_px,
@@ -437,13 +442,13 @@ pub fn find_plate(view: &FrameView, cfg: &Config) -> Result<PlateFound, NoPlate>
         let rc = r * cfg.plate_center_fraction;
         let mut depths = Vec::new();
         let mut total = 0usize;
-        for (u, v) in disc_pixels(cu, cvv, rc, w, h, 2) {
+        for_disc_pixels(cu, cvv, rc, w, h, 2, |u, v| {
             total += 1;
             let d = view.depth_mm(u, v);
             if d.is_finite() {
                 depths.push(f64::from(d));
             }
-        }
+        });
         let valid = depths.len() as f64 / total.max(1) as f64;
         let iqr = if depths.len() >= 8 {
             percentile(&mut depths, 0.75) - percentile(&mut depths, 0.25)
@@ -478,16 +483,16 @@ pub fn find_plate(view: &FrameView, cfg: &Config) -> Result<PlateFound, NoPlate>
     let stride = cfg.table_ring_stride;
     let mut pts = Vec::new();
     let r_out = r + cfg.table_ring_px;
-    for (u, v) in disc_pixels(cu, cvv, r_out, w, h, stride) {
+    for_disc_pixels(cu, cvv, r_out, w, h, stride, |u, v| {
         let d2 = (u as f64 - cu).powi(2) + (v as f64 - cvv).powi(2);
         if d2 < r * r {
-            continue;
+            return;
         }
         let d = view.depth_mm(u, v);
         if d.is_finite() {
             pts.push((u as f64, v as f64, f64::from(d) / 1000.0));
         }
-    }
+    });
     let need = (cfg.table_min_points / (stride * stride)).max(3);
     if pts.len() < need {
         return Err(NoPlate::TableRing {
@@ -566,43 +571,85 @@ fn refine_edges(
     (rim.unwrap_or(outer).min(outer), outer)
 }
 
-/// Pixels of the disc (centre, radius) inside the image, every `stride`-th row/column.
-fn disc_pixels(
+/// Calls `f(u, v)` for the pixels of the disc (centre, radius) inside the image, every
+/// `stride`-th row/column, row by row (plain loops: this runs over most of the plate on
+/// every frame).
+fn for_disc_pixels(
     cu: f64,
     cv: f64,
     r: f64,
     w: usize,
     h: usize,
     stride: usize,
-) -> impl Iterator<Item = (usize, usize)> {
+    mut f: impl FnMut(usize, usize),
+) {
     let stride = stride.max(1);
+    if w == 0 || h == 0 {
+        return;
+    }
     let v0 = (cv - r).floor().max(0.0) as usize;
-    let v1 = ((cv + r).ceil().max(0.0) as usize).min(h.saturating_sub(1));
+    let v1 = ((cv + r).ceil().max(0.0) as usize).min(h - 1);
     let u0 = (cu - r).floor().max(0.0) as usize;
-    let u1 = ((cu + r).ceil().max(0.0) as usize).min(w.saturating_sub(1));
-    let empty = w == 0 || h == 0 || v0 > v1 || u0 > u1;
-    let rows = if empty { 0..0 } else { v0..v1 + 1 };
-    rows.step_by(stride).flat_map(move |v| {
-        (u0..u1 + 1).step_by(stride).filter_map(move |u| {
-            let d2 = (u as f64 - cu).powi(2) + (v as f64 - cv).powi(2);
-            (d2 <= r * r).then_some((u, v))
-        })
-    })
-}
-
-/// Height above the table plane (mm) at every pixel; NaN where there is no depth.
-pub fn height_map(view: &FrameView, plane: &Plane) -> Vec<f32> {
-    let mut out = vec![f32::NAN; view.width * view.height];
-    for v in 0..view.height {
-        for u in 0..view.width {
-            let d = view.depth_mm(u, v);
-            if d.is_finite() {
-                let t = plane.depth_at(u as f64, v as f64) * 1000.0;
-                out[v * view.width + u] = (t - f64::from(d)) as f32;
+    let u1 = ((cu + r).ceil().max(0.0) as usize).min(w - 1);
+    if v0 > v1 || u0 > u1 {
+        return;
+    }
+    let r2 = r * r;
+    for v in (v0..=v1).step_by(stride) {
+        let dv2 = (v as f64 - cv).powi(2);
+        for u in (u0..=u1).step_by(stride) {
+            if (u as f64 - cu).powi(2) + dv2 <= r2 {
+                f(u, v);
             }
         }
     }
+}
+
+/// Height above the table plane (mm) at one pixel; NaN where there is no depth.
+#[inline]
+pub fn height_at(view: &FrameView, plane: &Plane, u: usize, v: usize) -> f32 {
+    let d = view.depth_mm(u, v);
+    if d.is_finite() {
+        let t = plane.depth_at(u as f64, v as f64) * 1000.0;
+        (t - f64::from(d)) as f32
+    } else {
+        f32::NAN
+    }
+}
+
+/// Height above the table plane (mm) at every pixel; NaN where there is no depth.
+/// The classifier itself reads heights only where it looks ([`height_at`]): the plate's
+/// floor and each item's window.
+pub fn height_map(view: &FrameView, plane: &Plane) -> Vec<f32> {
+    let mut out = Vec::with_capacity(view.width * view.height);
+    for v in 0..view.height {
+        for u in 0..view.width {
+            out.push(height_at(view, plane, u, v));
+        }
+    }
     out
+}
+
+/// A decoded frame and what the classifier finds in it before it sees the items: the
+/// plate and the table plane (or why there is none). The node makes this as soon as a
+/// frame arrives, while the detector is still working on the same frame.
+#[derive(Debug, Clone)]
+pub struct PreparedFrame {
+    /// The decoded frame.
+    pub view: FrameView,
+    /// The plate, or why none was found.
+    pub plate: Result<PlateFound, NoPlate>,
+}
+
+/// Decodes a frame and finds its plate ([`PreparedFrame`]).
+pub fn prepare_frame(cfg: &Config, frame: &RgbdFrame) -> Result<PreparedFrame, FrameError> {
+    Ok(prepare_view(cfg, FrameView::from_frame(frame)?))
+}
+
+/// Finds the plate of a decoded frame ([`PreparedFrame`]).
+pub fn prepare_view(cfg: &Config, view: FrameView) -> PreparedFrame {
+    let plate = find_plate(&view, cfg);
+    PreparedFrame { view, plate }
 }
 
 /// Classifies one frame (no smoothing: `smoothed` equals `raw`). Errors only when the frame
@@ -612,14 +659,31 @@ pub fn classify_frame(
     frame: &RgbdFrame,
     items: &FoodItemArray,
 ) -> Result<Classification, FrameError> {
-    let view = FrameView::from_frame(frame)?;
-    Ok(classify_view(cfg, &view, items))
+    Ok(classify_prepared(cfg, &prepare_frame(cfg, frame)?, items))
 }
 
 /// [`classify_frame`] on a decoded frame.
 pub fn classify_view(cfg: &Config, view: &FrameView, items: &FoodItemArray) -> Classification {
-    let plate = match find_plate(view, cfg) {
-        Ok(p) => p,
+    classify_with_plate(cfg, view, find_plate(view, cfg).as_ref(), items)
+}
+
+/// [`classify_frame`] on a prepared frame: only the per-item work is left.
+pub fn classify_prepared(
+    cfg: &Config,
+    prepared: &PreparedFrame,
+    items: &FoodItemArray,
+) -> Classification {
+    classify_with_plate(cfg, &prepared.view, prepared.plate.as_ref(), items)
+}
+
+fn classify_with_plate(
+    cfg: &Config,
+    view: &FrameView,
+    plate: Result<&PlateFound, &NoPlate>,
+    items: &FoodItemArray,
+) -> Classification {
+    let plate = match plate {
+        Ok(p) => *p,
         Err(reason) => {
             let out = all_unknown(items);
             let reports = out
@@ -630,12 +694,12 @@ pub fn classify_view(cfg: &Config, view: &FrameView, items: &FoodItemArray) -> C
             return Classification {
                 items: out,
                 reports,
-                no_plate: Some(reason),
+                no_plate: Some(reason.clone()),
             };
         }
     };
-    let heights = height_map(view, &plate.plane.plane);
-    let floor = plate_floor_height(view, &heights, &plate, items);
+    let plane = plate.plane.plane;
+    let floor = plate_floor_height(view, &plane, &plate, items);
     let reference = match cfg.height_reference {
         HeightReference::Table => 0.0,
         HeightReference::Plate => floor,
@@ -643,7 +707,7 @@ pub fn classify_view(cfg: &Config, view: &FrameView, items: &FoodItemArray) -> C
     let ctx = Ctx {
         cfg,
         view,
-        heights: &heights,
+        plane,
         plate: &plate,
         floor,
         reference,
@@ -706,7 +770,7 @@ fn unknown_report(id: &str, why: &str) -> ItemReport {
 /// Median height (mm above the table) of the plate's floor outside every item box.
 fn plate_floor_height(
     view: &FrameView,
-    heights: &[f32],
+    plane: &Plane,
     plate: &PlateFound,
     items: &FoodItemArray,
 ) -> f64 {
@@ -724,39 +788,29 @@ fn plate_floor_height(
         })
         .collect();
     let mut hs = Vec::new();
-    for (u, v) in disc_pixels(
-        plate.u,
-        plate.v,
-        plate.rim_px * 0.9,
-        view.width,
-        view.height,
-        2,
-    ) {
+    let r = plate.rim_px * 0.9;
+    for_disc_pixels(plate.u, plate.v, r, view.width, view.height, 2, |u, v| {
         let (uu, vv) = (u as u32, v as u32);
         if boxes
             .iter()
             .any(|b| uu >= b.0 && uu < b.2 && vv >= b.1 && vv < b.3)
         {
-            continue;
+            return;
         }
-        let hh = heights[v * view.width + u];
+        let hh = height_at(view, plane, u, v);
         if hh.is_finite() {
             hs.push(f64::from(hh));
         }
-    }
+    });
     if hs.len() < 50 {
         // The boxes cover the plate: take the whole floor (items are a minority of it).
-        hs = disc_pixels(
-            plate.u,
-            plate.v,
-            plate.rim_px * 0.9,
-            view.width,
-            view.height,
-            2,
-        )
-        .map(|(u, v)| f64::from(heights[v * view.width + u]))
-        .filter(|h| h.is_finite())
-        .collect();
+        hs.clear();
+        for_disc_pixels(plate.u, plate.v, r, view.width, view.height, 2, |u, v| {
+            let hh = height_at(view, plane, u, v);
+            if hh.is_finite() {
+                hs.push(f64::from(hh));
+            }
+        });
     }
     let m = median(&mut hs);
     if m.is_finite() {
@@ -769,7 +823,7 @@ fn plate_floor_height(
 struct Ctx<'a> {
     cfg: &'a Config,
     view: &'a FrameView,
-    heights: &'a [f32],
+    plane: Plane,
     plate: &'a PlateFound,
     floor: f64,
     reference: f64,
@@ -794,7 +848,7 @@ struct Segment {
 
 impl Ctx<'_> {
     fn height(&self, u: usize, v: usize) -> f64 {
-        let h = f64::from(self.heights[v * self.view.width + u]) - self.floor;
+        let h = f64::from(height_at(self.view, &self.plane, u, v)) - self.floor;
         if h.is_finite() && h <= self.cfg.max_food_height_mm {
             h
         } else {
@@ -825,11 +879,14 @@ impl Ctx<'_> {
             ));
         }
         // Depth at the item: the median of the box (the plate's if the box has none).
-        let mut ds: Vec<f64> = (by0..by1)
-            .flat_map(|v| (bx0..bx1).map(move |u| (u, v)))
-            .map(|(u, v)| f64::from(self.view.depth_mm(u, v)))
-            .filter(|d| d.is_finite())
-            .collect();
+        let mut ds: Vec<f64> = Vec::with_capacity((by1 - by0) * (bx1 - bx0));
+        for v in by0..by1 {
+            for d in &self.view.depth[v * w + bx0..v * w + bx1] {
+                if d.is_finite() {
+                    ds.push(f64::from(*d));
+                }
+            }
+        }
         let z = match median(&mut ds) {
             d if d.is_finite() && d > 0.0 => d / 1000.0,
             _ => self.plate.depth_m,
@@ -1154,13 +1211,29 @@ impl EnvClassifier {
         frame: &RgbdFrame,
         items: &FoodItemArray,
     ) -> Result<Classification, FrameError> {
-        let view = FrameView::from_frame(frame)?;
-        let mut c = classify_view(&self.cfg, &view, items);
+        let prepared = self.prepare(frame)?;
+        Ok(self.classify_prepared(&prepared, items))
+    }
+
+    /// The frame-level half of [`EnvClassifier::classify`] (decoding, plate, table
+    /// plane), which needs no items; the same frame's items then go to
+    /// [`EnvClassifier::classify_prepared`].
+    pub fn prepare(&self, frame: &RgbdFrame) -> Result<PreparedFrame, FrameError> {
+        prepare_frame(&self.cfg, frame)
+    }
+
+    /// The per-item half of [`EnvClassifier::classify`] on a prepared frame, smoothed.
+    pub fn classify_prepared(
+        &mut self,
+        prepared: &PreparedFrame,
+        items: &FoodItemArray,
+    ) -> Classification {
+        let mut c = classify_prepared(&self.cfg, prepared, items);
         self.smoother.next_frame();
         for (it, rep) in c.items.items.iter_mut().zip(c.reports.iter_mut()) {
             rep.smoothed = self.smoother.push(&it.id, rep.raw);
             it.environment = rep.smoothed;
         }
-        Ok(c)
+        c
     }
 }

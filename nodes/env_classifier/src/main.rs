@@ -1,19 +1,30 @@
 //! `feeding-env-classifier`: the ROS shell around [`feeding_env_classifier::EnvClassifier`].
 //! Subscribes `/feeding/rgbd` (RgbdFrame) and `/feeding/food_items/detected`
-//! (FoodItemArray), matches them by exact header stamp keeping the last few frames,
-//! publishes the items with `environment` and `plate` on `/feeding/food_items/classified`.
+//! (FoodItemArray), matches them by exact header stamp keeping the last few frames
+//! ([`feeding_env_classifier::queue::FrameQueue`]), publishes the items with `environment`
+//! and `plate` on `/feeding/food_items/classified`. While it waits for the detections of
+//! the newest frame it already decodes that frame and finds its plate, so only the
+//! per-item work is left when they come; it always classifies the newest matched
+//! detections (older ones waiting are stale: dropped and counted). Frames come best
+//! effort by default (`frames_qos`): one that lost a fragment is skipped rather than
+//! holding back the newer ones while it is repaired.
 //! Parameters: `config/env_classifier.yaml`; topics are renamed with `-r FROM:=TO`.
 
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use feeding_env_classifier::queue::{FrameQueue, Ready};
 use feeding_env_classifier::{all_unknown, params, EnvClassifier};
-use feeding_msgs::feeding::FoodItemArray;
+use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
-use feeding_node_shell::stamp_match::{Dropped, Matched, MatchedInputs};
 use feeding_node_shell::{qos, NodeShell};
+use ros2_client::dds::Subscription;
 use ros2_client::Publisher;
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+const FRAMES: Token = Token(0);
+const DETECTIONS: Token = Token(1);
 
 fn main() {
     let shell =
@@ -29,6 +40,7 @@ struct Stats {
     classified: u64,
     no_plate: u64,
     unmatched: u64,
+    stale_dropped: u64,
     bad_frames: u64,
     publish_failed: u64,
 }
@@ -45,9 +57,10 @@ impl Node {
         self.limiter.warn(key, msg);
     }
 
-    fn handle(&mut self, (frame, dets): Matched) {
-        let result = match self.classifier.classify(&frame, &dets) {
-            Ok(c) => {
+    fn handle(&mut self, (prepared, dets): Ready<'_>) {
+        let result = match prepared {
+            Ok(p) => {
+                let c = self.classifier.classify_prepared(p, &dets);
                 if let Some(reason) = &c.no_plate {
                     self.stats.no_plate += 1;
                     self.log_limited(
@@ -90,18 +103,24 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let cfg = params::config(p)?;
     let frames_kept = p.i64("frame_queue")?.max(1) as usize;
     let pending = p.i64("pending_detections")?.max(1) as usize;
+    let prepare_ahead = p.bool("prepare_ahead")?;
     let qos_name = p.string("input_qos")?;
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
 
-    let mut inputs = MatchedInputs::new(
-        &mut shell,
-        "/feeding/rgbd",
-        "/feeding/food_items/detected",
-        &input_qos,
-        frames_kept,
-        pending,
-    )?;
+    let frames_qos_name = p.string("frames_qos")?;
+    let frames_qos = qos::by_name(&frames_qos_name)
+        .with_context(|| format!("parameter 'frames_qos': unknown QoS {frames_qos_name:?}"))?;
+    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &frames_qos)?;
+    let mut detections: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/detected", &input_qos)?;
+    let mut poll = Poll::new()?;
+    poll.registry()
+        .register(&mut frames, FRAMES, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut detections, DETECTIONS, Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+    let mut queue = FrameQueue::new(frames_kept, pending);
     let out =
         shell.publisher::<FoodItemArray>("/feeding/food_items/classified", &qos::default_qos())?;
     let mut node = Node {
@@ -110,27 +129,65 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         limiter: RateLimiter::new(Duration::from_secs(1)),
         stats: Stats::default(),
     };
+    let cfg = node.classifier.config().clone();
     let mut last_report = Instant::now();
+    // After work (a classification, a frame prepared) look again at once: more input may
+    // have come meanwhile.
+    let mut busy = false;
     while !shutdown.requested() {
-        let (matched, dropped) = inputs.wait(Duration::from_millis(100))?;
-        for d in dropped {
-            match d {
-                Dropped::Unmatched(u) => {
-                    node.stats.unmatched += 1;
-                    node.log_limited("unmatched", format_args!("dropped {u}"));
+        let timeout = if busy {
+            Duration::ZERO
+        } else {
+            Duration::from_millis(100)
+        };
+        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, timeout)?;
+        // Frames first, so detections of a frame that came in the same wake-up match.
+        for _ in 0..1000 {
+            match frames.take() {
+                Ok(Some((f, _))) => {
+                    for u in queue.push_frame(f) {
+                        node.stats.unmatched += 1;
+                        node.log_limited("unmatched", format_args!("dropped {u}"));
+                    }
                 }
-                Dropped::Undecodable(what, e) => {
-                    node.log_limited(what, format_args!("{what} does not decode, dropped: {e}"))
-                }
+                Ok(None) => break,
+                Err(e) => node.log_limited(
+                    "RgbdFrame",
+                    format_args!("RgbdFrame does not decode, dropped: {e:?}"),
+                ),
             }
         }
-        for m in matched {
-            node.handle(m);
+        for _ in 0..1000 {
+            match detections.take() {
+                Ok(Some((d, _))) => {
+                    if let Err(u) = queue.push_detections(d) {
+                        node.stats.unmatched += 1;
+                        node.log_limited("unmatched", format_args!("dropped {u}"));
+                    }
+                }
+                Ok(None) => break,
+                Err(e) => node.log_limited(
+                    "FoodItemArray",
+                    format_args!("FoodItemArray does not decode, dropped: {e:?}"),
+                ),
+            }
         }
+        busy = if let Some((ready, stale)) =
+            queue.take_newest(|f| feeding_env_classifier::prepare_frame(&cfg, f))
+        {
+            node.stats.stale_dropped += stale as u64;
+            node.handle(ready);
+            true
+        } else if prepare_ahead {
+            // Nothing to classify: get the newest frame ready for its detections.
+            queue.prepare_newest(|f| feeding_env_classifier::prepare_frame(&cfg, f))
+        } else {
+            false
+        };
         if last_report.elapsed() >= Duration::from_secs(10) {
             let s = &node.stats;
-            log::info!(target: "feeding", "classified {}, without a plate {}, unmatched detections {}, bad frames {}, publish failures {}",
-                s.classified, s.no_plate, s.unmatched, s.bad_frames, s.publish_failed);
+            log::info!(target: "feeding", "classified {}, without a plate {}, unmatched detections {}, stale dropped {}, bad frames {}, publish failures {}",
+                s.classified, s.no_plate, s.unmatched, s.stale_dropped, s.bad_frames, s.publish_failed);
             last_report = Instant::now();
         }
     }

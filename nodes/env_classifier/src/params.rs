@@ -27,7 +27,13 @@ pub enum ParamsError {
 }
 
 /// Parameters of the node that are not classifier figures.
-pub const NODE_PARAMS: &[&str] = &["frame_queue", "pending_detections", "input_qos"];
+pub const NODE_PARAMS: &[&str] = &[
+    "frame_queue",
+    "pending_detections",
+    "input_qos",
+    "frames_qos",
+    "prepare_ahead",
+];
 
 /// Every parameter of the node, with the reference defaults.
 pub fn decls() -> Vec<ParamDecl> {
@@ -84,9 +90,19 @@ pub fn decls() -> Vec<ParamDecl> {
         i("frame_queue", 5, "RGB-D frames kept for matching detections by stamp", 1.0, 100.0),
         i("pending_detections", 5, "detections kept waiting for their frame", 1.0, 100.0),
         ParamDecl::new(
+            "prepare_ahead",
+            ParamValue::Bool(true),
+            "decode the newest frame and find its plate while waiting for its detections",
+        ),
+        ParamDecl::new(
             "input_qos",
             ParamValue::String("default".into()),
-            "QoS of the subscriptions: default (reliable) or sensor_data",
+            "QoS of the detections: default (reliable) or sensor_data",
+        ),
+        ParamDecl::new(
+            "frames_qos",
+            ParamValue::String("sensor_data".into()),
+            "QoS of /feeding/rgbd: sensor_data (best effort) or default (reliable)",
         ),
     ]
 }

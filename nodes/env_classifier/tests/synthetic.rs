@@ -10,8 +10,10 @@
 
 use std::path::PathBuf;
 
+use feeding_env_classifier::queue::FrameQueue;
 use feeding_env_classifier::{
-    classify_frame, fit_plane_robust, params, Config, EnvClassifier, FrameError,
+    classify_frame, classify_prepared, fit_plane_robust, height_at, height_map, params,
+    prepare_frame, Config, EnvClassifier, FrameError, FrameView,
 };
 use feeding_msgs::feeding::{FoodItem, FoodItemArray, RgbdFrame};
 use feeding_msgs::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
@@ -436,6 +438,60 @@ fn smoothing_holds_a_label_through_a_flicker() {
     // The item stays at the rim: WALL once it has the majority of the last 5.
     assert_eq!(run(&mut c, &rim).1, FoodItem::ISOLATED);
     assert_eq!(run(&mut c, &rim).1, FoodItem::WALL);
+}
+
+#[test]
+fn frames_prepared_before_their_detections_classify_as_directly() {
+    // The node prepares the newest frame (decoding, plate, table plane) while the
+    // detector works on it; the detections of an older frame may come first. Each set of
+    // detections must meet its own frame and give what classify_frame gives.
+    let cfg = tuned();
+    let mut iso = Scene::plate();
+    iso.item("a", 0.0, 0.0, 0.013, 0.013, 24.0, TOMATO);
+    let mut rim = Scene::plate();
+    rim.item("a", R_FLOOR - 0.014, 0.0, 0.013, 0.013, 24.0, TOMATO);
+    let stamped = |s: &Scene, sec: i32| {
+        let (mut f, mut d) = (s.frame(), s.items());
+        f.header.stamp.sec = sec;
+        d.header.stamp.sec = sec;
+        (f, d)
+    };
+    let (f1, d1) = stamped(&iso, 1);
+    let (f2, d2) = stamped(&rim, 2);
+    let mut q = FrameQueue::new(4, 4);
+    assert!(q.push_frame(f1.clone()).is_empty());
+    assert!(q.push_frame(f2.clone()).is_empty());
+    assert!(q.prepare_newest(|f| prepare_frame(&cfg, f)));
+    for (f, d, want) in [(&f1, &d1, FoodItem::ISOLATED), (&f2, &d2, FoodItem::WALL)] {
+        q.push_detections(d.clone()).unwrap();
+        let ((prepared, dets), stale) = q.take_newest(|f| prepare_frame(&cfg, f)).unwrap();
+        assert_eq!(stale, 0);
+        let via_queue = classify_prepared(&cfg, prepared.unwrap(), &dets);
+        let direct = classify_frame(&cfg, f, d).unwrap();
+        assert_eq!(via_queue, direct);
+        assert_eq!(via_queue.items.items[0].environment, want);
+    }
+}
+
+#[test]
+fn heights_are_the_scene_heights_above_the_table() {
+    // Depth is written as round(table - height) mm on a level table, so the height above
+    // the fitted plane is the scene's height within the rounding, at every pixel, both
+    // read one at a time (as the classifier does) and as the whole map.
+    let mut s = Scene::plate();
+    s.item("a", 0.0, 0.0, 0.013, 0.013, 24.0, TOMATO);
+    let cfg = tuned();
+    let p = prepare_frame(&cfg, &s.frame()).unwrap();
+    let plane = p.plate.as_ref().unwrap().plane.plane;
+    let map = height_map(&p.view, &plane);
+    let view: &FrameView = &p.view;
+    let mut worst = 0f64;
+    for (k, want) in s.height.iter().enumerate() {
+        let one = height_at(view, &plane, k % view.width, k / view.width);
+        assert_eq!(map[k].to_bits(), one.to_bits(), "pixel {k}");
+        worst = worst.max((f64::from(one) - want).abs());
+    }
+    assert!(worst < 0.6, "largest height error {worst} mm");
 }
 
 #[test]

@@ -128,10 +128,30 @@ impl Crop {
     /// row (this runs for every item of every frame).
     pub fn sample_rgb(&self, rgb: &[u8], image_w: u32, image_h: u32, pad: [u8; 3]) -> Vec<u8> {
         let n = self.input_size as usize;
-        let (w, h) = (image_w as usize, image_h as usize);
         let mut out = vec![0u8; n * n * 3];
+        self.sample_rgb_into(rgb, image_w, image_h, pad, &mut out);
+        out
+    }
+
+    /// [`Crop::sample_rgb`] into `out` (at least `input_size`^2 * 3 bytes; a shorter `out`
+    /// is left as it is), reusing the caller's buffer.
+    pub fn sample_rgb_into(
+        &self,
+        rgb: &[u8],
+        image_w: u32,
+        image_h: u32,
+        pad: [u8; 3],
+        out: &mut [u8],
+    ) {
+        let n = self.input_size as usize;
+        let (w, h) = (image_w as usize, image_h as usize);
+        if out.len() < n * n * 3 {
+            return;
+        }
+        let out = &mut out[..n * n * 3];
         if w == 0 || h == 0 || rgb.len() < w * h * 3 {
-            return out;
+            out.fill(0);
+            return;
         }
         // Per output index: (first source index, second, weight of the second), or None
         // when the sample falls outside the image.
@@ -168,17 +188,33 @@ impl Crop {
                     px.copy_from_slice(&pad);
                     continue;
                 };
+                let (a, b) = (&r0[u0 * 3..u0 * 3 + 3], &r0[u1 * 3..u1 * 3 + 3]);
+                let (d, e) = (&r1[u0 * 3..u0 * 3 + 3], &r1[u1 * 3..u1 * 3 + 3]);
                 for c in 0..3 {
-                    let (a, b) = (f32::from(r0[u0 * 3 + c]), f32::from(r0[u1 * 3 + c]));
-                    let (d, e) = (f32::from(r1[u0 * 3 + c]), f32::from(r1[u1 * 3 + c]));
+                    let (a, b) = (f32::from(a[c]), f32::from(b[c]));
+                    let (d, e) = (f32::from(d[c]), f32::from(e[c]));
                     let top = a + (b - a) * fu;
                     let bottom = d + (e - d) * fu;
-                    px[c] = (top + (bottom - top) * fv).round().clamp(0.0, 255.0) as u8;
+                    px[c] = round_u8(top + (bottom - top) * fv);
                 }
             }
         }
-        out
     }
+}
+
+/// `x.round().clamp(0.0, 255.0) as u8` (halves away from zero, NaN to 0), without the
+/// libm call `round` becomes on baseline x86-64: for 0 <= x < 255.5 the fraction
+/// `x - trunc(x)` is exact, so comparing it with 0.5 rounds exactly as `round` does.
+pub fn round_u8(x: f32) -> u8 {
+    if x.is_nan() || x <= 0.0 {
+        return 0;
+    }
+    if x >= 255.5 {
+        return 255;
+    }
+    let t = x as u32;
+    let up = u32::from(x - t as f32 >= 0.5);
+    (t + up).min(255) as u8
 }
 
 #[cfg(test)]
@@ -265,6 +301,47 @@ mod tests {
         .unwrap();
         let out = c.sample_rgb(&rgb, w, h, [1, 2, 3]);
         assert_eq!(&out[0..3], &[1, 2, 3]);
+    }
+
+    #[test]
+    fn round_u8_is_round_then_clamp() {
+        let reference = |x: f32| x.round().clamp(0.0, 255.0) as u8;
+        for bits in (0u32..=300f32.to_bits()).step_by(61) {
+            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
+                assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+            }
+        }
+        for k in 0..600 {
+            let half = k as f32 / 2.0;
+            for x in [
+                half,
+                f32::from_bits(half.to_bits() + 1),
+                f32::from_bits(half.to_bits().saturating_sub(1)),
+            ] {
+                assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+            }
+        }
+        for x in [
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            255.49998,
+            0.49999997,
+        ] {
+            assert_eq!(round_u8(x), reference(x), "x = {x:e}");
+        }
+    }
+
+    #[test]
+    fn sampling_into_a_reused_buffer_gives_the_same_crop() {
+        let (w, h) = (64u32, 48u32);
+        let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 37 % 251) as u8).collect();
+        let mut buf = vec![7u8; 144 * 144 * 3];
+        for b in [roi(3, 5, 20, 11), roi(50, 40, 30, 30), roi(0, 0, 64, 48)] {
+            let c = Crop::new(&b, w, h, SPEC).unwrap();
+            c.sample_rgb_into(&rgb, w, h, [1, 2, 3], &mut buf);
+            assert_eq!(buf, c.sample_rgb(&rgb, w, h, [1, 2, 3]));
+        }
     }
 
     #[test]

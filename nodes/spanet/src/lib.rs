@@ -97,6 +97,35 @@ pub struct Scored {
     pub features: Vec<Vec<f32>>,
 }
 
+/// SPANet's outputs for one frame's items before their poses ([`Spanet::infer_items`]),
+/// with the inputs they came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inference {
+    /// The frame's stamp (sec, nanosec).
+    stamp: (i32, u32),
+    /// Per item: id, box, and the environment slot the model was given (None: no crop).
+    inputs: Vec<(
+        String,
+        feeding_msgs::sensor_msgs::RegionOfInterest,
+        Option<usize>,
+    )>,
+    /// Per item: the model's 10-vector, when it gave a usable one.
+    rows: Vec<Option<[f32; 10]>>,
+    /// Per item: its crop, when it has one.
+    crops: Vec<Option<Crop>>,
+    /// Per item: what happened so far.
+    reports: Vec<ItemReport>,
+    /// Per item: the feature vector (empty when none).
+    features: Vec<Vec<f32>>,
+}
+
+impl Inference {
+    /// The stamp of the frame it was computed on (sec, nanosec).
+    pub fn stamp(&self) -> (i32, u32) {
+        self.stamp
+    }
+}
+
 /// The card next to a model: `x.onnx` -> `x.card.yaml`.
 pub fn default_card_path(model: &Path) -> PathBuf {
     model.with_extension("card.yaml")
@@ -178,6 +207,21 @@ impl Spanet {
         frame: &RgbdFrame,
         items: FoodItemArray,
     ) -> Result<Scored, SpanetError> {
+        let inference = self.infer_items(frame, &items)?;
+        Ok(self.finish(frame, items, inference))
+    }
+
+    /// The model's half of [`Spanet::score`]: crops and one batched inference for the
+    /// items as they are (box and environment), before any pose. The result says what it
+    /// was computed from, so it can stand in for the inference of any item list with the
+    /// same frame, ids, boxes and environments ([`Inference::fits`]): the node runs this on
+    /// the detections with each item's last known environment while the classifier
+    /// works, and keeps it when the classified items agree.
+    pub fn infer_items(
+        &mut self,
+        frame: &RgbdFrame,
+        items: &FoodItemArray,
+    ) -> Result<Inference, SpanetError> {
         let c = &frame.color;
         let (w, h) = (c.width, c.height);
         let need = (w as usize) * (h as usize) * 3;
@@ -196,7 +240,6 @@ impl Spanet {
                 c.data.len()
             )));
         }
-        let mut items = items;
         let n = items.items.len();
         let mut reports: Vec<ItemReport> = items
             .items
@@ -207,11 +250,12 @@ impl Spanet {
             })
             .collect();
         let mut features = vec![Vec::new(); n];
+        let mut rows: Vec<Option<[f32; 10]>> = vec![None; n];
+        let mut crops: Vec<Option<Crop>> = vec![None; n];
+        let mut env_slots: Vec<Option<usize>> = vec![None; n];
         let spec = self.crop_spec();
         let mut prepared = Vec::with_capacity(n);
-        for (index, item) in items.items.iter_mut().enumerate() {
-            item.success_rates.clear();
-            item.skewer_axis_px.clear();
+        for (index, item) in items.items.iter().enumerate() {
             match Crop::new(&item.bbox, w, h, spec) {
                 Ok(crop) => {
                     let env = if (FoodItem::ISOLATED..=FoodItem::STACK).contains(&item.environment)
@@ -224,6 +268,8 @@ impl Spanet {
                     let env_slot = self.card.env_index(env).ok_or_else(|| {
                         SpanetError::Config(format!("environment {env} is not in the card"))
                     })?;
+                    crops[index] = Some(crop);
+                    env_slots[index] = Some(env_slot);
                     prepared.push(Prepared {
                         index,
                         crop,
@@ -245,30 +291,100 @@ impl Spanet {
                         Some(format!("the model gave values outside [0, 1]: {row:?}"));
                     continue;
                 }
-                let item = &mut items.items[p.index];
-                item.success_rates = row[4..10].to_vec();
-                let (u1, v1) = p
-                    .crop
-                    .normalised_to_image(f64::from(row[0]), f64::from(row[1]));
-                let (u2, v2) = p
-                    .crop
-                    .normalised_to_image(f64::from(row[2]), f64::from(row[3]));
-                item.skewer_axis_px = vec![
-                    Point {
-                        x: u1,
-                        y: v1,
-                        z: 0.0,
-                    },
-                    Point {
-                        x: u2,
-                        y: v2,
-                        z: 0.0,
-                    },
-                ];
+                let mut r = [0f32; 10];
+                r.copy_from_slice(row);
+                rows[p.index] = Some(r);
                 if let Some(f) = &feats {
                     features[p.index] = f[k].clone();
                 }
             }
+        }
+        let inputs = items
+            .items
+            .iter()
+            .zip(&env_slots)
+            .map(|(i, e)| (i.id.clone(), i.bbox, *e))
+            .collect();
+        Ok(Inference {
+            stamp: (frame.header.stamp.sec, frame.header.stamp.nanosec),
+            inputs,
+            rows,
+            crops,
+            reports,
+            features,
+        })
+    }
+
+    /// The environment slot the model is given for an item (UNKNOWN and out-of-range
+    /// environments: the configured default), as [`Spanet::infer_items`] chooses it.
+    fn env_slot(&self, item: &FoodItem) -> Option<usize> {
+        let env = if (FoodItem::ISOLATED..=FoodItem::STACK).contains(&item.environment) {
+            item.environment
+        } else {
+            self.unknown_environment
+        };
+        self.card.env_index(env)
+    }
+
+    /// Whether `inference` was computed from exactly these inputs: the frame's stamp, and
+    /// per item, in order, the id, the box and the environment the model is given.
+    pub fn fits(&self, inference: &Inference, frame: &RgbdFrame, items: &FoodItemArray) -> bool {
+        let spec = self.crop_spec();
+        let (w, h) = (frame.color.width, frame.color.height);
+        inference.stamp == (frame.header.stamp.sec, frame.header.stamp.nanosec)
+            && inference.inputs.len() == items.items.len()
+            && inference
+                .inputs
+                .iter()
+                .zip(&items.items)
+                .all(|((id, bbox, slot), it)| {
+                    let slot_now = match Crop::new(&it.bbox, w, h, spec) {
+                        Ok(_) => self.env_slot(it),
+                        Err(_) => None,
+                    };
+                    *id == it.id && *bbox == it.bbox && *slot == slot_now
+                })
+    }
+
+    /// The rest of [`Spanet::score`] once the model has run: rates, axis and pose into
+    /// each item. `inference` must fit `items` ([`Spanet::fits`]); the reports say which
+    /// environments were assumed from the items given here.
+    pub fn finish(&self, frame: &RgbdFrame, items: FoodItemArray, inference: Inference) -> Scored {
+        let mut items = items;
+        let Inference {
+            rows,
+            crops,
+            mut reports,
+            features,
+            ..
+        } = inference;
+        for (index, item) in items.items.iter_mut().enumerate() {
+            item.success_rates.clear();
+            item.skewer_axis_px.clear();
+            if let Some(r) = reports.get_mut(index) {
+                r.id = item.id.clone();
+                r.environment_assumed = !(FoodItem::ISOLATED..=FoodItem::STACK)
+                    .contains(&item.environment)
+                    && crops.get(index).is_some_and(Option::is_some);
+            }
+            let (Some(Some(row)), Some(Some(crop))) = (rows.get(index), crops.get(index)) else {
+                continue;
+            };
+            item.success_rates = row[4..10].to_vec();
+            let (u1, v1) = crop.normalised_to_image(f64::from(row[0]), f64::from(row[1]));
+            let (u2, v2) = crop.normalised_to_image(f64::from(row[2]), f64::from(row[3]));
+            item.skewer_axis_px = vec![
+                Point {
+                    x: u1,
+                    y: v1,
+                    z: 0.0,
+                },
+                Point {
+                    x: u2,
+                    y: v2,
+                    z: 0.0,
+                },
+            ];
         }
         let k = Intrinsics::from_k(&frame.camera_info.k);
         for (item, report) in items.items.iter_mut().zip(reports.iter_mut()) {
@@ -281,11 +397,11 @@ impl Spanet {
                 }
             }
         }
-        Ok(Scored {
+        Scored {
             items,
             reports,
             features,
-        })
+        }
     }
 
     /// One inference over `batch`: the 10-vectors (row-major) and the features per item.
@@ -304,15 +420,24 @@ impl Spanet {
         let bgr = inp.color_order == "BGR";
         let mut image = vec![0f32; m * 3 * plane];
         let mut env = vec![0f32; m * 3];
+        // The normalisation of each byte value per channel, as a table: the same
+        // expression, worked out 256 times instead of once per pixel.
+        let mut lut = [[0f32; 256]; 3];
+        for (c, table) in lut.iter_mut().enumerate() {
+            let (scale, mean, std) = (inp.scale, inp.mean[c], inp.std[c]);
+            for (v, x) in table.iter_mut().enumerate() {
+                *x = (f32::from(v as u8) * scale - mean) / std;
+            }
+        }
+        let mut px = vec![0u8; plane * 3];
         for (k, p) in batch.iter().enumerate() {
-            let px = p.crop.sample_rgb(rgb, w, h, inp.pad_value);
+            p.crop.sample_rgb_into(rgb, w, h, inp.pad_value, &mut px);
             let base = k * 3 * plane;
-            for c in 0..3 {
+            for (c, table) in lut.iter().enumerate() {
                 let src = if bgr { 2 - c } else { c };
-                let (scale, mean, std) = (inp.scale, inp.mean[c], inp.std[c]);
                 let dst = &mut image[base + c * plane..base + (c + 1) * plane];
-                for (i, d) in dst.iter_mut().enumerate() {
-                    *d = (f32::from(px[i * 3 + src]) * scale - mean) / std;
+                for (d, rgb) in dst.iter_mut().zip(px.chunks_exact(3)) {
+                    *d = table[usize::from(rgb[src])];
                 }
             }
             env[k * 3 + p.env_slot] = 1.0;

@@ -1,20 +1,37 @@
 //! `feeding-spanet`: the ROS shell around [`feeding_spanet::Spanet`]. Subscribes
-//! `/feeding/rgbd` (RgbdFrame) and `/feeding/food_items/classified` (FoodItemArray),
-//! matches them by exact header stamp keeping the last few frames, always scores the
-//! newest matched frame (older ones waiting are dropped and counted), and publishes the
-//! items with rates, axis and pose on `/feeding/food_items/scored`.
+//! `/feeding/rgbd` (RgbdFrame, QoS `input_qos`: best effort by default, so a frame that
+//! lost a fragment is skipped rather than holding back the newer ones while it is
+//! repaired) and `/feeding/food_items/classified` (FoodItemArray, reliable), matches them
+//! by exact header stamp keeping the last few frames, always scores the newest matched
+//! frame (older ones waiting are dropped and counted), and publishes the items with
+//! rates, axis and pose on `/feeding/food_items/scored`.
+//!
+//! With `speculate` (the default) it also subscribes `/feeding/food_items/detected` and,
+//! while the classifier works on a frame, runs the model on that frame's detections with
+//! each item's environment from the last classified frame (the classifier smooths labels
+//! over frames, so they rarely change). When the classified items come with the same
+//! ids, boxes and environments, that inference is used and only the poses are left;
+//! otherwise the items are scored again, so the output is what it would be without.
 //! Parameters: `config/spanet.yaml`; topics are renamed with `-r FROM:=TO`.
 
+use std::collections::HashMap;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use feeding_msgs::feeding::FoodItemArray;
+use feeding_msgs::feeding::RgbdFrame;
+use feeding_msgs::feeding::{FoodItem, FoodItemArray};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
-use feeding_node_shell::stamp_match::{Dropped, Matched, MatchedInputs};
+use feeding_node_shell::stamp_match::{Matched, StampMatcher};
 use feeding_node_shell::{qos, NodeShell};
-use feeding_spanet::{params, Spanet, SpanetConfig};
+use feeding_spanet::{params, Inference, Spanet, SpanetConfig};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::dds::Subscription;
 use ros2_client::Publisher;
+
+const FRAMES: Token = Token(0);
+const ITEMS: Token = Token(1);
+const DETECTED: Token = Token(2);
 
 fn main() {
     let shell = NodeShell::start_or_exit("feeding-spanet", "spanet", &params::decls());
@@ -39,6 +56,8 @@ struct Stats {
     unmatched: u64,
     bad_frames: u64,
     publish_failed: u64,
+    speculated: u64,
+    speculation_used: u64,
 }
 
 struct Node {
@@ -46,11 +65,30 @@ struct Node {
     out: Publisher<FoodItemArray>,
     limiter: RateLimiter,
     stats: Stats,
+    /// The inference run ahead on the newest detections, if any.
+    speculation: Option<Inference>,
+    /// Each item's environment in the last classified frame.
+    last_env: HashMap<String, u8>,
 }
 
 impl Node {
     fn log_limited(&mut self, key: &str, msg: std::fmt::Arguments<'_>) {
         self.limiter.warn(key, msg);
+    }
+
+    /// Runs the model on `dets` with each item's last known environment, to be used if
+    /// the classified items of the same frame agree.
+    fn speculate(&mut self, (frame, dets): Matched) {
+        let mut items = dets;
+        for it in &mut items.items {
+            it.environment = self
+                .last_env
+                .get(&it.id)
+                .copied()
+                .unwrap_or(FoodItem::UNKNOWN);
+        }
+        self.speculation = self.spanet.infer_items(&frame, &items).ok();
+        self.stats.speculated += 1;
     }
 
     fn handle(&mut self, (frame, items): Matched) {
@@ -59,7 +97,23 @@ impl Node {
             i.success_rates.clear();
             i.skewer_axis_px.clear();
         }
-        let result = match self.spanet.score(&frame, items) {
+        self.last_env = items
+            .items
+            .iter()
+            .map(|i| (i.id.clone(), i.environment))
+            .collect();
+        let ahead = self
+            .speculation
+            .take()
+            .filter(|inf| self.spanet.fits(inf, &frame, &items));
+        let scored = match ahead {
+            Some(inf) => {
+                self.stats.speculation_used += 1;
+                Ok(self.spanet.finish(&frame, items, inf))
+            }
+            None => self.spanet.score(&frame, items),
+        };
+        let result = match scored {
             Ok(s) => {
                 for r in &s.reports {
                     if let Some(why) = &r.unscored {
@@ -99,6 +153,7 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
     let p = &shell.config.params;
     let frames_kept = p.i64("frame_queue")?.max(1) as usize;
     let pending = p.i64("pending_items")?.max(1) as usize;
+    let speculate = p.bool("speculate")?;
     let qos_name = p.string("input_qos")?;
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
@@ -106,14 +161,25 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
     log::info!(target: "feeding", "model {} (card {:?}, crop {} px), ONNX Runtime {}",
         cfg.model_path.display(), spanet.card().name, spanet.card().input.size, spanet.runtime_path.display());
 
-    let mut inputs = MatchedInputs::new(
-        &mut shell,
-        "/feeding/rgbd",
-        "/feeding/food_items/classified",
-        &input_qos,
-        frames_kept,
-        pending,
-    )?;
+    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &input_qos)?;
+    let mut classified: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/classified", &qos::default_qos())?;
+    let mut poll = Poll::new()?;
+    poll.registry()
+        .register(&mut frames, FRAMES, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut classified, ITEMS, Interest::READABLE)?;
+    let mut detected: Option<Subscription<FoodItemArray>> = None;
+    if speculate {
+        let mut d = shell.subscription("/feeding/food_items/detected", &qos::default_qos())?;
+        poll.registry()
+            .register(&mut d, DETECTED, Interest::READABLE)?;
+        detected = Some(d);
+    }
+    let mut events = Events::with_capacity(16);
+    let mut matcher = StampMatcher::new(frames_kept, pending);
+    // The same frames for the detections (speculation only).
+    let mut ahead_matcher = StampMatcher::new(frames_kept, pending);
     let out =
         shell.publisher::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())?;
     let mut node = Node {
@@ -121,35 +187,99 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
         out,
         limiter: RateLimiter::new(Duration::from_secs(1)),
         stats: Stats::default(),
+        speculation: None,
+        last_env: HashMap::new(),
     };
     let mut last_report = Instant::now();
+    let mut last_scored = (i32::MIN, 0u32);
     while !shutdown.requested() {
-        let (matched, dropped) = inputs.wait(Duration::from_millis(100))?;
-        for d in dropped {
-            match d {
-                Dropped::Unmatched(u) => {
-                    node.stats.unmatched += 1;
-                    node.log_limited("unmatched", format_args!("dropped {u}"));
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(100),
+        )?;
+        // Frames first, so items of a frame that came in the same wake-up match.
+        let mut matched: Vec<Matched> = Vec::new();
+        let mut ahead: Vec<Matched> = Vec::new();
+        for _ in 0..1000 {
+            match frames.take() {
+                Ok(Some((f, _))) => {
+                    if detected.is_some() {
+                        // Detections this frame shows will never match are of no use
+                        // ahead: nothing to report about them.
+                        ahead.extend(ahead_matcher.push_frame(f.clone()).0);
+                    }
+                    let (m, dropped) = matcher.push_frame(f);
+                    matched.extend(m);
+                    for u in dropped {
+                        node.stats.unmatched += 1;
+                        node.log_limited("unmatched", format_args!("dropped {u}"));
+                    }
                 }
-                Dropped::Undecodable(what, e) => {
-                    node.log_limited(what, format_args!("{what} does not decode, dropped: {e}"))
+                Ok(None) => break,
+                Err(e) => node.log_limited(
+                    "RgbdFrame",
+                    format_args!("RgbdFrame does not decode, dropped: {e:?}"),
+                ),
+            }
+        }
+        for _ in 0..1000 {
+            match classified.take() {
+                Ok(Some((items, _))) => match matcher.push_detections(items) {
+                    Ok(Some(m)) => matched.push(m),
+                    Ok(None) => {}
+                    Err(u) => {
+                        node.stats.unmatched += 1;
+                        node.log_limited("unmatched", format_args!("dropped {u}"));
+                    }
+                },
+                Ok(None) => break,
+                Err(e) => node.log_limited(
+                    "FoodItemArray",
+                    format_args!("FoodItemArray does not decode, dropped: {e:?}"),
+                ),
+            }
+        }
+        if let Some(d) = &detected {
+            for _ in 0..1000 {
+                match d.take() {
+                    Ok(Some((dets, _))) => {
+                        if let Ok(Some(m)) = ahead_matcher.push_detections(dets) {
+                            ahead.push(m);
+                        }
+                    }
+                    Ok(None) => break,
+                    Err(e) => node.log_limited(
+                        "FoodItemArray",
+                        format_args!("detections do not decode, not used ahead: {e:?}"),
+                    ),
                 }
             }
         }
+        let stamp = |(f, _): &Matched| (f.header.stamp.sec, f.header.stamp.nanosec);
         // Always the newest: older matched frames still waiting are stale.
+        matched.sort_by_key(stamp);
         let n = matched.len();
         if let Some(m) = matched.into_iter().last() {
             node.stats.stale_dropped += (n - 1) as u64;
+            last_scored = last_scored.max(stamp(&m));
             node.handle(m);
+        }
+        // Then, ahead of its classification, the newest frame not yet scored.
+        if let Some(m) = ahead.into_iter().max_by_key(stamp) {
+            if stamp(&m) > last_scored {
+                node.speculate(m);
+            }
         }
         if last_report.elapsed() >= Duration::from_secs(10) {
             let s = &node.stats;
-            log::info!(target: "feeding", "scored {}, stale dropped {}, unmatched {}, bad frames {}, publish failures {}",
-                s.scored, s.stale_dropped, s.unmatched, s.bad_frames, s.publish_failed);
+            log::info!(target: "feeding", "scored {} ({} with the inference run ahead, of {} run), stale dropped {}, unmatched {}, bad frames {}, publish failures {}",
+                s.scored, s.speculation_used, s.speculated, s.stale_dropped, s.unmatched, s.bad_frames, s.publish_failed);
             last_report = Instant::now();
         }
     }
     let s = &node.stats;
-    log::info!(target: "feeding", "shutting down: scored {}, stale dropped {}, unmatched {}", s.scored, s.stale_dropped, s.unmatched);
+    log::info!(target: "feeding", "shutting down: scored {} ({} with the inference run ahead, of {} run), stale dropped {}, unmatched {}",
+        s.scored, s.speculation_used, s.speculated, s.stale_dropped, s.unmatched);
     Ok(())
 }

@@ -19,7 +19,8 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new("max_batch", ParamValue::Integer(32), "at most this many items in one inference").range(1.0, 1024.0),
         ParamDecl::new("frame_queue", ParamValue::Integer(4), "RGB-D frames kept for matching by stamp").range(1.0, 64.0),
         ParamDecl::new("pending_items", ParamValue::Integer(8), "classified item arrays waiting for their frame").range(1.0, 256.0),
-        ParamDecl::new("input_qos", ParamValue::String("default".into()), "QoS of /feeding/rgbd: default or sensor_data"),
+        ParamDecl::new("speculate", ParamValue::Bool(true), "run the model on the detections with each item's last environment while the classifier works; used when the classified items agree"),
+        ParamDecl::new("input_qos", ParamValue::String("sensor_data".into()), "QoS of /feeding/rgbd: sensor_data (best effort) or default (reliable); the item topic is always reliable"),
     ]
 }
 

@@ -381,3 +381,58 @@ fn bad_models_are_clear_errors() {
     let e = Spanet::new(&c).unwrap_err();
     assert!(e.to_string().contains("\"feats\""), "{e}");
 }
+
+#[test]
+fn an_inference_run_ahead_is_used_only_for_the_same_inputs() {
+    // The node runs the model on a frame's detections with each item's last known
+    // environment while the classifier works; finishing the classified items with that
+    // inference must give exactly what scoring them gives, and an inference made with
+    // another environment, box, id or frame must not fit.
+    let f = frame(
+        &[
+            (200, 150, 60, 60, [200, 40, 40]),
+            (400, 300, 40, 80, [40, 200, 40]),
+        ],
+        420,
+    );
+    let classified = {
+        let mut a = items(vec![
+            item("a", 200, 150, 60, 60, FoodItem::WALL),
+            item("b", 400, 300, 40, 80, FoodItem::UNKNOWN),
+        ]);
+        a.plate.found = true;
+        a.plate.table_plane = [0.0, 0.0, 0.43];
+        a
+    };
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let direct = s.score(&f, classified.clone()).unwrap();
+    // Ahead: the detections (no plate) with the environments of the last frame; "b" was
+    // ISOLATED there, which is also what UNKNOWN is scored as.
+    let mut ahead_items = classified.clone();
+    ahead_items.plate = Default::default();
+    ahead_items.items[1].environment = FoodItem::ISOLATED;
+    let ahead = s.infer_items(&f, &ahead_items).unwrap();
+    assert!(s.fits(&ahead, &f, &classified));
+    let finished = s.finish(&f, classified.clone(), ahead);
+    assert_eq!(finished, direct);
+    assert!(finished.reports[1].environment_assumed);
+    assert!(finished.items.items[0].pose.position.z > 0.0);
+
+    let mut misfits = |change: &dyn Fn(&mut FoodItemArray, &mut RgbdFrame)| {
+        let (mut it, mut fr) = (classified.clone(), f.clone());
+        change(&mut it, &mut fr);
+        let inf = s.infer_items(&f, &classified).unwrap();
+        !s.fits(&inf, &fr, &it)
+    };
+    assert!(misfits(&|it, _| it.items[0].environment = FoodItem::STACK));
+    assert!(misfits(&|it, _| it.items[1].bbox.width += 1));
+    assert!(misfits(&|it, _| it.items[0].id = "c".into()));
+    assert!(misfits(&|it, _| {
+        it.items.pop();
+    }));
+    assert!(misfits(&|_, fr| fr.header.stamp.nanosec += 1));
+    assert!(
+        !misfits(&|it, _| it.items[1].environment = 17),
+        "out of range = the default"
+    );
+}
