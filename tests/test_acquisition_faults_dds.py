@@ -2,7 +2,7 @@
 simulated time (issue 6). One graph for all scenarios (starting it costs the most); the
 bridge is reset (items back, arm at home) between them through ``/sim/faults``:
 
-- a cancel in each phase of the attempt (from moving above the food to returning): the
+- a cancel in each phase of the attempt (taring, moving above the food, ... returning): the
   goal ends CANCELED and a one-point hold trajectory follows the cancel;
 - the F/T stream stopping mid-skewer: SAFETY_STOP, and the bridge receives the hold within
   the wrench timeout (100 ms) plus one control period (10 ms) of the last sample, in sim time;
@@ -111,7 +111,7 @@ def one_point(traj):
 
 def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
     # 1. Cancel in every phase: CANCELED, and the hold comes after the cancel.
-    for phase in ["moving_above", "approaching", "skewering", "lifting", "checking", "returning"]:
+    for phase in ["taring", "moving_above", "approaching", "skewering", "lifting", "checking", "returning"]:
         rig.reset()
         rt.take_all(rig.cmds)
         result, phases = rig.acquire("--cancel-in-phase", phase)
@@ -119,7 +119,11 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
         assert result["status"] == CANCELED, (phase, result, phases)
         sent = rt.take_all(rig.cmds)
         holds = [k for k, t in enumerate(sent) if one_point(t)]
-        assert holds and holds[0] >= 1, f"{phase}: no hold after the motion: {[len(t.points) for t in sent]}"
+        # Cancelled while taring (the first feedback), before any motion: the hold comes
+        # first; otherwise after the motion it stops.
+        first_hold = 0 if phase == "taring" and phases[-2:] == ["taring", "backing_away"] else 1
+        assert holds and holds[0] >= first_hold, \
+            f"{phase}: no hold after the motion: {[len(t.points) for t in sent]}"
         print(f"cancel in {phase}: CANCELED after phases {phases}; commands {[len(t.points) for t in sent]}")
 
     # 2. The F/T stream stops mid-skewer.
