@@ -17,6 +17,7 @@ pub mod clock;
 pub mod logging;
 pub mod node;
 pub mod params;
+pub mod pixels;
 pub mod qos;
 pub mod raw;
 pub mod shutdown;

@@ -2,6 +2,7 @@
 //! image pixels and model-input pixels (both ways, including the letterbox offset).
 
 use feeding_msgs::sensor_msgs::RegionOfInterest;
+use feeding_node_shell::pixels::round_u8;
 
 /// Why a crop cannot be made.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -202,21 +203,6 @@ impl Crop {
     }
 }
 
-/// `x.round().clamp(0.0, 255.0) as u8` (halves away from zero, NaN to 0), without the
-/// libm call `round` becomes on baseline x86-64: for 0 <= x < 255.5 the fraction
-/// `x - trunc(x)` is exact, so comparing it with 0.5 rounds exactly as `round` does.
-pub fn round_u8(x: f32) -> u8 {
-    if x.is_nan() || x <= 0.0 {
-        return 0;
-    }
-    if x >= 255.5 {
-        return 255;
-    }
-    let t = x as u32;
-    let up = u32::from(x - t as f32 >= 0.5);
-    (t + up).min(255) as u8
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -301,35 +287,6 @@ mod tests {
         .unwrap();
         let out = c.sample_rgb(&rgb, w, h, [1, 2, 3]);
         assert_eq!(&out[0..3], &[1, 2, 3]);
-    }
-
-    #[test]
-    fn round_u8_is_round_then_clamp() {
-        let reference = |x: f32| x.round().clamp(0.0, 255.0) as u8;
-        for bits in (0u32..=300f32.to_bits()).step_by(61) {
-            for x in [f32::from_bits(bits), -f32::from_bits(bits)] {
-                assert_eq!(round_u8(x), reference(x), "x = {x:e}");
-            }
-        }
-        for k in 0..600 {
-            let half = k as f32 / 2.0;
-            for x in [
-                half,
-                f32::from_bits(half.to_bits() + 1),
-                f32::from_bits(half.to_bits().saturating_sub(1)),
-            ] {
-                assert_eq!(round_u8(x), reference(x), "x = {x:e}");
-            }
-        }
-        for x in [
-            f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            255.49998,
-            0.49999997,
-        ] {
-            assert_eq!(round_u8(x), reference(x), "x = {x:e}");
-        }
     }
 
     #[test]
