@@ -62,9 +62,13 @@ impl StampMatcher {
     }
 
     /// Adds a frame; returns the waiting detections it matches and those it shows will
-    /// never be matched (older than it, theirs never came).
-    pub fn push_frame(&mut self, frame: RgbdFrame) -> (Vec<Matched>, Vec<Unmatched>) {
-        let frame = Arc::new(frame);
+    /// never be matched (older than it, theirs never came). An `Arc` frame is kept
+    /// without a copy (two matchers can share one frame).
+    pub fn push_frame(
+        &mut self,
+        frame: impl Into<Arc<RgbdFrame>>,
+    ) -> (Vec<Matched>, Vec<Unmatched>) {
+        let frame: Arc<RgbdFrame> = frame.into();
         let t = stamp_ns(&frame.header.stamp);
         let mut matched = Vec::new();
         let mut dropped = Vec::new();

@@ -15,6 +15,7 @@
 //! Parameters: `config/spanet.yaml`; topics are renamed with `-r FROM:=TO`.
 
 use std::collections::HashMap;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
@@ -204,10 +205,11 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
         for _ in 0..1000 {
             match frames.take() {
                 Ok(Some((f, _))) => {
+                    let f = Arc::new(f);
                     if detected.is_some() {
                         // Detections this frame shows will never match are of no use
                         // ahead: nothing to report about them.
-                        ahead.extend(ahead_matcher.push_frame(f.clone()).0);
+                        ahead.extend(ahead_matcher.push_frame(Arc::clone(&f)).0);
                     }
                     let (m, dropped) = matcher.push_frame(f);
                     matched.extend(m);
