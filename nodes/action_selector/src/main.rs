@@ -5,7 +5,7 @@
 //! and publishes every target it returns on `/feeding/acquisition/target`.
 //! Parameters: `config/action_selector.yaml`; names are renamed with `-r FROM:=TO`.
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::Duration;
 
 use anyhow::Context as _;
 use feeding_action_selector::oracle::Oracle;
@@ -17,6 +17,7 @@ use feeding_msgs::feeding::{
 use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_msgs::std_msgs::String as StringMsg;
+use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -49,18 +50,8 @@ fn main() {
     }
 }
 
-fn system_now() -> Time {
-    let d = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .unwrap_or_default();
-    Time {
-        sec: i32::try_from(d.as_secs()).unwrap_or(i32::MAX),
-        nanosec: d.subsec_nanos(),
-    }
-}
-
 fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow::Result<()> {
-    let use_sim_time = shell.config.params.bool("use_sim_time")?;
+    let mut node_clock = NodeClock::new(shell.config.params.bool("use_sim_time")?);
     let mut core = SelectorCore::new(&cfg).context("cannot start the action selector")?;
     log::info!(target: "feeding", "policy {}, items older than {} s are never chosen, frames {} -> {}",
         core.policy_name(), cfg.selector.max_age_s, cfg.camera_frame, cfg.base_frame);
@@ -99,7 +90,6 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
     reg.register(&mut clock, CLOCK, Interest::READABLE)?;
     let mut events = Events::with_capacity(16);
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
-    let mut sim_now: Option<Time> = None;
     let (mut answered, mut refused) = (0u64, 0u64);
     while !shutdown.requested() {
         feeding_node_shell::shutdown::poll_events(
@@ -109,7 +99,7 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
         )?;
         for _ in 0..10_000 {
             match clock.take() {
-                Ok(Some((c, _))) => sim_now = Some(c.clock),
+                Ok(Some((c, _))) => node_clock.on_clock(&c.clock),
                 Ok(None) => break,
                 Err(e) => limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
             }
@@ -167,11 +157,7 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
         loop {
             match server.receive_request() {
                 Ok(Some((id, Wire(req)))) => {
-                    let now = if use_sim_time {
-                        sim_now.unwrap_or_default()
-                    } else {
-                        system_now()
-                    };
+                    let now = Time::from_nanos(node_clock.now_ns().min(i64::MAX as u64) as i64);
                     let resp = core.request(&req.item_id, now);
                     if resp.success {
                         answered += 1;
