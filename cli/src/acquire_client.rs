@@ -245,7 +245,7 @@ impl View {
     fn drain(
         &mut self,
         scored: &ros2_client::Subscription<FoodItemArray>,
-        debug: &ros2_client::Subscription<Image>,
+        debug: &mut Option<ros2_client::Subscription<Image>>,
     ) {
         for _ in 0..1000 {
             match scored.take() {
@@ -264,19 +264,17 @@ impl View {
                 }
             }
         }
-        for _ in 0..100 {
-            match debug.take() {
-                Ok(Some((img, _))) => {
-                    if self.first_image.is_none() {
-                        self.first_image = Some(img);
-                    }
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    log::warn!(target: "feeding", "debug image does not decode: {e:?}");
-                    break;
-                }
+        // Only the first debug image is kept (the plate before any attempt); then the
+        // reader goes, so the 1 MB stream is not received for nothing.
+        if let Some(sub) = debug.as_ref() {
+            match sub.take() {
+                Ok(Some((img, _))) => self.first_image = Some(img),
+                Ok(None) => {}
+                Err(e) => log::warn!(target: "feeding", "debug image does not decode: {e:?}"),
             }
+        }
+        if self.first_image.is_some() {
+            *debug = None;
         }
     }
 
@@ -316,8 +314,8 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
                 .subscription::<Image>("/feeding/debug_image", &qos::reliable(2))
                 .map(|d| (s, d))
         });
-    let (scored_sub, debug_sub) = match subs {
-        Ok(x) => x,
+    let (scored_sub, mut debug_sub) = match subs {
+        Ok((s, d)) => (s, Some(d)),
         Err(e) => {
             eprintln!("feeding clear-plate: {e}");
             return 1;
@@ -333,9 +331,9 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
     };
     let mut look_after = start;
     let mut perception_bad_since: Option<Instant> = None;
-    let wait = |view: &mut View| {
+    let mut wait = |view: &mut View| {
         std::thread::sleep(Duration::from_millis(20));
-        view.drain(&scored_sub, &debug_sub);
+        view.drain(&scored_sub, &mut debug_sub);
     };
     println!(
         "clearing the plate: up to {} tries per item",
