@@ -72,6 +72,13 @@ class Rig:
         wait_until(came, timeout=10, what="ground truth after the fault")
         return docs[-1]
 
+    def hold_delay(self):
+        """Sim time from the last fault to the first one-point trajectory the bridge got."""
+        truth = self.truth_after_fault()
+        holds = [t for t, n in truth["trajectories_since_fault"] if n == 1]
+        assert holds, truth
+        return holds[0] - truth["faults"][-1]["t"]
+
     def acquire(self, *args, on_phase=None, timeout=90):
         """Runs `feeding acquire`; ``on_phase(phase)`` is called on every feedback line.
         Returns (result dict, phases seen)."""
@@ -134,13 +141,9 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
             rig.send_fault({"wrench": "silent"})
 
     result, phases = rig.acquire(on_phase=silence)
-    truth = rig.truth_after_fault()
+    delay = rig.hold_delay()
     rig.send_fault({"wrench": "normal"})
     assert result["status"] == SAFETY_STOP, (result, phases)
-    t_fault = truth["faults"][-1]["t"]
-    holds = [t for t, n in truth["trajectories_since_fault"] if n == 1]
-    assert holds, truth
-    delay = holds[0] - t_fault
     print(f"F/T silent mid-skewer: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the stream stopped (timeout 100 ms)")
     assert 0.085 <= delay <= 0.1 + 0.01 + 0.03, f"hold {delay:.3f} s after the wrench went silent"
 
@@ -153,12 +156,8 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
             rig.send_fault({"spike_n": 12.0, "spike_s": 0.2})
 
     result, phases = rig.acquire(on_phase=spike)
-    truth = rig.truth_after_fault()
+    delay = rig.hold_delay()
     assert result["status"] == SAFETY_STOP, (result, phases)
-    t_fault = truth["faults"][-1]["t"]
-    holds = [t for t, n in truth["trajectories_since_fault"] if n == 1]
-    assert holds, truth
-    delay = holds[0] - t_fault
     print(f"force spike in free space: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the spike")
     assert delay <= 0.008 + 0.01 + 0.02, f"hold {delay:.3f} s after the spike began"
 

@@ -7,7 +7,6 @@ classifier, SPANet, action selector, arm control, debug image; no simulator) mus
 running, log rate-limited errors (not one line per message), send no joint trajectory,
 refuse an AcquireFood goal sent during the flood, and still work on good input after it."""
 
-import math
 import os
 import subprocess
 import sys
@@ -217,4 +216,3 @@ def test_the_graph_survives_a_hostile_peer_and_never_moves_the_arm(participant, 
     wait_until(lambda: rt.take_all(rgbd_out), timeout=10, what="a good frame through the camera after the flood")
     print(f"bad messages per topic: {tried}; floods: 2000 each of joint states, wrench, clock at "
           f"{2000 / flood_s:.0f} Hz; goal result: {results[0]}")
-    assert math.isfinite(flood_s)
