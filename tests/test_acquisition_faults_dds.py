@@ -28,6 +28,11 @@ from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
 SUCCESS, CANCELED, PERCEPTION_FAILED, SAFETY_STOP = 0, 3, 4, 5
+# The resolution of a delay measured in sim time: the bridge's wrench period, arm control's
+# period, and the simulated time the bridge may step at once when the machine is behind
+# (mujoco_bridge MAX_LAG_S): the hold, sent within a few wall-clock ms, can arrive that
+# much later in sim time. The wall-clock stop delay itself is bench/control.py's figure.
+WRENCH_PERIOD, CONTROL_PERIOD, SIM_STEP_LAG = 0.008, 0.01, 0.04
 
 
 class Rig:
@@ -145,7 +150,8 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
     rig.send_fault({"wrench": "normal"})
     assert result["status"] == SAFETY_STOP, (result, phases)
     print(f"F/T silent mid-skewer: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the stream stopped (timeout 100 ms)")
-    assert 0.085 <= delay <= 0.1 + 0.01 + 0.03, f"hold {delay:.3f} s after the wrench went silent"
+    assert 0.085 <= delay <= 0.1 + WRENCH_PERIOD + CONTROL_PERIOD + SIM_STEP_LAG, \
+        f"hold {delay:.3f} s after the wrench went silent"
 
     # 3. A force spike in free space (moving above the food).
     rig.reset()
@@ -159,7 +165,7 @@ def test_faults_during_acquisitions_stop_the_arm_and_the_run_recovers(rig):
     delay = rig.hold_delay()
     assert result["status"] == SAFETY_STOP, (result, phases)
     print(f"force spike in free space: SAFETY_STOP, hold received {delay * 1000:.0f} ms (sim) after the spike")
-    assert delay <= 0.008 + 0.01 + 0.02, f"hold {delay:.3f} s after the spike began"
+    assert delay <= WRENCH_PERIOD + CONTROL_PERIOD + SIM_STEP_LAG, f"hold {delay:.3f} s after the spike began"
 
     # 4. Perception away: no motion, PERCEPTION_FAILED; back: the run resumes.
     rig.reset()
