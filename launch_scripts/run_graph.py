@@ -6,7 +6,11 @@ most --max-restarts times (then the whole graph stops with exit code 1); SIGINT/
 stop every process cleanly (SIGINT, then SIGKILL after --stop-timeout s).
 
     launch_scripts/run_graph.py [--sim] [--only camera,detection] [--duration S]
-        [--max-restarts N] [-- EXTRA ROS ARGS FOR EVERY NODE]
+        [--max-restarts N] [--keystore DIR] [-- EXTRA ROS ARGS FOR EVERY NODE]
+
+With --keystore, every node runs with ROS 2 security enforced (ROS_SECURITY_ENABLE=true,
+ROS_SECURITY_STRATEGY=Enforce, ROS_SECURITY_KEYSTORE=DIR) in its own enclave
+/feeding/<node name>; make them with scripts/make_keystore.sh DIR /feeding/camera ...
 
 DDS discovery reaches every interface the machine has: on a development machine run it
 inside launch_scripts/netns_run.sh.
@@ -72,12 +76,22 @@ def main() -> int:
     ap.add_argument("--max-restarts", type=int, default=3)
     ap.add_argument("--stop-timeout", type=float, default=5.0)
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    ap.add_argument("--keystore", type=Path, default=None,
+                    help="run every node with ROS 2 security enforced, enclave /feeding/<node> of this keystore")
     ap.add_argument("ros_args", nargs=argparse.REMAINDER, help="after --: ROS arguments for every node")
     a = ap.parse_args()
     extra = [x for x in a.ros_args if x != "--"]
     graph = load_graph(a.graph)
     only = set(a.only.split(",")) if a.only else None
     env = dict(os.environ)
+    if a.keystore is not None:
+        if a.sim:
+            print("run_graph.py: --keystore with --sim: the simulator speaks DDS without security, so a secured "
+                  "graph could not hear it; secure the graph beside secured robot drivers", file=sys.stderr)
+            return 2
+        env.update({"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
+                    "ROS_SECURITY_KEYSTORE": str(a.keystore.resolve())})
+        env.pop("ROS_SECURITY_ENCLAVE_OVERRIDE", None)
     bins = ROOT / "target" / "release"
     procs = []
     for n in graph["nodes"]:
@@ -88,6 +102,8 @@ def main() -> int:
             print(f"run_graph.py: {exe} is missing: build with `cargo build --release`", file=sys.stderr)
             return 2
         argv = [str(exe), "--ros-args"]
+        if a.keystore is not None:
+            argv += ["--enclave", f"/feeding/{n['name']}"]
         if n.get("params"):
             argv += ["--params-file", str(ROOT / n["params"])]
         if a.sim_time:

@@ -10,6 +10,7 @@
 //! - [`shutdown`]: SIGINT/SIGTERM to a flag, so mains drop their participant and peers see
 //!   the node leave;
 //! - [`raw`]: topics as raw CDR bytes (recording and replay);
+//! - [`security`]: ROS 2 security (SROS2 keystore and enclave from `ROS_SECURITY_*`);
 //! - [`stamp_match`]: exact-stamp matching of item lists to the RGB-D frames they came from.
 
 pub mod args;
@@ -20,6 +21,7 @@ pub mod params;
 pub mod pixels;
 pub mod qos;
 pub mod raw;
+pub mod security;
 pub mod shutdown;
 pub mod stamp_match;
 

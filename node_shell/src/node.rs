@@ -16,6 +16,7 @@ use serde::{de::DeserializeOwned, Serialize};
 use crate::args::{self, ArgsError, RosArgs};
 use crate::params::{ParamDecl, ParamError, Params};
 use crate::qos::QosProfile;
+use crate::security::{self, SecurityEnv, SecurityError, SecurityPlan};
 
 /// Why a node could not start (or a topic could not be made).
 #[derive(Debug, thiserror::Error)]
@@ -37,6 +38,9 @@ pub enum ShellError {
         /// Why.
         reason: String,
     },
+    /// The security options are wrong or the enclave is incomplete.
+    #[error("security: {0}")]
+    Security(#[from] SecurityError),
     /// DDS refused to create something.
     #[error("DDS: {0}")]
     Dds(String),
@@ -50,7 +54,11 @@ impl ShellError {
     pub fn exit_code(&self) -> i32 {
         match self {
             Self::Help(_) => 0,
-            Self::Args(_) | Self::Params(_) | Self::DomainId(_) | Self::Name { .. } => 2,
+            Self::Args(_)
+            | Self::Params(_)
+            | Self::DomainId(_)
+            | Self::Name { .. }
+            | Self::Security(_) => 2,
             Self::Dds(_) => 1,
         }
     }
@@ -65,6 +73,8 @@ pub struct Env {
     pub discovery_range: Option<String>,
     /// `ROS_LOCALHOST_ONLY`.
     pub localhost_only: Option<String>,
+    /// The `ROS_SECURITY_*` variables.
+    pub security: SecurityEnv,
 }
 
 impl Env {
@@ -74,6 +84,7 @@ impl Env {
             domain_id: std::env::var("ROS_DOMAIN_ID").ok(),
             discovery_range: std::env::var("ROS_AUTOMATIC_DISCOVERY_RANGE").ok(),
             localhost_only: std::env::var("ROS_LOCALHOST_ONLY").ok(),
+            security: SecurityEnv::from_process(),
         }
     }
 
@@ -253,9 +264,29 @@ impl NodeShell {
         if env.localhost_only() {
             builder = builder.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
         }
-        let participant = builder
-            .build()
-            .map_err(|e| ShellError::Dds(format!("participant: {e:?}")))?;
+        let secure = match security::plan(&env.security, config.ros_args.enclave.as_deref())? {
+            SecurityPlan::Off => None,
+            SecurityPlan::PermissiveWithout(why) => {
+                log::warn!(target: "feeding", "ROS_SECURITY_ENABLE=true but running WITHOUT security (ROS_SECURITY_STRATEGY is Permissive): {why}");
+                None
+            }
+            SecurityPlan::Enclave { name, dir } => {
+                // SROS2 keys are not encrypted: no password.
+                builder = builder.builtin_security(
+                    rustdds::DomainParticipantSecurityConfigFiles::with_ros_default_names(
+                        &dir,
+                        String::new(),
+                    ),
+                );
+                Some(name)
+            }
+        };
+        let participant = builder.build().map_err(|e| match &secure {
+            Some(enclave) => ShellError::Dds(format!(
+                "secure participant (enclave {enclave}) refused: {e:?}"
+            )),
+            None => ShellError::Dds(format!("participant: {e:?}")),
+        })?;
         let context = Context::from_domain_participant(participant)
             .map_err(|e| ShellError::Dds(format!("context: {e:?}")))?;
         let node_name =
@@ -270,8 +301,9 @@ impl NodeShell {
             .new_node(node_name, options)
             .map_err(|e| ShellError::Dds(format!("node: {e:?}")))?;
         crate::logging::attach_rosout(node.logging_handle(), config.name.clone());
-        log::info!(target: "feeding", "node {} started on ROS domain {domain}{}", node.fully_qualified_name(),
-            if env.localhost_only() { " (localhost only)" } else { "" });
+        log::info!(target: "feeding", "node {} started on ROS domain {domain}{}{}", node.fully_qualified_name(),
+            if env.localhost_only() { " (localhost only)" } else { "" },
+            secure.map(|e| format!(", secure (enclave {e})")).unwrap_or_default());
         Ok(Self {
             config,
             node,
