@@ -92,7 +92,7 @@ def main() -> int:
         env.update({"ROS_SECURITY_ENABLE": "true", "ROS_SECURITY_STRATEGY": "Enforce",
                     "ROS_SECURITY_KEYSTORE": str(a.keystore.resolve())})
         env.pop("ROS_SECURITY_ENCLAVE_OVERRIDE", None)
-    bins = ROOT / "target" / "release"
+    bins = Path(os.environ.get("FEEDING_BIN_DIR") or ROOT / "target" / "release")
     procs = []
     for n in graph["nodes"]:
         if only and n["name"] not in only:

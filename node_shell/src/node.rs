@@ -327,9 +327,23 @@ impl NodeShell {
             reason: format!("{e:?}"),
         })?;
         let (pkg, ty) = split_type(T::TYPE_NAME);
+        let node_name = NodeName::new(&self.config.namespace, &self.config.name).map_err(|e| {
+            ShellError::Name {
+                name: self.config.name.clone(),
+                reason: format!("{e:?}"),
+            }
+        })?;
+        // The topic (not only the endpoint) carries the QoS, with resource limits that
+        // ros2-client's profiles cannot express; writers and readers inherit them.
         let topic = self
-            .node
-            .create_topic(&ros_name, MessageTypeName::new(pkg, ty), qos)
+            .context
+            .domain_participant()
+            .create_topic(
+                ros_name.to_dds_name("rt", &node_name, ""),
+                MessageTypeName::new(pkg, ty).dds_msg_type(),
+                &crate::qos::to_dds(qos),
+                rustdds::TopicKind::NoKey,
+            )
             .map_err(|e| ShellError::Dds(format!("topic {resolved}: {e:?}")))?;
         Ok((topic, resolved))
     }

@@ -42,6 +42,32 @@ pub fn latched() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// The DDS QoS of a profile, with resource limits that make keep-last mean what it means
+/// in ROS 2: at most `depth` samples, in the writer and in each reader's cache.
+///
+/// RustDDS 0.15 keeps a reliable writer's samples until every reliable reader has
+/// acknowledged them, bounded only by `max_samples` (default 8192): one slow reliable
+/// subscriber to `/feeding/rgbd` (1.5 MB a frame) made feeding-camera grow by 22 MB/s. Its
+/// reader caches keep 64 samples unless told otherwise (96 MB of frames per subscriber).
+pub fn to_dds(q: &QosProfile) -> rustdds::QosPolicies {
+    let base: rustdds::QosPolicies = q.into();
+    match q.history {
+        History::KeepLast { depth } => {
+            let depth = i32::try_from(depth.max(1)).unwrap_or(i32::MAX);
+            base.modify_by(
+                &rustdds::QosPolicyBuilder::new()
+                    .resource_limits(rustdds::policy::ResourceLimits {
+                        max_samples: depth,
+                        max_instances: 1,
+                        max_samples_per_instance: depth,
+                    })
+                    .build(),
+            )
+        }
+        History::KeepAll => base,
+    }
+}
+
 /// A preset by the name a parameter gives: `default`, `sensor_data`, `latched`.
 pub fn by_name(name: &str) -> Option<QosProfile> {
     match name {
