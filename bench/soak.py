@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BIN = ROOT / "target" / "release"
+BIN = Path(os.environ.get("FEEDING_BIN_DIR") or ROOT / "target" / "release")
 sys.path.insert(0, str(ROOT / "nodes" / "mujoco_bridge"))
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 
