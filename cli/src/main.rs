@@ -13,7 +13,7 @@ use anyhow::{bail, Context as _};
 use clap::{Parser, Subcommand, ValueEnum};
 use feeding_analysis::report::{self as analysis_report, DEFAULT_ALPHA};
 use feeding_cli::analyze as analyze_input;
-use feeding_cli::bag::reader::{scan, BagMessage, BagReader, ChannelInfo, EndStatus};
+use feeding_cli::bag::reader::{scan, summarize, BagMessage, BagReader, ChannelInfo, EndStatus};
 use feeding_cli::bag::schedule::{Clock, Schedule, SystemClock};
 use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
 use feeding_msgs::builtin_interfaces::Time;
@@ -525,7 +525,7 @@ fn info(file: &std::path::Path) -> anyhow::Result<()> {
     let size = std::fs::metadata(file)
         .with_context(|| format!("{}", file.display()))?
         .len();
-    let summary = scan(file)?;
+    let summary = summarize(file)?;
     println!("Files:             {}", file.display());
     println!(
         "Bag size:          {:.1} MiB",

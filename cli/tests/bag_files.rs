@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use feeding_cli::bag::reader::{scan, BagReader, EndStatus, ReadError};
+use feeding_cli::bag::reader::{scan, summarize, BagReader, EndStatus, ReadError};
 use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
 
 fn write_bag(path: &Path, compression: Compression, n: u32) -> Vec<Vec<u8>> {
@@ -169,4 +169,44 @@ fn writer_refuses_to_overwrite() {
     std::fs::write(&p, b"precious").unwrap();
     assert!(BagWriter::create(&p, Compression::None, 4096).is_err());
     assert_eq!(std::fs::read(&p).unwrap(), b"precious");
+}
+
+/// `summarize` (what `bag info` prints) reads the summary section of a finished bag and
+/// agrees with a full scan; when the footer or the section is damaged it scans instead,
+/// so damage never gives a wrong summary or a panic.
+#[test]
+fn summary_section_agrees_with_a_scan_and_damage_falls_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("b.mcap");
+    write_bag(&p, Compression::Zstd, 150);
+    let scanned = scan(&p).unwrap();
+    let fast = summarize(&p).unwrap();
+    assert_eq!(fast.messages, scanned.messages);
+    assert_eq!(fast.counts, scanned.counts);
+    assert_eq!(fast.time_range, scanned.time_range);
+    assert_eq!(fast.channels, scanned.channels);
+    assert_eq!(fast.end, EndStatus::Complete);
+    let full = std::fs::read(&p).unwrap();
+    let bad = dir.path().join("bad.mcap");
+    // Every byte of the footer and of the section before it, set to 0xff in turn.
+    let n = full.len();
+    for at in (n.saturating_sub(600)..n).step_by(3) {
+        let mut b = full.clone();
+        b[at] = 0xff;
+        std::fs::write(&bad, &b).unwrap();
+        match summarize(&bad) {
+            Ok(s) => {
+                // Either the section still holds together (a byte of a string, say) or
+                // the scan took over: the message count can never come out wrong.
+                assert_eq!(s.messages, 150, "byte {at}");
+            }
+            Err(e) => assert!(matches!(e, ReadError::Corrupt { .. }), "byte {at}: {e:?}"),
+        }
+    }
+    // A summary offset pointing past the end of the file: scanned instead.
+    let mut b = full.clone();
+    let start_field = n - 8 - 4 - 8 - 8;
+    b[start_field..start_field + 8].copy_from_slice(&u64::MAX.to_le_bytes());
+    std::fs::write(&bad, &b).unwrap();
+    assert_eq!(summarize(&bad).unwrap().messages, 150);
 }

@@ -242,22 +242,25 @@ pub fn ros_args(data: &[u8]) {
     }
 }
 
-/// The MCAP reader on the bytes as a file: `scan` and the `feeding bag info` summary, then
+/// The MCAP reader on the bytes as a file: `scan`, `summarize` (the summary section that
+/// `feeding bag info` reads) and the info text, then
 /// every message read and decoded as its channel's type (what `bag play` and `feeding
 /// analyze` do with them).
 pub fn mcap_bag(data: &[u8]) {
-    use bag_reader::{complete_prefix_len, scan, BagReader, EndStatus};
+    use bag_reader::{complete_prefix_len, scan, summarize, BagReader, EndStatus};
     let Some(file) = TempFile::new("bag.mcap", data) else {
         return;
     };
     let path = file.path();
     let _ = complete_prefix_len(path);
-    match scan(path) {
-        Ok(summary) => {
-            let _ = info_text(path, data.len(), &summary);
-        }
-        Err(e) => {
-            let _ = e.to_string();
+    for summary in [scan(path), summarize(path)] {
+        match summary {
+            Ok(summary) => {
+                let _ = info_text(path, data.len(), &summary);
+            }
+            Err(e) => {
+                let _ = e.to_string();
+            }
         }
     }
     let Ok(mut reader) = BagReader::open(path) else {

@@ -336,6 +336,124 @@ pub fn scan(path: &Path) -> Result<BagSummary, ReadError> {
     })
 }
 
+/// The summary of a bag: from the summary section a finished recording ends with (found
+/// through the footer, read in one piece, every offset and length checked against the
+/// file, its CRC checked), or, when there is none or it does not hold together, from [`scan`]. What `bag
+/// info` and `bag play` need, without reading a 1 GB bag through.
+pub fn summarize(path: &Path) -> Result<BagSummary, ReadError> {
+    match summary_section(path) {
+        Some(s) => Ok(s),
+        None => scan(path),
+    }
+}
+
+/// Largest summary section read: 64 MiB (thousands of channels).
+const SUMMARY_LIMIT: u64 = 64 << 20;
+const OP_FOOTER: u8 = 0x02;
+const OP_STATISTICS: u8 = 0x0b;
+
+fn summary_section(path: &Path) -> Option<BagSummary> {
+    let mut file = File::open(path).ok()?;
+    let file_len = file.metadata().ok()?.len();
+    // Footer record (opcode, length 20, summary start, summary offset start, CRC), magic.
+    const TAIL: u64 = 1 + 8 + 20 + 8;
+    if file_len < 8 + TAIL {
+        return None;
+    }
+    let mut tail = [0u8; TAIL as usize];
+    file.seek(SeekFrom::Start(file_len - TAIL)).ok()?;
+    file.read_exact(&mut tail).ok()?;
+    let u64_at = |b: &[u8], at: usize| -> Option<u64> {
+        Some(u64::from_le_bytes(b.get(at..at + 8)?.try_into().ok()?))
+    };
+    if &tail[29..] != MAGIC || tail[0] != OP_FOOTER || u64_at(&tail, 1)? != 20 {
+        return None;
+    }
+    let footer_at = file_len - TAIL;
+    let start = u64_at(&tail, 9)?;
+    let offsets_at = u64_at(&tail, 17)?;
+    let end = if offsets_at == 0 {
+        footer_at
+    } else {
+        offsets_at
+    };
+    if start < 8 || start > end || end > footer_at || end - start > SUMMARY_LIMIT {
+        return None;
+    }
+    let mut section = vec![0u8; usize::try_from(end - start).ok()?];
+    file.seek(SeekFrom::Start(start)).ok()?;
+    file.read_exact(&mut section).ok()?;
+    // The footer's CRC covers the summary, the summary offsets and the footer up to it.
+    let crc = u32::from_le_bytes(tail[25..29].try_into().ok()?);
+    if crc != 0 {
+        let mut between = vec![0u8; usize::try_from(footer_at - end).ok()?];
+        file.seek(SeekFrom::Start(end)).ok()?;
+        file.read_exact(&mut between).ok()?;
+        let mut h = crc32fast::Hasher::new();
+        h.update(&section);
+        h.update(&between);
+        h.update(&tail[..25]);
+        if h.finalize() != crc {
+            return None;
+        }
+    }
+    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
+    let mut channels: Vec<Arc<ChannelInfo>> = Vec::new();
+    let mut stats = None;
+    let mut at = 0usize;
+    while at < section.len() {
+        let opcode = *section.get(at)?;
+        let len = usize::try_from(u64_at(&section, at + 1)?).ok()?;
+        let body = section.get(at + 9..(at + 9).checked_add(len)?)?;
+        at += 9 + len;
+        if !matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_STATISTICS) {
+            continue;
+        }
+        if !strings_fit(opcode, body) {
+            return None;
+        }
+        match mcap::parse_record(opcode, body).ok()? {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, (header.name, header.encoding));
+            }
+            Record::Channel(c) => {
+                let (type_name, schema_encoding) =
+                    schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                channels.push(Arc::new(ChannelInfo {
+                    id: c.id,
+                    topic: c.topic,
+                    type_name,
+                    schema_encoding,
+                    message_encoding: c.message_encoding,
+                    qos_yaml: c.metadata.get(QOS_METADATA_KEY).cloned(),
+                }));
+            }
+            Record::Statistics(st) => stats = Some(st),
+            _ => {}
+        }
+    }
+    let st = stats?;
+    // The counts must add up and name only declared channels, or the section is not used.
+    let declared: std::collections::BTreeSet<u16> = channels.iter().map(|c| c.id).collect();
+    let total: u64 = st.channel_message_counts.values().sum();
+    if total != st.message_count
+        || !st
+            .channel_message_counts
+            .keys()
+            .all(|id| declared.contains(id))
+        || st.message_start_time > st.message_end_time
+    {
+        return None;
+    }
+    Some(BagSummary {
+        channels,
+        counts: st.channel_message_counts,
+        messages: st.message_count,
+        time_range: (st.message_count > 0).then_some((st.message_start_time, st.message_end_time)),
+        end: EndStatus::Complete,
+    })
+}
+
 const OP_SCHEMA: u8 = 0x03;
 const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;

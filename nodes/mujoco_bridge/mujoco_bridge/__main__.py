@@ -35,6 +35,8 @@ def parse_args(argv):
     p.add_argument("--urdf", type=Path, default=ROOT / "urdf" / "jaco_forque.urdf")
     p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
     p.add_argument("--camera-rate", type=float, default=15.0, help="camera frames per second (0: none)")
+    p.add_argument("--image-size", default="640x480",
+                   help="camera image WIDTHxHEIGHT (the D415's field of view is kept: fx scales with the width)")
     p.add_argument("--wrench-rate", type=float, default=125.0)
     p.add_argument("--joint-rate", type=float, default=100.0)
     p.add_argument("--real-time-factor", type=float, default=1.0)
@@ -99,7 +101,7 @@ def main(argv=None):
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from . import scene as scene_mod
-    from .sim import ARM_JOINTS, BridgeError, Sim, load_success_table
+    from .sim import ARM_JOINTS, BridgeError, Intrinsics, Sim, load_success_table
     from .transport import RateLimitedLog
 
     try:
@@ -115,7 +117,15 @@ def main(argv=None):
     if not domain.isdigit() or int(domain) > 232:
         print(f"mujoco_bridge: ROS_DOMAIN_ID={domain!r} is not a domain id (0..232)", file=sys.stderr)
         return 2
-    sim = Sim(scene, args.urdf, table, seed=args.outcome_seed,
+    try:
+        width, height = (int(x) for x in args.image_size.lower().split("x"))
+        if not (16 <= width <= 4096 and 16 <= height <= 4096):
+            raise ValueError
+    except ValueError:
+        print(f"mujoco_bridge: --image-size {args.image_size!r}: expected WIDTHxHEIGHT, 16..4096 each", file=sys.stderr)
+        return 2
+    intr = Intrinsics(width=width, height=height, fx=Intrinsics().fx * width / 640.0)
+    sim = Sim(scene, args.urdf, table, seed=args.outcome_seed, intrinsics=intr,
               bite_delay=args.bite_delay if args.bite_delay >= 0 else None, bite_height=args.bite_height)
     q, ep, er = home_pose(sim, args.home_height)
     sim.set_arm(q)

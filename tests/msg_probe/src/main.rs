@@ -8,6 +8,13 @@
 //! - `realsense [--rate HZ] [--duration S] [--width W] [--height H]`: a synthetic
 //!   RealSense D415 on the realsense2_camera topics (colour rgb8, aligned depth 16UC1 mm,
 //!   camera_info), paced at the rate, every frame's pixels a function of its index.
+//! - `transport-pub --kind image|wrench [--rate HZ] [--count N] [--reliable 0|1]`: the
+//!   transport benchmark's sender (bench/transport.py): `N` 640x480 rgb8 images (or
+//!   wrenches) on `/bench/image` (`/bench/wrench`), paced at the rate, each stamped with
+//!   the wall clock as it is published; then prints its send figures as JSON.
+//! - `transport-sub --kind image|wrench [--count N] [--timeout S] [--reliable 0|1]`: the
+//!   receiver: waits (mio, no polling delay) and prints one JSON line with the one-way
+//!   latency of each sample received (receive wall clock minus stamp) and the count.
 
 use std::io::Write;
 use std::time::{Duration, Instant};
@@ -420,7 +427,23 @@ fn run(mut shell: NodeShell, shutdown: &ShutdownFlag) -> anyhow::Result<()> {
             flag("--width", 640.0)? as u32,
             flag("--height", 480.0)? as u32,
         ),
-        _ => bail!("usage: feeding-msg-probe publish [--period-ms N] | echo [--duration S] | realsense [--rate HZ] [--duration S] [--width W] [--height H] [--ros-args ...]"),
+        Some("transport-pub") => transport_pub(
+            &mut shell,
+            shutdown,
+            &kind_arg(&args)?,
+            flag("--rate", 30.0)?,
+            flag("--count", 300.0)? as u32,
+            flag("--reliable", 0.0)? != 0.0,
+        ),
+        Some("transport-sub") => transport_sub(
+            &mut shell,
+            shutdown,
+            &kind_arg(&args)?,
+            flag("--count", 300.0)? as u32,
+            Duration::from_secs_f64(flag("--timeout", 30.0)?),
+            flag("--reliable", 0.0)? != 0.0,
+        ),
+        _ => bail!("usage: feeding-msg-probe publish [--period-ms N] | echo [--duration S] | realsense [--rate HZ] [--duration S] [--width W] [--height H] | transport-pub|transport-sub --kind image|wrench [--rate HZ] [--count N] [--timeout S] [--reliable 0|1] [--ros-args ...]"),
     }
 }
 
@@ -600,5 +623,180 @@ fn realsense(
     log::info!(target: "feeding", "published {frames} synthetic RGB-D frames at {rate} Hz");
     // Let reliable readers catch up before the participant leaves.
     std::thread::sleep(Duration::from_millis(500));
+    Ok(())
+}
+
+fn kind_arg(args: &[String]) -> anyhow::Result<String> {
+    match args
+        .iter()
+        .position(|a| a == "--kind")
+        .and_then(|i| args.get(i + 1))
+    {
+        Some(k) if k == "image" || k == "wrench" => Ok(k.clone()),
+        Some(k) => bail!("--kind must be image or wrench, not {k:?}"),
+        None => Ok("image".into()),
+    }
+}
+
+fn bench_qos(reliable: bool, count: u32) -> qos::QosProfile {
+    if reliable {
+        // Deep enough that no sample of a run is overwritten before the reader takes it.
+        qos::reliable(count.max(1) as usize)
+    } else {
+        qos::sensor_data()
+    }
+}
+
+fn wall_ns() -> i128 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as i128)
+}
+
+fn stamp_ns(t: &Time) -> i128 {
+    i128::from(t.sec) * 1_000_000_000 + i128::from(t.nanosec)
+}
+
+fn transport_pub(
+    shell: &mut NodeShell,
+    shutdown: &ShutdownFlag,
+    kind: &str,
+    rate: f64,
+    count: u32,
+    reliable: bool,
+) -> anyhow::Result<()> {
+    if !(rate > 0.0 && rate.is_finite()) {
+        bail!("--rate must be positive");
+    }
+    let q = bench_qos(reliable, count);
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let (w, h) = (640u32, 480u32);
+    let pixels: Vec<u8> = (0..w * h * 3).map(|i| (i % 251) as u8).collect();
+    let images: Option<Publisher<Image>> = (kind == "image")
+        .then(|| shell.publisher("/bench/image", &q))
+        .transpose()?;
+    let wrenches: Option<Publisher<WrenchStamped>> = (kind == "wrench")
+        .then(|| shell.publisher("/bench/wrench", &q))
+        .transpose()?;
+    std::thread::sleep(Duration::from_millis(2500));
+    let start = Instant::now();
+    let mut late_ms = Vec::with_capacity(count as usize);
+    let mut failures = 0u32;
+    for i in 0..count {
+        if shutdown.requested() {
+            break;
+        }
+        let due = start + period * i;
+        while Instant::now() < due {
+            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(1)));
+        }
+        late_ms.push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e3);
+        let header = Header {
+            stamp: Time::now(),
+            frame_id: format!("{i}"),
+        };
+        let sent = if let Some(p) = &images {
+            p.publish(Image {
+                header,
+                height: h,
+                width: w,
+                encoding: "rgb8".into(),
+                is_bigendian: 0,
+                step: w * 3,
+                data: pixels.clone(),
+            })
+            .is_ok()
+        } else if let Some(p) = &wrenches {
+            p.publish(WrenchStamped {
+                header,
+                ..WrenchStamped::default()
+            })
+            .is_ok()
+        } else {
+            false
+        };
+        failures += u32::from(!sent);
+    }
+    let secs = start.elapsed().as_secs_f64();
+    // Let the last samples go out before the writer is dropped.
+    std::thread::sleep(Duration::from_millis(1000));
+    late_ms.sort_by(f64::total_cmp);
+    let p99 = late_ms
+        .get(late_ms.len() * 99 / 100)
+        .copied()
+        .unwrap_or(0.0);
+    println!(
+        "{}",
+        serde_json::json!({"sent": late_ms.len(), "failures": failures, "seconds": secs,
+                           "achieved_hz": late_ms.len() as f64 / secs, "send_late_p99_ms": p99})
+    );
+    Ok(())
+}
+
+fn transport_sub(
+    shell: &mut NodeShell,
+    shutdown: &ShutdownFlag,
+    kind: &str,
+    count: u32,
+    timeout: Duration,
+    reliable: bool,
+) -> anyhow::Result<()> {
+    use rustdds::mio1::{Events, Interest, Poll, Token};
+    let q = bench_qos(reliable, count);
+    let mut poll = Poll::new()?;
+    let mut images: Option<Subscription<Image>> = None;
+    let mut wrenches: Option<Subscription<WrenchStamped>> = None;
+    if kind == "image" {
+        let mut s = shell.subscription("/bench/image", &q)?;
+        poll.registry()
+            .register(&mut s, Token(0), Interest::READABLE)?;
+        images = Some(s);
+    } else {
+        let mut s = shell.subscription("/bench/wrench", &q)?;
+        poll.registry()
+            .register(&mut s, Token(0), Interest::READABLE)?;
+        wrenches = Some(s);
+    }
+    println!("{}", serde_json::json!({"ready": true}));
+    std::io::stdout().flush()?;
+    let mut events = Events::with_capacity(8);
+    let mut latency_ms: Vec<f64> = Vec::with_capacity(count as usize);
+    let mut seen = std::collections::BTreeSet::new();
+    let start = Instant::now();
+    while !shutdown.requested() && (latency_ms.len() as u32) < count {
+        if start.elapsed() > timeout {
+            break;
+        }
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(50),
+        )?;
+        loop {
+            let got = if let Some(s) = &images {
+                match s.take() {
+                    Ok(Some((m, _))) => Some((m.header, m.data.len())),
+                    Ok(None) => None,
+                    Err(e) => bail!("take: {e:?}"),
+                }
+            } else if let Some(s) = &wrenches {
+                match s.take() {
+                    Ok(Some((m, _))) => Some((m.header, 0)),
+                    Ok(None) => None,
+                    Err(e) => bail!("take: {e:?}"),
+                }
+            } else {
+                None
+            };
+            let Some((header, _len)) = got else { break };
+            let now = wall_ns();
+            seen.insert(header.frame_id.clone());
+            latency_ms.push((now - stamp_ns(&header.stamp)) as f64 / 1e6);
+        }
+    }
+    println!(
+        "{}",
+        serde_json::json!({"received": latency_ms.len(), "distinct": seen.len(), "latency_ms": latency_ms})
+    );
     Ok(())
 }
