@@ -199,6 +199,10 @@ def main():
         "controller alone.",
     ]
     (ROOT / "bench" / "CONTROL.md").write_text("\n".join(lines) + "\n")
+    (ROOT / "bench" / "control.json").write_text(json.dumps({
+        "hold_p50_ms": pct(holds, 0.5), "hold_p99_ms": pct(holds, 0.99), "hold_max_ms": max(holds) if holds else None,
+        "n": len(holds), "loop_hz_p50": pct(rates, 0.5), "loop_hz_min": min(rates) if rates else None,
+        "period_p99_ms": pct(p99s, 0.5)}, indent=1) + "\n")
     print("\n".join(lines))
     return 0 if holds else 1
 

@@ -148,6 +148,36 @@ def rust_io(bag: Path, out: Path):
     return j["read_mb_s"][0], j["write_mb_s"][0]
 
 
+def bag_info_1gb(tmp: Path):
+    """`feeding bag info` on a 1 GB bag (1100 uncompressed 640x480 images) beside Python
+    `mcap` reading the same summary, each timed as a whole command (median of 5)."""
+    import os as _os
+    from mcap.writer import CompressionType
+    bag = tmp / "big.mcap"
+    blob = _os.urandom(921600 * 8)
+    with open(bag, "wb") as f:
+        w = Writer(f, chunk_size=4 * 1024 * 1024, compression=CompressionType.NONE)
+        w.start(profile="ros2", library="bench")
+        sid = w.register_schema("sensor_msgs/msg/Image", "ros2msg", b"uint32 height\n")
+        cid = w.register_channel("/camera/color/image_raw", "cdr", sid, {})
+        for i in range(1100):
+            k = i % 8
+            w.add_message(cid, i * 33_000_000, blob[k * 921600:(k + 1) * 921600], i * 33_000_000)
+        w.finish()
+    py = [sys.executable, "-c", "import sys; from mcap.reader import make_reader; "
+          "s = make_reader(open(sys.argv[1], 'rb')).get_summary(); print(s.statistics.message_count)", str(bag)]
+    times = {"feeding": [], "python": []}
+    for _ in range(5):
+        for name, cmd in (("feeding", [str(BIN / "feeding"), "bag", "info", str(bag)]), ("python", py)):
+            t = time.perf_counter()
+            out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+            times[name].append(time.perf_counter() - t)
+            assert "1100" in out, out
+    size = bag.stat().st_size
+    bag.unlink()
+    return {"bytes": size, **times}
+
+
 def spread(v):
     return f"{statistics.median(v):.0f} ({min(v):.0f}-{max(v):.0f})"
 
@@ -166,6 +196,8 @@ def main():
         for name, fn in order:
             (rust if name == "rust" else py).append(fn(rep["bag"], tmp / f"{name}.mcap"))
 
+    print("bag info on 1 GB ...", flush=True)
+    info = bag_info_1gb(tmp)
     added = [x for c in cams for x in c["added_ms"]]
     total = [x for c in cams for x in c["total_ms"]]
     per_run_added_p50 = [statistics.median(c["added_ms"]) for c in cams]
@@ -213,9 +245,26 @@ def main():
         f"| ratio | {statistics.median([r for r, _ in rust]) / statistics.median([r for r, _ in py]):.1f}x | "
         f"{statistics.median([w for _, w in rust]) / statistics.median([w for _, w in py]):.1f}x |",
         "",
+        f"## `bag info` on a 1 GB bag ({info['bytes'] / 1e9:.2f} GB, 1100 uncompressed images, 4 MiB chunks)",
+        "",
+        "Whole commands, median (min-max) of 5, the file in the page cache.",
+        "",
+        "| command | seconds |",
+        "|---|---|",
+        f"| `feeding bag info` (summary section, CRC checked) | {statistics.median(info['feeding']):.3f} "
+        f"({min(info['feeding']):.3f}-{max(info['feeding']):.3f}) |",
+        f"| Python `mcap` `get_summary()` (interpreter start included) | {statistics.median(info['python']):.3f} "
+        f"({min(info['python']):.3f}-{max(info['python']):.3f}) |",
+        "",
     ]
     out = ROOT / "bench" / "FOUNDATION.md"
     out.write_text("\n".join(lines))
+    (ROOT / "bench" / "foundation.json").write_text(json.dumps({
+        "read_mb_s": {"rust": [r for r, _ in rust], "python": [r for r, _ in py]},
+        "write_mb_s": {"rust": [w for _, w in rust], "python": [w for _, w in py]},
+        "camera_added_p50_ms": statistics.median(added) if added else None,
+        "bag_info_1gb_s": {"feeding": info["feeding"], "python": info["python"], "bytes": info["bytes"]}},
+        indent=1) + "\n")
     print("\n".join(lines))
 
 

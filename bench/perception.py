@@ -350,6 +350,13 @@ def main():
         "",
     ]
     (ROOT / "bench" / "PERCEPTION.md").write_text("\n".join(lines))
+    (ROOT / "bench" / "perception.json").write_text(json.dumps({
+        "graph_p50_ms": g_p50, "graph_p99_ms": g_p99, "scored_fraction": kept,
+        "items_per_frame": st[0]["items_per_frame"], "spanet_ms": {"ort_rust": ort_rust, "ort_python": ort_py,
+                                                                  "pytorch": torch_runs},
+        "total_in_process_p50_ms": [s["stages"]["total"]["p50_ms"] for s in st],
+        "peak_rss_mb": {n: med([g["rss_mb"][n] for g in graph]) for n in ["camera", "detection", "env_classifier",
+                                                                          "spanet"]}}, indent=1) + "\n")
     print("\n".join(lines))
     return 0
 

@@ -167,6 +167,9 @@ def main():
     for g in graph:
         lines.append(f"| {g['items']} | {spread(g['p50'])} | {spread(g['p99'])} | {spread(g['scored'])} |")
     (ROOT / "bench" / "SCALING.md").write_text("\n".join(lines) + "\n")
+    (ROOT / "bench" / "scaling.json").write_text(json.dumps({
+        "items": [{k: r[k] for k in ("items", "items_per_frame", "stages")} for r in rows], "sizes": sizes,
+        "graph": graph}, indent=1) + "\n")
     print("\n".join(lines))
 
 
