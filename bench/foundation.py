@@ -23,7 +23,7 @@ from collections import defaultdict
 from pathlib import Path
 
 from mcap.reader import make_reader
-from mcap.writer import Writer
+from mcap.writer import CompressionType, Writer
 
 ROOT = Path(__file__).resolve().parent.parent
 BIN = ROOT / "target" / "release"
@@ -120,6 +120,16 @@ def replay_timing(tmp: Path):
 
 
 def python_io(bag: Path, out: Path):
+    """Python `mcap` reads every message into memory, then writes them to a new bag; in a
+    fresh interpreter, as `bag_io` is a fresh process: a warm heap (memory freed by an
+    earlier pass) reads about twice as fast as fresh pages, for either side."""
+    r = subprocess.run([sys.executable, __file__, "--python-io", str(bag), str(out)], capture_output=True, text=True,
+                       check=True)
+    j = json.loads(r.stdout)
+    return j["read_mb_s"], j["write_mb_s"]
+
+
+def python_io_main(bag: Path, out: Path):
     t = time.perf_counter()
     msgs = []
     with open(bag, "rb") as f:
@@ -129,7 +139,8 @@ def python_io(bag: Path, out: Path):
     nbytes = sum(len(m[4]) for m in msgs)
     t = time.perf_counter()
     with open(out, "wb") as f:
-        w = Writer(f, chunk_size=4 * 1024 * 1024)
+        # Uncompressed, as the Rust side writes (Python mcap's default is zstd).
+        w = Writer(f, chunk_size=4 * 1024 * 1024, compression=CompressionType.NONE)
         w.start(profile="ros2", library="python mcap")
         ids = {}
         for schema, ch, lt, pt, data in msgs:
@@ -139,7 +150,7 @@ def python_io(bag: Path, out: Path):
             w.add_message(ids[ch.id], lt, data, pt)
         w.finish()
     write_s = time.perf_counter() - t
-    return nbytes / read_s / 1e6, nbytes / write_s / 1e6
+    print(json.dumps({"read_mb_s": nbytes / read_s / 1e6, "write_mb_s": nbytes / write_s / 1e6}))
 
 
 def rust_io(bag: Path, out: Path):
@@ -152,7 +163,6 @@ def bag_info_1gb(tmp: Path):
     """`feeding bag info` on a 1 GB bag (1100 uncompressed 640x480 images) beside Python
     `mcap` reading the same summary, each timed as a whole command (median of 5)."""
     import os as _os
-    from mcap.writer import CompressionType
     bag = tmp / "big.mcap"
     blob = _os.urandom(921600 * 8)
     with open(bag, "wb") as f:
@@ -269,4 +279,7 @@ def main():
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    if len(sys.argv) == 4 and sys.argv[1] == "--python-io":
+        python_io_main(Path(sys.argv[2]), Path(sys.argv[3]))
+    else:
+        sys.exit(main())
