@@ -72,15 +72,10 @@ def plot(per_policy, path):
     """Bars per policy (Pillow: the test environment has no matplotlib): the median over
     plates of the success rate per attempt and of the true rate of the performed actions,
     with each plate as a dot."""
-    from PIL import Image, ImageDraw, ImageFont
+    from plotting import canvas
 
     w, h, left, bottom, top = 640, 360, 60, 50, 30
-    img = Image.new("RGB", (w, h), "white")
-    d = ImageDraw.Draw(img)
-    try:
-        font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", 13)
-    except OSError:
-        font = ImageFont.load_default()
+    img, d, font = canvas(w, h, 13)
     y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
     for k in range(6):
         v = k / 5

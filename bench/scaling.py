@@ -53,15 +53,10 @@ def stages(bag: Path, reps: int) -> dict:
 
 def plot(rows, path):
     """Per-stage p50 against items detected per frame (Pillow)."""
-    from PIL import Image, ImageDraw, ImageFont
+    from plotting import canvas
 
     w, h, left, bottom, top, right = 720, 400, 60, 45, 40, 150
-    img = Image.new("RGB", (w, h), "white")
-    d = ImageDraw.Draw(img)
-    try:
-        font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", 12)
-    except OSError:
-        font = ImageFont.load_default()
+    img, d, font = canvas(w, h, 12)
     xs = [r["items_per_frame"] for r in rows]
     xmax = max(max(xs), 1.0)
     ymax = max(r["stages"]["total"]["p50_ms"] for r in rows) * 1.15

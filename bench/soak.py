@@ -130,15 +130,10 @@ def growth_rows(samples):
 
 def plot(samples, path):
     """RSS per node per plate, relative to plate 2 (Pillow; no matplotlib in .venv)."""
-    from PIL import Image, ImageDraw, ImageFont
+    from plotting import canvas
 
     w, h, left, bottom, top, right = 720, 380, 60, 40, 40, 150
-    img = Image.new("RGB", (w, h), "white")
-    d = ImageDraw.Draw(img)
-    try:
-        font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", 12)
-    except OSError:
-        font = ImageFont.load_default()
+    img, d, font = canvas(w, h, 12)
     base_k = 1 if len(samples) > 2 else 0
     lo, hi = -10.0, 10.0
     series = {}
