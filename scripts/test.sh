@@ -12,6 +12,10 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release --quiet 2>&1 | tee target/cargo-test.log
+echo "== the discovery probe node in Humble's wire format (tests/test_discovery_info.py)"
+cargo build --release --quiet -p feeding-node-shell --example discovery_node --no-default-features --features humble
+cp target/release/examples/discovery_node target/release/examples/discovery_node_humble
+cargo build --release --quiet -p feeding-node-shell --example discovery_node
 echo "== pytest (in a loopback-only network namespace)"
 MUJOCO_GL=osmesa launch_scripts/netns_run.sh .venv/bin/python -m pytest tests -q -p no:cacheprovider "$@"
 echo "== pytest: the training helpers that need no PyTorch (crop equivalence with crop.rs, dataset labels)"
