@@ -17,6 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"
 REPORTS = ["TRANSPORT.md", "PERCEPTION.md", "SCALING.md", "FOUNDATION.md", "CONTROL.md", "BRIDGE.md"]
+# Run outside bench.sh (100 minutes), included for the memory of every node over a long run.
+LONG_RUNS = ["SOAK.md"]
 
 
 def load(name):
@@ -125,6 +127,11 @@ def main():
         body = p.read_text().splitlines()
         # Each report's headings one level down, under its own section.
         lines += [("#" + ln if ln.startswith("#") else ln) for ln in body] + [""]
+    for name in LONG_RUNS:
+        p = BENCH / name
+        if p.exists():
+            lines += ["## Outside the suite: " + name + " (`bench/soak.py`, its own run; the peak RSS of every node)",
+                      ""] + [("##" + ln if ln.startswith("#") else ln) for ln in p.read_text().splitlines()] + [""]
     (BENCH / "RESULTS.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines[:30]))
 
