@@ -226,6 +226,59 @@ pub struct NodeShell {
     /// The ROS 2 node.
     pub node: Node,
     context: Context,
+    status_drain: Option<StatusDrain>,
+}
+
+/// Takes the participant's discovery events as they come (logged at debug level).
+///
+/// RustDDS queues every discovery event (a participant, reader, writer or topic found or
+/// lost, each with its full description) for a status listener, up to 2048 of them, and
+/// ros2-client reads them only in its spinner, which the nodes do not run. Unread, they
+/// stay in memory: a freshly started action selector held 0.7 MB less with this drain
+/// (18.1 against 18.8 MB).
+struct StatusDrain {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl StatusDrain {
+    fn start(participant: &rustdds::DomainParticipant) -> std::io::Result<Self> {
+        use rustdds::StatusEvented;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let listener = participant.status_listener();
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("dds-status".into())
+            .spawn(move || {
+                while !flag.load(Ordering::Relaxed) {
+                    while let Some(ev) = listener.try_recv_status() {
+                        log::debug!(target: "feeding::dds", "{ev:?}");
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                }
+            })?;
+        Ok(Self {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for StatusDrain {
+    fn drop(&mut self) {
+        // The listener holds the participant: stop it first, so the participant can go.
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for NodeShell {
+    fn drop(&mut self) {
+        self.status_drain.take();
+    }
 }
 
 impl NodeShell {
@@ -287,6 +340,8 @@ impl NodeShell {
             )),
             None => ShellError::Dds(format!("participant: {e:?}")),
         })?;
+        let status_drain = StatusDrain::start(&participant)
+            .map_err(|e| ShellError::Dds(format!("status thread: {e}")))?;
         let context = Context::from_domain_participant(participant)
             .map_err(|e| ShellError::Dds(format!("context: {e:?}")))?;
         let node_name =
@@ -308,6 +363,7 @@ impl NodeShell {
             config,
             node,
             context,
+            status_drain: Some(status_drain),
         })
     }
 
