@@ -376,6 +376,7 @@ impl NodeShell {
         &mut self,
         name: &str,
         qos: &QosProfile,
+        max_samples: Option<usize>,
     ) -> Result<(ros2_client::dds::rustdds::Topic, String), ShellError> {
         let resolved = self.config.resolve_topic(name);
         let ros_name = Name::parse(&resolved).map_err(|e| ShellError::Name {
@@ -389,15 +390,15 @@ impl NodeShell {
                 reason: format!("{e:?}"),
             }
         })?;
-        // The topic (not only the endpoint) carries the QoS, with resource limits that
-        // ros2-client's profiles cannot express; writers and readers inherit them.
+        // The topic (not only the endpoint) carries the QoS, with the resource limits
+        // ros2-client's profiles cannot express; the endpoint made on it inherits them.
         let topic = self
             .context
             .domain_participant()
             .create_topic(
                 ros_name.to_dds_name("rt", &node_name, ""),
                 MessageTypeName::new(pkg, ty).dds_msg_type(),
-                &crate::qos::to_dds(qos),
+                &crate::qos::to_dds(qos, max_samples),
                 rustdds::TopicKind::NoKey,
             )
             .map_err(|e| ShellError::Dds(format!("topic {resolved}: {e:?}")))?;
@@ -410,7 +411,30 @@ impl NodeShell {
         name: &str,
         qos: &QosProfile,
     ) -> Result<Publisher<T>, ShellError> {
-        let (topic, resolved) = self.topic::<T>(name, qos)?;
+        self.make_publisher(name, qos, None)
+    }
+
+    /// A publisher of large samples (images, RGB-D frames) that keeps at most
+    /// `max_samples` of them for slow reliable subscribers; past that a write waits for
+    /// them (at most [`crate::qos::MAX_BLOCKING`]) and then fails, and the node counts it.
+    /// Unbounded, RustDDS kept every frame a slow subscriber had not acknowledged
+    /// ([`crate::qos::to_dds`]).
+    pub fn publisher_bounded<T: RosMessage + Serialize>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+        max_samples: usize,
+    ) -> Result<Publisher<T>, ShellError> {
+        self.make_publisher(name, qos, Some(max_samples))
+    }
+
+    fn make_publisher<T: RosMessage + Serialize>(
+        &mut self,
+        name: &str,
+        qos: &QosProfile,
+        max_samples: Option<usize>,
+    ) -> Result<Publisher<T>, ShellError> {
+        let (topic, resolved) = self.topic::<T>(name, qos, max_samples)?;
         log::debug!(target: "feeding", "publishing {} on {resolved}", T::TYPE_NAME);
         self.node
             .create_publisher(&topic, Some(qos.clone()))
@@ -423,7 +447,8 @@ impl NodeShell {
         name: &str,
         qos: &QosProfile,
     ) -> Result<Subscription<T>, ShellError> {
-        let (topic, resolved) = self.topic::<T>(name, qos)?;
+        // A reader's cache: at most its depth (the depth of its keep-last history).
+        let (topic, resolved) = self.topic::<T>(name, qos, crate::qos::depth(qos))?;
         log::debug!(target: "feeding", "subscribing to {} on {resolved}", T::TYPE_NAME);
         self.node
             .create_subscription(&topic, Some(qos.clone()))

@@ -42,29 +42,44 @@ pub fn latched() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
-/// The DDS QoS of a profile, with resource limits that make keep-last mean what it means
-/// in ROS 2: at most `depth` samples, in the writer and in each reader's cache.
+/// The DDS QoS of a profile, with at most `max_samples` kept (resource limits, which
+/// ros2-client's profiles cannot express); `None` keeps RustDDS's own limits.
 ///
-/// RustDDS 0.15 keeps a reliable writer's samples until every reliable reader has
+/// Readers: RustDDS's reader caches keep 64 samples per topic unless told otherwise (96 MB
+/// of 1.5 MB frames per subscriber), so subscriptions are limited to their depth.
+///
+/// Writers: RustDDS 0.15 keeps a reliable writer's samples until every reliable reader has
 /// acknowledged them, bounded only by `max_samples` (default 8192): one slow reliable
-/// subscriber to `/feeding/rgbd` (1.5 MB a frame) made feeding-camera grow by 22 MB/s. Its
-/// reader caches keep 64 samples unless told otherwise (96 MB of frames per subscriber).
-pub fn to_dds(q: &QosProfile) -> rustdds::QosPolicies {
+/// subscriber to `/feeding/rgbd` made feeding-camera grow by 22 MB/s. But at the bound a
+/// reliable writer blocks (and then fails the write) rather than drop the oldest, and a
+/// killed reader counts as unacknowledging until its lease runs out: with the bound at the
+/// depth, a killed classifier stopped the detector's item writes for that time. So only
+/// writers of large samples are bounded ([`crate::NodeShell::publisher_bounded`]), a few
+/// depths deep; small ones keep RustDDS's default.
+pub fn to_dds(q: &QosProfile, max_samples: Option<usize>) -> rustdds::QosPolicies {
     let base: rustdds::QosPolicies = q.into();
-    match q.history {
-        History::KeepLast { depth } => {
-            let depth = i32::try_from(depth.max(1)).unwrap_or(i32::MAX);
+    match (q.history, max_samples) {
+        (History::KeepLast { .. }, Some(n)) => {
+            let n = i32::try_from(n.max(1)).unwrap_or(i32::MAX);
             base.modify_by(
                 &rustdds::QosPolicyBuilder::new()
                     .resource_limits(rustdds::policy::ResourceLimits {
-                        max_samples: depth,
+                        max_samples: n,
                         max_instances: 1,
-                        max_samples_per_instance: depth,
+                        max_samples_per_instance: n,
                     })
                     .build(),
             )
         }
-        History::KeepAll => base,
+        _ => base,
+    }
+}
+
+/// The depth of a keep-last profile (`None` for keep-all).
+pub fn depth(q: &QosProfile) -> Option<usize> {
+    match q.history {
+        History::KeepLast { depth } => Some(depth),
+        History::KeepAll => None,
     }
 }
 

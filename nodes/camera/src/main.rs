@@ -89,7 +89,9 @@ fn run(
     }
     let mut info: Subscription<CameraInfo> =
         shell.subscription("/camera/color/camera_info", &input_qos)?;
-    let out = shell.publisher::<RgbdFrame>("/feeding/rgbd", &qos::default_qos())?;
+    // Reliable keep-last 10, and no more than 30 frames (45 MB) kept for a slow reliable
+    // subscriber (node_shell::qos::to_dds).
+    let out = shell.publisher_bounded::<RgbdFrame>("/feeding/rgbd", &qos::default_qos(), 30)?;
     poll.registry()
         .register(&mut info, INFO, Interest::READABLE)?;
     log::info!(target: "feeding", "colour from {color_base}{}, depth from {depth_base}{}",

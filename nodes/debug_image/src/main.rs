@@ -47,11 +47,15 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         &mut shell,
         "/feeding/rgbd",
         "/feeding/food_items/scored",
-        &qos::default_qos(),
+        // Best effort, as the perception nodes take frames: a viewer never holds the camera
+        // back. Reliable, its reader fell behind under load and the camera's bounded frame
+        // writer then had to fail frames for every node.
+        &qos::sensor_data(),
         frames_kept,
         pending,
     )?;
-    let out = shell.publisher::<Image>("/feeding/debug_image", &qos::reliable(2))?;
+    // At most 6 images (5.5 MB) kept for a slow reliable viewer.
+    let out = shell.publisher_bounded::<Image>("/feeding/debug_image", &qos::reliable(2), 6)?;
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let (mut published, mut dropped_n) = (0u64, 0u64);
     let mut last_report = Instant::now();
