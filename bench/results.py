@@ -48,7 +48,8 @@ def targets():
     rows = []
 
     def row(what, target, measured, peer, ratio, met):
-        rows.append(f"| {what} | {target} | {measured} | {peer} | {ratio} | {'yes' if met else 'NO'} |")
+        mark = "n/a" if met is None else ("yes" if met else "NO")
+        rows.append(f"| {what} | {target} | {measured} | {peer} | {ratio} | {mark} |")
 
     tr = load("transport.jsonl")
     if tr:
@@ -83,8 +84,8 @@ def targets():
                 f"{ru / py:.2f}x", ru >= py)
         if fo.get("bag_info_1gb_s"):
             b = fo["bag_info_1gb_s"]
-            row("`feeding bag info`, 1 GB bag", "(reported)", f"{med(b['feeding']):.3f} s",
-                f"Python mcap summary {med(b['python']):.3f} s", f"{med(b['python']) / med(b['feeding']):.2f}x", True)
+            row("`feeding bag info`, 1 GB bag", "no target: how long it takes", f"{med(b['feeding']):.3f} s",
+                f"Python mcap summary {med(b['python']):.3f} s", f"{med(b['python']) / med(b['feeding']):.2f}x", None)
     else:
         rows.append("| MCAP | | not run | | | |")
     co = load("control.json")

@@ -5,6 +5,7 @@ the plate (seeded random plates of 1..20 items) and with the image size (640x480
 and 12 items (bench/perception.py's graph measurement on each plate's recording).
 
     launch_scripts/netns_run.sh .venv/bin/python bench/scaling.py [--quick]
+    .venv/bin/python bench/scaling.py --replot      # the plot again from bench/scaling.json
 
 Writes bench/SCALING.md and bench/scaling.png (unless --quick).
 """
@@ -52,7 +53,8 @@ def stages(bag: Path, reps: int) -> dict:
 
 
 def plot(rows, path):
-    """Per-stage p50 against items detected per frame (Pillow)."""
+    """Per-stage p50 against items detected per frame (Pillow), in order of items detected."""
+    rows = sorted(rows, key=lambda r: r["items_per_frame"])
     from plotting import canvas
 
     w, h, left, bottom, top, right = 720, 400, 60, 45, 40, 150
@@ -169,4 +171,7 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--replot":
+        plot(json.loads((ROOT / "bench" / "scaling.json").read_text())["items"], ROOT / "bench" / "scaling.png")
+    else:
+        main()
