@@ -107,7 +107,7 @@ def main():
         f"One run of `scripts/bench.sh`, collected {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} "
         f"UTC on {machine()}. Every DDS process ran in a loopback-only network namespace. Ratios are measured "
         "in the same run against the peer named; each figure is a median over the repetitions its report "
-        "gives (spread there). Rerun everything: `scripts/bench.sh` (about 25 minutes); one part: the command "
+        "gives (spread there). Rerun everything: `scripts/bench.sh` (about 20 minutes); one part: the command "
         "at the top of its report.",
         "",
         "## Targets (issue 7)",
