@@ -4,7 +4,7 @@
 # graph with SPANet beside Python onnxruntime and PyTorch (PERCEPTION.md), scaling with items
 # and image size (SCALING.md, scaling.png), the foundation: camera node, replay timing, MCAP
 # against Python mcap, bag info on 1 GB (FOUNDATION.md), the control loop and stop delay
-# (CONTROL.md), the simulator (BRIDGE.md). About 25 minutes; run it on an otherwise idle
+# (CONTROL.md), the simulator (BRIDGE.md). About 20 minutes; run it on an otherwise idle
 # machine (2 cores: anything else running moves the figures).
 set -euo pipefail
 cd "$(dirname "$0")/.."
