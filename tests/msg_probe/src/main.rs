@@ -547,9 +547,7 @@ fn realsense(
             break;
         }
         let due = start + period * i;
-        while Instant::now() < due {
-            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(2)));
-        }
+        sleep_until(due, Duration::from_millis(2));
         let header = Header {
             stamp: Time::now(),
             frame_id: "camera_color_optical_frame".into(),
@@ -647,14 +645,11 @@ fn bench_qos(reliable: bool, count: u32) -> qos::QosProfile {
     }
 }
 
-fn wall_ns() -> i128 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as i128)
-}
-
-fn stamp_ns(t: &Time) -> i128 {
-    i128::from(t.sec) * 1_000_000_000 + i128::from(t.nanosec)
+/// Sleeps until `due` (in steps of at most `step`, so a late wake-up stays small).
+fn sleep_until(due: Instant, step: Duration) {
+    while Instant::now() < due {
+        std::thread::sleep((due - Instant::now()).min(step));
+    }
 }
 
 fn transport_pub(
@@ -686,16 +681,16 @@ fn transport_pub(
         if shutdown.requested() {
             break;
         }
+        // The pixels are copied before the stamp, so the latency measured is the transport's.
+        let data = images.as_ref().map(|_| pixels.clone());
         let due = start + period * i;
-        while Instant::now() < due {
-            std::thread::sleep((due - Instant::now()).min(Duration::from_millis(1)));
-        }
+        sleep_until(due, Duration::from_millis(1));
         late_ms.push(Instant::now().saturating_duration_since(due).as_secs_f64() * 1e3);
         let header = Header {
             stamp: Time::now(),
             frame_id: format!("{i}"),
         };
-        let sent = if let Some(p) = &images {
+        let sent = if let (Some(p), Some(data)) = (&images, data) {
             p.publish(Image {
                 header,
                 height: h,
@@ -703,7 +698,7 @@ fn transport_pub(
                 encoding: "rgb8".into(),
                 is_bigendian: 0,
                 step: w * 3,
-                data: pixels.clone(),
+                data,
             })
             .is_ok()
         } else if let Some(p) = &wrenches {
@@ -789,9 +784,9 @@ fn transport_sub(
                 None
             };
             let Some((header, _len)) = got else { break };
-            let now = wall_ns();
+            let now = Time::now().to_nanos();
             seen.insert(header.frame_id.clone());
-            latency_ms.push((now - stamp_ns(&header.stamp)) as f64 / 1e6);
+            latency_ms.push((now - header.stamp.to_nanos()) as f64 / 1e6);
         }
     }
     println!(
