@@ -67,7 +67,7 @@ def cyclone_main(args):
         for i in range(count):
             due = start + i * period
             while time.monotonic() < due:
-                time.sleep(min(due - time.monotonic(), 0.001))
+                time.sleep(max(0.0, min(due - time.monotonic(), 0.001)))
             ns = time.time_ns()
             header = rt.Header(stamp=rt.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id=str(i))
             if kind == "image":
