@@ -1,7 +1,13 @@
-//! `feeding-env-classifier-eval DIR [--params-file FILE]... [-p NAME:=VALUE]... [--verbose]`:
-//! classifies an evaluation set written by `tools/render_eval_set.py` (one frame per plate,
-//! no smoothing) and prints the confusion matrix against the simulator's ground truth and
-//! the accuracy. The last stdout line is a JSON summary for scripts.
+//! `feeding-env-classifier-eval DIR [--params-file FILE]... [-p NAME:=VALUE]... [--verbose]
+//! [--dump FILE] [--reps N]`: classifies an evaluation set written by
+//! `tools/render_eval_set.py` (one frame per plate, no smoothing) and prints the confusion
+//! matrix against the simulator's ground truth and the accuracy. The last stdout line is a
+//! JSON summary for scripts.
+//!
+//! `--dump FILE` writes, per plate, what the classifier found (plate circle, table plane,
+//! every item's label, sectors and fractions) and how long `classify_frame` took (the
+//! median of `--reps` runs, default 1): the reference that `bench/env_classifier_py.py`,
+//! the same algorithm in Python OpenCV/NumPy, is compared against.
 
 use std::path::{Path, PathBuf};
 
@@ -100,6 +106,8 @@ fn main() -> anyhow::Result<()> {
     let mut dir = None;
     let mut files: Vec<PathBuf> = Vec::new();
     let mut verbose = false;
+    let mut dump: Option<PathBuf> = None;
+    let mut reps: usize = 1;
     let mut cli: Vec<(String, String)> = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
@@ -108,13 +116,22 @@ fn main() -> anyhow::Result<()> {
                 files.push(args.next().context("--params-file needs a file")?.into())
             }
             "--verbose" | "-v" => verbose = true,
+            "--dump" => dump = Some(args.next().context("--dump needs a file")?.into()),
+            "--reps" => {
+                let n = args.next().context("--reps needs a count")?;
+                reps = n
+                    .parse()
+                    .ok()
+                    .filter(|&r| r >= 1)
+                    .with_context(|| format!("--reps {n:?}: not a count >= 1"))?;
+            }
             "-p" => {
                 let kv = args.next().context("-p needs name:=value")?;
                 let (k, v) = kv.split_once(":=").context("-p needs name:=value")?;
                 cli.push((k.to_owned(), v.to_owned()));
             }
             "-h" | "--help" => {
-                println!("usage: feeding-env-classifier-eval DIR [--params-file FILE]... [-p NAME:=VALUE]... [--verbose]");
+                println!("usage: feeding-env-classifier-eval DIR [--params-file FILE]... [-p NAME:=VALUE]... [--verbose] [--dump FILE] [--reps N]");
                 return Ok(());
             }
             _ if dir.is_none() => dir = Some(PathBuf::from(a)),
@@ -133,9 +150,21 @@ fn main() -> anyhow::Result<()> {
     let mut confusion = [[0u64; 4]; 4];
     let mut no_plate = 0u64;
     let t0 = std::time::Instant::now();
+    let mut dumped = Vec::new();
     for stem in &index.plates {
         let (meta, frame, items) = load(&dir, stem)?;
-        let c = classify_frame(&cfg, &frame, &items)?;
+        let mut times_ms = Vec::with_capacity(reps);
+        let mut c = None;
+        for _ in 0..reps {
+            let t = std::time::Instant::now();
+            c = Some(classify_frame(&cfg, &frame, &items)?);
+            times_ms.push(t.elapsed().as_secs_f64() * 1000.0);
+        }
+        let c = c.context("no classification ran")?;
+        times_ms.sort_by(f64::total_cmp);
+        if dump.is_some() {
+            dumped.push(dump_plate(stem, times_ms[times_ms.len() / 2], &c));
+        }
         if let Some(reason) = &c.no_plate {
             no_plate += 1;
             eprintln!("{stem} (seed {}): no plate: {reason}", meta.seed);
@@ -217,5 +246,53 @@ fn main() -> anyhow::Result<()> {
         "confusion": confusion,
     });
     println!("{summary}");
+    if let Some(path) = dump {
+        let doc = serde_json::json!({ "classifier": "rust", "reps": reps, "plates": dumped });
+        std::fs::write(&path, serde_json::to_vec_pretty(&doc)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
     Ok(())
+}
+
+/// One plate of the `--dump` file. NaN heights (no data) become `null`.
+fn dump_plate(
+    stem: &str,
+    classify_ms: f64,
+    c: &feeding_env_classifier::Classification,
+) -> serde_json::Value {
+    let p = &c.items.plate;
+    let num = |x: f64| {
+        if x.is_finite() {
+            serde_json::json!(x)
+        } else {
+            serde_json::Value::Null
+        }
+    };
+    serde_json::json!({
+        "stem": stem,
+        "classify_ms": classify_ms,
+        "no_plate": c.no_plate.as_ref().map(|r| r.to_string()),
+        "plate": {
+            "found": p.found,
+            "center_u": p.center_u,
+            "center_v": p.center_v,
+            "radius_px": p.radius_px,
+            "table_plane": p.table_plane,
+        },
+        "items": c.reports.iter().map(|r| serde_json::json!({
+            "id": r.id,
+            "raw": r.raw,
+            "near_rim": r.near_rim,
+            "near_food": r.near_food,
+            "occupied_fraction": num(r.occupied_fraction),
+            "item_pixels": r.item_pixels,
+            "unknown_reason": r.unknown_reason,
+            "sectors": r.sectors.iter().map(|s| serde_json::json!({
+                "counted": s.counted,
+                "touches_rim": s.touches_rim,
+                "occupied": s.occupied,
+                "median_height_mm": num(s.median_height_mm),
+            })).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    })
 }
