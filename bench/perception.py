@@ -1,7 +1,9 @@
 """Perception benchmarks (issue 4): per-stage latency (detection, environment classifier,
 SPANet) on 640x480 frames of the simulated demo plate (6 items), in process as
 `feeding replay` runs them; SPANet inference through ort (Rust) beside Python
-onnxruntime and PyTorch eager on the same model, batch and thread count; and the whole
+onnxruntime and PyTorch eager on the same model, batch and thread count; the environment
+classifier beside the same algorithm in Python OpenCV/NumPy (bench/env_classifier_py.py)
+on the same rendered frames; and the whole
 graph over DDS: a recording played at 30 Hz through feeding-camera, -detection,
 -env-classifier and -spanet, latency from the camera's publish (its camera_info, sent with
 the colour image, same stamp) to the scored items, matched by stamp, with when each stage's
@@ -136,6 +138,39 @@ def pytorch_eager(size: int, reps: int):
     return d["times"], f"PyTorch {d['torch']} eager, 1 thread, weights {d['weights']}"
 
 
+ENV_PLATES = 20
+
+
+def env_classifier_vs_python(tmp: Path) -> dict:
+    """The environment classifier, Rust (feeding-env-classifier-eval) against the same
+    algorithm in Python OpenCV/NumPy (bench/env_classifier_py.py), on the same rendered
+    frames with the node's parameter file: per-plate classify time (median of 5 calls,
+    decode included, file loading not), alternating the two REPEATS times, and how many
+    items got the same label."""
+    eval_set = tmp / "env_eval"
+    subprocess.run([sys.executable, ROOT / "nodes" / "env_classifier" / "tools" / "render_eval_set.py", eval_set,
+                    "--plates", str(ENV_PLATES), "--seed", "3000"], env=ENV, cwd=ROOT, capture_output=True, check=True)
+    params = ["--params-file", str(ROOT / "config" / "env_classifier.yaml")]
+    runs = {"rust": [], "python": []}
+    agree = total = 0
+    for _ in range(REPEATS):
+        dumps = {}
+        for who, cmd in (("rust", [BIN / "feeding-env-classifier-eval"]),
+                         ("python", [sys.executable, ROOT / "bench" / "env_classifier_py.py"])):
+            out = tmp / f"env_{who}.json"
+            subprocess.run([*cmd, eval_set, *params, "--dump", out, "--reps", "5"], env=ENV, cwd=ROOT,
+                           capture_output=True, check=True)
+            dumps[who] = json.loads(out.read_text())["plates"]
+            runs[who].append(statistics.median(p["classify_ms"] for p in dumps[who]))
+        for pr, pp in zip(dumps["rust"], dumps["python"]):
+            for a, b in zip(pr["items"], pp["items"]):
+                total += 1
+                agree += a["raw"] == b["raw"]
+    import cv2  # the Python peer's OpenCV, for the report
+    return {"rust_ms": runs["rust"], "python_ms": runs["python"], "items_agree": agree, "items": total,
+            "plates": ENV_PLATES, "cv2": cv2.__version__}
+
+
 def udp_counters() -> dict:
     """This network namespace's UDP counters (/proc/net/snmp): datagrams dropped for a full
     socket receive buffer show up in RcvbufErrors."""
@@ -259,6 +294,7 @@ def main():
             break
         torch_runs.append(pct(t, 50))
     graph = [graph_latency(bag, 2.0, 4.0) for _ in range(REPEATS)]
+    envc = env_classifier_vs_python(tmp)
     decode = [json.loads(subprocess.run([BIN / "examples" / "decode_cost"], capture_output=True, text=True,
                                         check=True, cwd=ROOT).stdout) for _ in range(REPEATS)]
 
@@ -308,6 +344,22 @@ def main():
         "",
         (f"PyTorch: {torch_note}." if torch_runs else ""),
         "",
+        "## Environment classifier beside the same algorithm in Python OpenCV/NumPy",
+        "",
+        f"The lab code is Python, so the peer is bench/env_classifier_py.py: the node's algorithm with cv2 "
+        f"{envc['cv2']} and vectorised NumPy (tests/test_env_classifier_python_peer.py shows both give the "
+        f"same plates, planes, sectors and labels). Same {envc['plates']} rendered frames "
+        f"(nodes/env_classifier/tools/render_eval_set.py, seeds 3000..), config/env_classifier.yaml; "
+        f"time per frame of one classify call (decode included), median over the frames of 5 calls each; "
+        f"OpenCV's default threads on both sides; median (min-max) over {REPEATS} alternating runs.",
+        "",
+        "| implementation | ms per frame | ratio to Rust |",
+        "|---|---|---|",
+        f"| feeding-env-classifier (Rust, opencv crate on Debian's OpenCV 4.6) | {spread(envc['rust_ms'])} | 1.00 |",
+        f"| Python OpenCV/NumPy | {spread(envc['python_ms'])} | {med(envc['python_ms']) / med(envc['rust_ms']):.2f} |",
+        "",
+        f"Labels agreeing: {envc['items_agree']} of {envc['items']} items.",
+        "",
         "## The running graph over DDS (loopback), recording played at 30 Hz",
         "",
         "Camera publish (its camera_info, same stamp as the colour image) to scored items, through "
@@ -355,6 +407,8 @@ def main():
         "items_per_frame": st[0]["items_per_frame"], "spanet_ms": {"ort_rust": ort_rust, "ort_python": ort_py,
                                                                   "pytorch": torch_runs},
         "total_in_process_p50_ms": [s["stages"]["total"]["p50_ms"] for s in st],
+        "env_classifier_ms": {"rust": envc["rust_ms"], "python": envc["python_ms"],
+                              "items_agree": envc["items_agree"], "items": envc["items"]},
         "peak_rss_mb": {n: med([g["rss_mb"][n] for g in graph]) for n in ["camera", "detection", "env_classifier",
                                                                           "spanet"]}}, indent=1) + "\n")
     print("\n".join(lines))

@@ -74,6 +74,14 @@ def targets():
             + (f", PyTorch eager {med(s['pytorch']):.2f} ms" if s.get("pytorch") else ""),
             f"{r_py:.2f}x" + (f" / {med(s['pytorch']) / med(s['ort_rust']):.2f}x" if s.get("pytorch") else ""),
             med(s["ort_rust"]) <= med(s["ort_python"]))
+        e = pe.get("env_classifier_ms")
+        if e:
+            ratio = med(e["python"]) / med(e["rust"])
+            row("environment classifier, per frame", "no target: beside Python OpenCV/NumPy",
+                f"{med(e['rust']):.2f} ms", f"Python OpenCV/NumPy {med(e['python']):.2f} ms "
+                f"({e['items_agree']}/{e['items']} labels the same)", f"{ratio:.2f}x", None)
+        else:
+            rows.append("| environment classifier vs Python | | not run | | | |")
     else:
         rows.append("| perception | | not run | | | |")
     fo = load("foundation.json")
@@ -117,7 +125,7 @@ def main():
         *targets(),
         "",
         "Ratio columns: latencies and times are ours / peer (below 1 is faster) for the images, and peer / ours "
-        "for SPANet and `bag info` (above 1 is faster); throughputs are ours / peer (above 1 is faster).",
+        "for SPANet, the environment classifier and `bag info` (above 1 is faster); throughputs are ours / peer (above 1 is faster).",
         "",
     ]
     for name in REPORTS:
