@@ -336,6 +336,122 @@ class SetBoolResponse(IdlStruct, typename="std_srvs::srv::dds_::SetBool_Response
     message: str = ""
 
 
+@dataclass
+class SelectTargetRequest(IdlStruct, typename="feeding_msgs::srv::dds_::SelectTarget_Request_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    item_id: str = ""
+
+
+@dataclass
+class SelectTargetResponse(IdlStruct, typename="feeding_msgs::srv::dds_::SelectTarget_Response_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    success: bool = False
+    message: str = ""
+    target: AcquisitionTarget = field(default_factory=AcquisitionTarget)
+
+
+# --- the AcquireFood action as rmw_cyclonedds lays it out ---------------------------------
+# Three services (send_goal, get_result, cancel_goal: each with the request header) and two
+# topics (feedback, status: plain) under <action>/_action/.
+
+
+@dataclass
+class UUID(IdlStruct, typename=_ros("unique_identifier_msgs", "UUID")):
+    uuid: t.array[t.uint8, 16] = field(default_factory=lambda: [0] * 16)
+
+
+@dataclass
+class GoalInfo(IdlStruct, typename=_ros("action_msgs", "GoalInfo")):
+    goal_id: UUID = field(default_factory=UUID)
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class GoalStatus(IdlStruct, typename=_ros("action_msgs", "GoalStatus")):
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+    status: t.int8 = 0
+
+
+@dataclass
+class GoalStatusArray(IdlStruct, typename=_ros("action_msgs", "GoalStatusArray")):
+    status_list: t.sequence[GoalStatus] = field(default_factory=list)
+
+
+@dataclass
+class AcquireFoodGoal(IdlStruct, typename="feeding_msgs::action::dds_::AcquireFood_Goal_"):
+    item_id: str = ""
+
+
+@dataclass
+class AcquireFoodResult(IdlStruct, typename="feeding_msgs::action::dds_::AcquireFood_Result_"):
+    status: t.uint8 = 0
+    target: AcquisitionTarget = field(default_factory=AcquisitionTarget)
+    food_on_fork: bool = False
+
+
+@dataclass
+class AcquireFoodFeedback(IdlStruct, typename="feeding_msgs::action::dds_::AcquireFood_Feedback_"):
+    phase: str = ""
+    force_n: t.float32 = 0.0
+
+
+@dataclass
+class AcquireFoodSendGoalRequest(IdlStruct, typename="feeding_msgs::action::dds_::AcquireFood_SendGoal_Request_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+    goal: AcquireFoodGoal = field(default_factory=AcquireFoodGoal)
+
+
+@dataclass
+class AcquireFoodSendGoalResponse(IdlStruct,
+                                  typename="feeding_msgs::action::dds_::AcquireFood_SendGoal_Response_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    accepted: bool = False
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class AcquireFoodGetResultRequest(IdlStruct,
+                                  typename="feeding_msgs::action::dds_::AcquireFood_GetResult_Request_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+
+
+@dataclass
+class AcquireFoodGetResultResponse(IdlStruct,
+                                   typename="feeding_msgs::action::dds_::AcquireFood_GetResult_Response_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    status: t.int8 = 0
+    result: AcquireFoodResult = field(default_factory=AcquireFoodResult)
+
+
+@dataclass
+class AcquireFoodFeedbackMessage(IdlStruct, typename="feeding_msgs::action::dds_::AcquireFood_FeedbackMessage_"):
+    goal_id: UUID = field(default_factory=UUID)
+    feedback: AcquireFoodFeedback = field(default_factory=AcquireFoodFeedback)
+
+
+@dataclass
+class CancelGoalRequest(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Request_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    goal_info: GoalInfo = field(default_factory=GoalInfo)
+
+
+@dataclass
+class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal_Response_"):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    return_code: t.int8 = 0
+    goals_canceling: t.sequence[GoalInfo] = field(default_factory=list)
+
+
 TYPES: dict[str, type[IdlStruct]] = {
     "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,

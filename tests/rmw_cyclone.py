@@ -1,0 +1,99 @@
+"""A service and action client that speaks rmw_cyclonedds' request/reply layout, as an
+rclcpp or rclpy node on ``RMW_IMPLEMENTATION=rmw_cyclonedds_cpp`` (Humble and Jazzy alike)
+does, written on the Cyclone DDS Python binding.
+
+rmw_cyclonedds puts a 16-byte header in front of every request: the client's 64-bit
+instance id and a sequence number. The server must echo both in front of its reply, and
+the client drops every reply that does not carry its own id and an outstanding sequence
+number. The request and reply structs of ``mujoco_bridge.ros2_types`` carry the header as
+their first two fields (``client_guid``, ``sequence_number``), which gives exactly those
+bytes on the wire.
+"""
+
+import random
+import time
+
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+from mujoco_bridge import ros2_types as rt
+
+
+class ServiceClient:
+    """One rmw_cyclonedds-style client of ``service`` (``rq/<service>Request``,
+    ``rr/<service>Reply``)."""
+
+    def __init__(self, participant, service: str, request_cls, reply_cls, client_guid: int | None = None):
+        rq, rr = rt.service_topics(service)
+        self.service = service
+        self.writer = DataWriter(participant, Topic(participant, rq, request_cls), qos=rt.qos(depth=10))
+        self.reader = DataReader(participant, Topic(participant, rr, reply_cls), qos=rt.qos(depth=10))
+        self.request_cls = request_cls
+        self.client_guid = client_guid if client_guid is not None else random.getrandbits(64)
+        self.sequence_number = 0
+        self.foreign_replies = 0
+        self._replies = {}  # sequence number -> reply, taken but not yet asked for
+
+    def wait_for_service(self, timeout: float = 20.0) -> None:
+        """As rclcpp's ``wait_for_service``: both the request reader and the reply writer
+        of a server are matched."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.writer.get_matched_subscriptions() and self.reader.get_matched_publications():
+                return
+            time.sleep(0.05)
+        raise TimeoutError(f"service {self.service} did not appear within {timeout} s")
+
+    def send(self, **fields) -> int:
+        """Writes one request; returns its sequence number."""
+        self.sequence_number += 1
+        self.writer.write(self.request_cls(client_guid=self.client_guid, sequence_number=self.sequence_number,
+                                           **fields))
+        return self.sequence_number
+
+    def reply(self, sequence_number: int, timeout: float = 20.0):
+        """The reply to request ``sequence_number``; replies for other clients are counted
+        and dropped, as rmw_cyclonedds drops them."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for r in rt.take_all(self.reader):
+                if r.client_guid == self.client_guid and 0 < r.sequence_number <= self.sequence_number:
+                    self._replies[r.sequence_number] = r
+                else:
+                    self.foreign_replies += 1
+            if sequence_number in self._replies:
+                return self._replies.pop(sequence_number)
+            time.sleep(0.02)
+        raise TimeoutError(f"no reply from {self.service} to request {sequence_number} within {timeout} s")
+
+    def call(self, timeout: float = 20.0, **fields):
+        return self.reply(self.send(**fields), timeout)
+
+
+class AcquireFoodClient:
+    """An rclcpp-style action client of ``feeding_msgs/action/AcquireFood`` on ``name``."""
+
+    def __init__(self, participant, name: str = "/feeding/acquire_food"):
+        base = name.rstrip("/") + "/_action/"
+        self.send_goal = ServiceClient(participant, base + "send_goal", rt.AcquireFoodSendGoalRequest,
+                                       rt.AcquireFoodSendGoalResponse)
+        self.get_result = ServiceClient(participant, base + "get_result", rt.AcquireFoodGetResultRequest,
+                                        rt.AcquireFoodGetResultResponse)
+        self.cancel_goal = ServiceClient(participant, base + "cancel_goal", rt.CancelGoalRequest,
+                                         rt.CancelGoalResponse)
+        self.feedback = DataReader(participant, Topic(participant, rt.dds_topic(base + "feedback"),
+                                                      rt.AcquireFoodFeedbackMessage), qos=rt.qos(depth=10000))
+        self.status = DataReader(participant, Topic(participant, rt.dds_topic(base + "status"), rt.GoalStatusArray),
+                                 qos=rt.qos(depth=10, transient_local=True))
+
+    def wait_for_server(self, timeout: float = 30.0) -> None:
+        for c in (self.send_goal, self.get_result, self.cancel_goal):
+            c.wait_for_service(timeout)
+
+    @staticmethod
+    def new_goal_id() -> rt.UUID:
+        return rt.UUID(uuid=list(random.randbytes(16)))
+
+    def feedback_of(self, goal_id: rt.UUID) -> list[rt.AcquireFoodFeedback]:
+        return [m.feedback for m in rt.take_all(self.feedback) if bytes(m.goal_id.uuid) == bytes(goal_id.uuid)]

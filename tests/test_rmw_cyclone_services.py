@@ -1,0 +1,144 @@
+"""The graph's services and its AcquireFood action answer rclcpp/rclpy clients on
+rmw_cyclonedds (the ADA robot's RMW, Humble and Jazzy: the same request/reply layout), and
+ros2-client's own Enhanced clients (the layout rmw_fastrtps speaks) keep working beside them.
+
+The rmw_cyclonedds side is tests/rmw_cyclone.py on the Cyclone DDS Python binding: a
+16-byte header (client instance id, sequence number) in front of each request, echoed in
+front of the reply, replies for other clients dropped.
+"""
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+
+from conftest import REPO_ROOT, wait_until
+from mujoco_bridge import ros2_types as rt
+from rmw_cyclone import AcquireFoodClient, ServiceClient
+
+Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
+SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
+# action_msgs/msg/GoalStatus
+SUCCEEDED, CANCELED, ABORTED = 4, 5, 6
+
+
+def now_time(offset_s=0.0):
+    ns = time.time_ns() + int(offset_s * 1e9)
+    return rt.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def item(id_, label, rates, x):
+    return rt.FoodItem(id=id_, label=label, detection_score=0.9, environment=1, success_rates=rates,
+                       pose=rt.Pose(position=rt.Point(x=x, y=0.02, z=0.3),
+                                    orientation=rt.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
+
+
+def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, launch, bin_path, domain_id):
+    node = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file",
+                   REPO_ROOT / "config/action_selector.yaml"], tag="selector")
+    joints = rt.writer(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(reliable=False, depth=5))
+    scored = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=5))
+    stop = threading.Event()
+
+    def publish():
+        while not stop.is_set():
+            joints.write(rt.JointState(header=rt.Header(stamp=now_time(), frame_id=""),
+                                       name=[f"j2n6s200_joint_{k}" for k in range(1, 7)], position=Q,
+                                       velocity=[0.0] * 6, effort=[0.0] * 6))
+            scored.write(rt.FoodItemArray(
+                header=rt.Header(stamp=now_time(-0.03), frame_id="camera_color_optical_frame"),
+                items=[item("a", "carrot", [0.2, 0.3, 0.9, 0.1, 0.1, 0.1], 0.01),
+                       item("b", "banana", [0.5, 0.6, 0.4, 0.3, 0.95, 0.2], -0.03)]))
+            time.sleep(0.05)
+
+    th = threading.Thread(target=publish, name="perception_and_joints", daemon=True)
+    th.start()
+    try:
+        wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
+        # Two rclcpp-style clients at once: each gets its own reply, with its own header.
+        c1 = ServiceClient(participant, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+                           client_guid=0x0123456789ABCDEF)
+        c2 = ServiceClient(participant, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+                           client_guid=0xFEDCBA9876543210)
+        c1.wait_for_service()
+        c2.wait_for_service()
+        time.sleep(0.5)  # fresh scored items at the selector
+        s1 = c1.send(item_id="")
+        s2 = c2.send(item_id="a")
+        s1b = c1.send(item_id="zzz")
+        r1, r2, r1b = c1.reply(s1), c2.reply(s2), c1.reply(s1b)
+        assert (r1.client_guid, r1.sequence_number) == (0x0123456789ABCDEF, s1)
+        assert r1.success and (r1.target.item_id, r1.target.action) == ("b", 4), r1
+        assert abs(r1.target.expected_success - 0.95) < 1e-6 and r1.target.header.frame_id == "j2n6s200_link_base"
+        assert (r2.client_guid, r2.sequence_number) == (0xFEDCBA9876543210, s2)
+        assert r2.success and (r2.target.item_id, r2.target.action) == ("a", 2), r2
+        assert not r1b.success and "zzz" in r1b.message, r1b
+        # Each saw the other's replies on the shared reply topic and dropped them.
+        assert c1.foreign_replies >= 1 and c2.foreign_replies >= 1
+
+        # ros2-client's Enhanced client (as rmw_fastrtps lays requests out), same server.
+        r = subprocess.run([str(bin_path("feeding")), "select-target", "--timeout", "10"], capture_output=True,
+                           text=True, timeout=30, cwd=REPO_ROOT, env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
+        lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+        assert r.returncode == 0 and lines, (r.stdout, r.stderr[-2000:])
+        resp = json.loads(lines[-1])
+        assert (resp["item_id"], resp["action"]) == ("b", 4), resp
+        assert node.running(), node.describe()
+    finally:
+        stop.set()
+        th.join(2)
+
+
+def test_acquire_food_goal_feedback_result_and_cancel_from_rmw_cyclonedds(participant, launch, bin_path):
+    bin_path("feeding-arm-control")
+    graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
+                    "--sim-args", f"--scene {SCENE} --camera-rate 10 --outcome-seed 3", "--max-restarts", "0"],
+                   env={"MUJOCO_GL": "osmesa"}, tag="graph")
+    wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
+               what="the graph to start")
+    assert graph.running(), graph.describe()
+    client = AcquireFoodClient(participant)
+    client.wait_for_server()
+    # As a robot's UI would: wait until perception has scored the plate.
+    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
+                       rt.qos(reliable=False, depth=2))
+    wait_until(lambda: any(m.items for m in rt.take_all(scored)), timeout=90, what="scored items")
+
+    # A goal the robot chooses the item for: accepted, feedback with phases, a result.
+    goal = client.new_goal_id()
+    sent = client.send_goal.call(goal_id=goal, goal=rt.AcquireFoodGoal(item_id=""))
+    assert sent.accepted, sent
+    res_seq = client.get_result.send(goal_id=goal)
+    result = client.get_result.reply(res_seq, timeout=240)
+    phases = [f.phase for f in client.feedback_of(goal)]
+    print(f"goal 1: status {result.status}, result {result.result}, phases {sorted(set(phases))}")
+    assert result.status in (SUCCEEDED, ABORTED), result
+    assert result.result.target.item_id, result
+    assert {"moving_above", "approaching", "skewering"} <= set(phases), sorted(set(phases))
+    if result.status == SUCCEEDED:
+        assert result.result.status == 0, result
+
+    # A second goal, cancelled once the arm is moving: the cancel is accepted for that
+    # goal and the result says CANCELED.
+    goal2 = client.new_goal_id()
+    sent2 = client.send_goal.call(goal_id=goal2, goal=rt.AcquireFoodGoal(item_id=""))
+    assert sent2.accepted, sent2
+    seen = []
+    wait_until(lambda: seen.extend(f.phase for f in client.feedback_of(goal2)) or
+               any(p in ("moving_above", "approaching") for p in seen), timeout=120, what="the arm to move")
+    cancel = client.cancel_goal.call(goal_info=rt.GoalInfo(goal_id=goal2, stamp=rt.Time(sec=0, nanosec=0)))
+    assert cancel.return_code == 0, cancel  # ERROR_NONE
+    assert [bytes(g.goal_id.uuid) for g in cancel.goals_canceling] == [bytes(goal2.uuid)], cancel
+    result2 = client.get_result.call(goal_id=goal2, timeout=120)
+    print(f"goal 2: status {result2.status}, result {result2.result}")
+    assert result2.status == CANCELED and result2.result.status == 3, result2  # AcquireFood CANCELED
+
+    # A goal for an item that does not exist: accepted, then aborted with a reason-bearing status.
+    goal3 = client.new_goal_id()
+    sent3 = client.send_goal.call(goal_id=goal3, goal=rt.AcquireFoodGoal(item_id="no_such_item"))
+    if sent3.accepted:
+        result3 = client.get_result.call(goal_id=goal3, timeout=60)
+        assert result3.status == ABORTED and result3.result.status != 0, result3
+    assert graph.running(), graph.describe()
