@@ -201,3 +201,33 @@ def wait_probe_catalogue(proc: Proc, timeout: float = 15.0) -> dict[str, dict]:
             missing = sorted(set(rt.REQUIRED_TYPES) - set(have))
             pytest.fail(f"feeding-msg-probe listed {have}; missing {missing} after {timeout} s")
         time.sleep(0.1)
+
+
+def start_sim_graph(launch, scene: Path, sim_args: str = "", max_restarts: int = 0):
+    """The whole graph with the MuJoCo bridge on ``scene`` in simulated time
+    (launch_scripts/run_graph.py --sim --sim-time), once its action server is up."""
+    graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
+                    "--sim-args", f"--scene {scene} --camera-rate 10 {sim_args}".strip(),
+                    "--max-restarts", str(max_restarts)],
+                   env={"MUJOCO_GL": "osmesa"}, tag="graph")
+    wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
+               what="the graph to start")
+    assert graph.running(), graph.describe()
+    return graph
+
+
+def ros_time_now(offset_s: float = 0.0):
+    """builtin_interfaces/Time of the wall clock plus ``offset_s``, for the Cyclone peers."""
+    from mujoco_bridge import ros2_types as rt
+
+    ns = time.time_ns() + int(offset_s * 1e9)
+    return rt.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def scored_item(id_, label, rates, x):
+    """A scored FoodItem as feeding-spanet publishes it (ISOLATED, in the camera frame)."""
+    from mujoco_bridge import ros2_types as rt
+
+    return rt.FoodItem(id=id_, label=label, detection_score=0.9, environment=1, success_rates=rates,
+                       pose=rt.Pose(position=rt.Point(x=x, y=0.02, z=0.3),
+                                    orientation=rt.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))

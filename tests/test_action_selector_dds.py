@@ -11,21 +11,10 @@ import subprocess
 import threading
 import time
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, ros_time_now, scored_item, wait_until
 from mujoco_bridge import ros2_types as rt
 
 Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
-
-
-def now_time(offset_s=0.0):
-    ns = time.time_ns() + int(offset_s * 1e9)
-    return rt.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def item(id_, label, rates, x):
-    return rt.FoodItem(id=id_, label=label, detection_score=0.9, environment=1, success_rates=rates,
-                       pose=rt.Pose(position=rt.Point(x=x, y=0.02, z=0.3),
-                                    orientation=rt.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
 
 
 def test_select_target_over_dds(participant, launch, bin_path, domain_id):
@@ -42,14 +31,14 @@ def test_select_target_over_dds(participant, launch, bin_path, domain_id):
     def publish():
         k = 0
         while not stop.is_set():
-            joints.write(rt.JointState(header=rt.Header(stamp=now_time(), frame_id=""),
+            joints.write(rt.JointState(header=rt.Header(stamp=ros_time_now(), frame_id=""),
                                        name=[f"j2n6s200_joint_{k}" for k in range(1, 7)], position=Q,
                                        velocity=[0.0] * 6, effort=[0.0] * 6))
             if k % 3 == 0:
                 scored.write(rt.FoodItemArray(
-                    header=rt.Header(stamp=now_time(-state["age"] - 0.03), frame_id="camera_color_optical_frame"),
-                    items=[item("a", "carrot", [0.2, 0.3, 0.9, 0.1, 0.1, 0.1], 0.01),
-                           item("b", "banana", [0.5, 0.6, 0.4, 0.3, 0.95, 0.2], -0.03)]))
+                    header=rt.Header(stamp=ros_time_now(-state["age"] - 0.03), frame_id="camera_color_optical_frame"),
+                    items=[scored_item("a", "carrot", [0.2, 0.3, 0.9, 0.1, 0.1, 0.1], 0.01),
+                           scored_item("b", "banana", [0.5, 0.6, 0.4, 0.3, 0.95, 0.2], -0.03)]))
             k += 1
             time.sleep(0.02)
 

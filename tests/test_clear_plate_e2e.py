@@ -9,10 +9,9 @@ per attempt."""
 import json
 import os
 import subprocess
-import sys
 import time
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
@@ -21,12 +20,7 @@ SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
 def test_the_graph_clears_a_plate_of_five_foods(participant, launch, bin_path, domain_id, tmp_path):
     bin_path("feeding-arm-control")
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(depth=5))
-    graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
-                    "--sim-args", f"--scene {SCENE} --camera-rate 10 --outcome-seed 3", "--max-restarts", "0"],
-                   env={"MUJOCO_GL": "osmesa"}, tag="graph")
-    wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
-               what="the graph to start")
-    assert graph.running(), graph.describe()
+    graph = start_sim_graph(launch, SCENE, "--outcome-seed 3")
     report, image = tmp_path / "report.json", tmp_path / "plate.png"
     t0 = time.monotonic()
     r = subprocess.run([str(bin_path("feeding")), "clear-plate", "--report", str(report), "--image", str(image),

@@ -10,7 +10,7 @@ soak, bench/SOAK.md). The workspace builds RustDDS with a fix
 feeding-action-selector runs; `feeding-msg-probe echo` (one participant with a reader per
 message type: about 40 endpoints announced) starts, is discovered, and exits cleanly, again
 and again. The node's VmRSS after a warm-up is compared with its VmRSS after CHURNS more such
-peers. Without the fix the growth was about 90 KB per peer here (about 2.7 MB over 30);
+peers. Without the fix the growth was 41.7 KB per peer here (1252 KB over 30);
 with it, it stays within allocator noise.
 """
 

@@ -10,11 +10,10 @@ front of the reply, replies for other clients dropped.
 import json
 import os
 import subprocess
-import sys
 import threading
 import time
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, ros_time_now, scored_item, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 from rmw_cyclone import AcquireFoodClient, ServiceClient
 
@@ -22,17 +21,6 @@ Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
 # action_msgs/msg/GoalStatus
 SUCCEEDED, CANCELED, ABORTED = 4, 5, 6
-
-
-def now_time(offset_s=0.0):
-    ns = time.time_ns() + int(offset_s * 1e9)
-    return rt.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
-
-
-def item(id_, label, rates, x):
-    return rt.FoodItem(id=id_, label=label, detection_score=0.9, environment=1, success_rates=rates,
-                       pose=rt.Pose(position=rt.Point(x=x, y=0.02, z=0.3),
-                                    orientation=rt.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)))
 
 
 def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, launch, bin_path, domain_id):
@@ -44,13 +32,13 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
 
     def publish():
         while not stop.is_set():
-            joints.write(rt.JointState(header=rt.Header(stamp=now_time(), frame_id=""),
+            joints.write(rt.JointState(header=rt.Header(stamp=ros_time_now(), frame_id=""),
                                        name=[f"j2n6s200_joint_{k}" for k in range(1, 7)], position=Q,
                                        velocity=[0.0] * 6, effort=[0.0] * 6))
             scored.write(rt.FoodItemArray(
-                header=rt.Header(stamp=now_time(-0.03), frame_id="camera_color_optical_frame"),
-                items=[item("a", "carrot", [0.2, 0.3, 0.9, 0.1, 0.1, 0.1], 0.01),
-                       item("b", "banana", [0.5, 0.6, 0.4, 0.3, 0.95, 0.2], -0.03)]))
+                header=rt.Header(stamp=ros_time_now(-0.03), frame_id="camera_color_optical_frame"),
+                items=[scored_item("a", "carrot", [0.2, 0.3, 0.9, 0.1, 0.1, 0.1], 0.01),
+                       scored_item("b", "banana", [0.5, 0.6, 0.4, 0.3, 0.95, 0.2], -0.03)]))
             time.sleep(0.05)
 
     th = threading.Thread(target=publish, name="perception_and_joints", daemon=True)
@@ -93,12 +81,7 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
 
 def test_acquire_food_goal_feedback_result_and_cancel_from_rmw_cyclonedds(participant, launch, bin_path):
     bin_path("feeding-arm-control")
-    graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
-                    "--sim-args", f"--scene {SCENE} --camera-rate 10 --outcome-seed 3", "--max-restarts", "0"],
-                   env={"MUJOCO_GL": "osmesa"}, tag="graph")
-    wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
-               what="the graph to start")
-    assert graph.running(), graph.describe()
+    graph = start_sim_graph(launch, SCENE, "--outcome-seed 3")
     client = AcquireFoodClient(participant)
     client.wait_for_server()
     # As a robot's UI would: wait until perception has scored the plate.
