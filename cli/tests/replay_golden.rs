@@ -86,6 +86,53 @@ fn canonical(msgs: &[(String, u64, Vec<u8>)]) -> String {
     out
 }
 
+/// Inference results (rates, axes, poses) move in their last digits with the CPU ONNX
+/// Runtime's kernels are chosen for (the same model and inputs gave 371.4409 on one x86-64
+/// machine and 371.4408 on another): fractional numbers may differ by this much. Every
+/// integer (boxes, environments, stamps), string and count must be equal; two replays on
+/// the same machine are compared exactly above.
+const FRACTION_TOLERANCE: f64 = 2e-3;
+
+fn json_diffs(got: &serde_json::Value, want: &serde_json::Value, at: &str, out: &mut Vec<String>) {
+    use serde_json::Value;
+    match (got, want) {
+        (Value::Number(g), Value::Number(w)) if !(g.is_f64() && w.is_f64()) => {
+            if g != w {
+                out.push(format!("{at}: {g} != {w}"));
+            }
+        }
+        (Value::Number(g), Value::Number(w)) => {
+            let (g, w) = (
+                g.as_f64().unwrap_or(f64::NAN),
+                w.as_f64().unwrap_or(f64::NAN),
+            );
+            let d = (g - w).abs();
+            if d.is_nan() || d > FRACTION_TOLERANCE {
+                out.push(format!("{at}: {g} != {w}"));
+            }
+        }
+        (Value::Array(g), Value::Array(w)) => {
+            if g.len() != w.len() {
+                out.push(format!("{at}: {} elements != {}", g.len(), w.len()));
+            }
+            for (k, (a, b)) in g.iter().zip(w).enumerate() {
+                json_diffs(a, b, &format!("{at}[{k}]"), out);
+            }
+        }
+        (Value::Object(g), Value::Object(w)) => {
+            let keys: std::collections::BTreeSet<&String> = g.keys().chain(w.keys()).collect();
+            for key in keys {
+                match (g.get(key), w.get(key)) {
+                    (Some(a), Some(b)) => json_diffs(a, b, &format!("{at}.{key}"), out),
+                    _ => out.push(format!("{at}.{key}: present on one side only")),
+                }
+            }
+        }
+        (g, w) if g == w => {}
+        (g, w) => out.push(format!("{at}: {g} != {w}")),
+    }
+}
+
 #[test]
 fn replay_is_deterministic_and_matches_the_golden_output() {
     let input = root().join("tests/golden/plate_demo.mcap");
@@ -124,7 +171,19 @@ fn replay_is_deterministic_and_matches_the_golden_output() {
         )
     });
     for (k, (g, w)) in got.lines().zip(want.lines()).enumerate() {
-        assert_eq!(g, w, "line {} of {} differs", k + 1, golden.display());
+        let (gv, wv): (serde_json::Value, serde_json::Value) = (
+            serde_json::from_str(g).unwrap(),
+            serde_json::from_str(w).unwrap(),
+        );
+        let mut diffs = Vec::new();
+        json_diffs(&gv, &wv, "", &mut diffs);
+        assert!(
+            diffs.is_empty(),
+            "line {} of {} differs: {}",
+            k + 1,
+            golden.display(),
+            diffs.join("; ")
+        );
     }
     assert_eq!(got.lines().count(), want.lines().count());
 }
