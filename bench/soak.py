@@ -109,11 +109,11 @@ def growth_rows(samples):
     least-squares line through plates 2..N, in % of the plate-2 RSS per 10 plates), the
     range, and threads and descriptors at both ends."""
     base_k = 1 if len(samples) > 2 else 0
-    rows, worst = [], 0.0
+    rows, worst, worst_med = [], 0.0, 0.0
     for n in NODES:
         series = [(k + 1, s[n]) for k, s in enumerate(samples) if k >= base_k and s.get(n)]
         if len(series) < 2:
-            rows.append(f"| {n} | gone | | | | | |")
+            rows.append(f"| {n} | gone | | | | | | | |")
             continue
         (k0, a), (_, b) = series[0], series[-1]
         rss = [x["rss_kb"] for _, x in series]
@@ -121,11 +121,17 @@ def growth_rows(samples):
         mx, my = statistics.mean(xs), statistics.mean(rss)
         slope = sum((x - mx) * (y - my) for x, y in zip(xs, rss)) / max(sum((x - mx) ** 2 for x in xs), 1e-9)
         growth = (b["rss_kb"] - a["rss_kb"]) / a["rss_kb"] * 100
+        # The same from the median of the first five plates to that of the last five: a
+        # plate's peak moves with the frames in flight at the sampling instant.
+        m0, m1 = statistics.median(rss[:5]), statistics.median(rss[-5:])
+        growth_med = (m1 - m0) / m0 * 100
         worst = max(worst, growth)
+        worst_med = max(worst_med, growth_med)
         rows.append(f"| {n} | {a['rss_kb'] / 1024:.1f} -> {b['rss_kb'] / 1024:.1f} | {growth:+.1f} % | "
+                    f"{m0 / 1024:.1f} -> {m1 / 1024:.1f} | {growth_med:+.1f} % | "
                     f"{slope * 10 / a['rss_kb'] * 100:+.2f} % | {min(rss) / 1024:.0f}-{max(rss) / 1024:.0f} | "
                     f"{a['threads']} -> {b['threads']} | {a['fds']} -> {b['fds']} |")
-    return rows, worst
+    return rows, worst, worst_med
 
 
 def plot(samples, path):
@@ -168,7 +174,7 @@ def plot(samples, path):
 def report(samples, outcomes, wall):
     cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True,
                          text=True).stdout.strip()
-    rows, worst = growth_rows(samples)
+    rows, worst, worst_med = growth_rows(samples)
     cleared = sum(1 for c, a, t in outcomes if c == 0)
     plot(samples, ROOT / "bench" / "soak.png")
     lines = [
@@ -182,13 +188,16 @@ def report(samples, outcomes, wall):
         "",
         "RSS is sampled from /proc every 2 s; each plate's figure is its peak. Growth is from plate 2 (models loaded, DDS "
         "discovery and histories filled) to the last plate; the trend is a least-squares line through "
-        "those plates, per 10 plates. Target: growth under 5 %, threads and descriptors unchanged.",
+        "those plates, per 10 plates. A plate's peak moves with the frames in flight when it is sampled, so "
+        "growth is also given between the medians of the first five plates (2-6) and of the last five. "
+        "Target: growth under 5 %, threads and descriptors unchanged.",
         "",
-        "| node | peak RSS MB, plate 2 -> last | growth | trend per 10 plates | range MB | threads | open fds |",
-        "|---|---|---|---|---|---|---|",
+        "| node | peak RSS MB, plate 2 -> last | growth | median MB, plates 2-6 -> last 5 | growth | "
+        "trend per 10 plates | range MB | threads | open fds |",
+        "|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
-        f"Largest growth: {worst:+.1f} %.",
+        f"Largest growth: {worst:+.1f} % (plate 2 to the last), {worst_med:+.1f} % (medians of five plates).",
         "",
         "![RSS per plate](soak.png)",
     ]
