@@ -18,12 +18,11 @@ import os
 import re
 import signal
 import subprocess
-import sys
 import time
 
 import pytest
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
@@ -45,12 +44,7 @@ class Rig:
         self.faults = rt.writer(participant, "std_msgs/msg/String", "/sim/faults", rt.qos(depth=10))
         self.scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
                                 rt.qos(depth=5))
-        self.graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
-                             "--sim-args", f"--scene {SCENE} --camera-rate 10", "--max-restarts", "3"],
-                            env={"MUJOCO_GL": "osmesa"}, tag="graph")
-        wait_until(lambda: "action /feeding/acquire_food" in self.graph.stderr() or not self.graph.running(),
-                   timeout=60, what="the graph to start")
-        assert self.graph.running(), self.graph.describe()
+        self.graph = start_sim_graph(launch, SCENE, max_restarts=3)
         self.wait_scored()
 
     def wait_scored(self, timeout=30):

@@ -14,6 +14,7 @@ peers. Without the fix the growth was 41.7 KB per peer here (1252 KB over 30);
 with it, it stays within allocator noise.
 """
 
+import os
 import re
 import subprocess
 import time
@@ -34,7 +35,6 @@ def rss_kb(pid: int) -> int:
 
 
 def churn(bin_path, domain_id, n):
-    import os
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
     for _ in range(n):
         r = subprocess.run([str(bin_path("feeding-msg-probe")), "echo", "--duration", "1.0"],
