@@ -507,6 +507,26 @@ impl Selector {
         &self.params
     }
 
+    /// Changes the age limit and, for epsilon-greedy, epsilon while the selector runs (the
+    /// bandit and the pending outcomes stay). Nothing changes on an error.
+    pub fn set_limits(&mut self, max_age_s: f64, epsilon: f64) -> Result<(), SelectorError> {
+        if !(max_age_s.is_finite() && max_age_s > 0.0) {
+            return Err(SelectorError::InvalidParams(format!(
+                "max_age_s must be > 0, got {max_age_s}"
+            )));
+        }
+        if !(0.0..=1.0).contains(&epsilon) {
+            return Err(SelectorError::InvalidParams(format!(
+                "epsilon must be in [0, 1], got {epsilon}"
+            )));
+        }
+        self.params.max_age_s = max_age_s;
+        if let Policy::EpsilonGreedy { epsilon: e } = &mut self.params.policy {
+            *e = epsilon;
+        }
+        Ok(())
+    }
+
     /// The bandit (LinUCB only).
     pub fn bandit(&self) -> Option<&LinUcb> {
         self.bandit.as_ref()

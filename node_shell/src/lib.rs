@@ -3,6 +3,7 @@
 //!
 //! - [`args`]: the ROS 2 command line (`--ros-args`, `-p`, `--params-file`, `-r`, `__ns`, `__node`);
 //! - [`params`]: typed, validated parameters from files and the command line;
+//! - [`param_services`]: ROS 2's parameter services (`ros2 param ...`) and `/parameter_events`;
 //! - [`qos`]: QoS presets equal to ROS 2's (ros2-client's own defaults differ);
 //! - [`node`]: the DDS context (`ROS_DOMAIN_ID`, localhost-only discovery), the node,
 //!   remapped topic names, typed publishers and subscriptions;
@@ -17,6 +18,7 @@ pub mod args;
 pub mod clock;
 pub mod logging;
 pub mod node;
+pub mod param_services;
 pub mod params;
 pub mod pixels;
 pub mod qos;

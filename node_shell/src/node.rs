@@ -158,7 +158,18 @@ impl NodeConfig {
             reason: format!("{e:?}"),
         })?;
         let files: Vec<PathBuf> = ros_args.params_files.clone();
-        let params = Params::resolve(&namespace, &name, decls, &files, &ros_args.params)?;
+        // Every ROS 2 node has `use_sim_time`; a node that does not declare it stamps its
+        // output with its inputs' stamps and reads no clock, so it is read-only here.
+        let mut decls = decls.to_vec();
+        if !decls.iter().any(|d| d.name == "use_sim_time") {
+            decls.push(ParamDecl::new(
+                "use_sim_time",
+                crate::ParamValue::Bool(false),
+                "ROS 2's standard parameter; this node stamps its output with its inputs' \
+                 stamps and reads no clock",
+            ));
+        }
+        let params = Params::resolve(&namespace, &name, &decls, &files, &ros_args.params)?;
         Ok(Self {
             name,
             namespace,
@@ -227,6 +238,8 @@ pub struct NodeShell {
     pub node: Node,
     context: Context,
     status_drain: Option<StatusDrain>,
+    live: crate::param_services::LiveParams,
+    param_services: Option<crate::param_services::ParamServices>,
 }
 
 /// Takes the participant's discovery events as they come (logged at debug level).
@@ -277,6 +290,7 @@ impl Drop for StatusDrain {
 
 impl Drop for NodeShell {
     fn drop(&mut self) {
+        self.param_services.take();
         self.status_drain.take();
     }
 }
@@ -352,10 +366,15 @@ impl NodeShell {
         let options = NodeOptions::new()
             .enable_rosout(true)
             .start_parameter_services(false);
-        let node = context
+        let mut node = context
             .new_node(node_name, options)
             .map_err(|e| ShellError::Dds(format!("node: {e:?}")))?;
         crate::logging::attach_rosout(node.logging_handle(), config.name.clone());
+        let live = crate::param_services::LiveParams::new(config.params.clone());
+        let fqn = node.fully_qualified_name();
+        let param_services =
+            crate::param_services::ParamServices::start(&mut node, &fqn, live.clone())
+                .map_err(ShellError::Dds)?;
         log::info!(target: "feeding", "node {} started on ROS domain {domain}{}{}", node.fully_qualified_name(),
             if env.localhost_only() { " (localhost only)" } else { "" },
             secure.map(|e| format!(", secure (enclave {e})")).unwrap_or_default());
@@ -364,7 +383,22 @@ impl NodeShell {
             node,
             context,
             status_drain: Some(status_drain),
+            live,
+            param_services: Some(param_services),
         })
+    }
+
+    /// The parameters, if a `set_parameters` request changed a dynamic one since the last
+    /// call (they are also in `config.params` then). Call it from the node's loop.
+    pub fn params_changed(&mut self) -> Option<Params> {
+        let p = self.live.changed()?;
+        self.config.params = p.clone();
+        Some(p)
+    }
+
+    /// A handle on the live parameters, for a thread of the node other than its loop.
+    pub fn live_params(&self) -> crate::param_services::LiveParams {
+        self.live.clone()
     }
 
     /// The DDS context (for raw topics).

@@ -179,6 +179,11 @@ pub struct ParamDecl {
     pub description: &'static str,
     /// Inclusive numeric range, for integers and doubles (and each element of their arrays).
     pub range: Option<(f64, f64)>,
+    /// Whether the node applies a new value while it runs (set through the parameter
+    /// services); the others are read-only once the node started, as ROS 2's descriptor says.
+    pub dynamic: bool,
+    /// The values a string parameter may take (compared ignoring ASCII case); `None`: any.
+    pub choices: Option<&'static [&'static str]>,
 }
 
 impl ParamDecl {
@@ -189,7 +194,21 @@ impl ParamDecl {
             default,
             description,
             range: None,
+            dynamic: false,
+            choices: None,
         }
+    }
+
+    /// Limits a string parameter to `choices` (compared ignoring ASCII case).
+    pub fn choices(mut self, choices: &'static [&'static str]) -> Self {
+        self.choices = Some(choices);
+        self
+    }
+
+    /// Marks the parameter as applied at run time (see [`ParamDecl::dynamic`]).
+    pub fn dynamic(mut self) -> Self {
+        self.dynamic = true;
+        self
     }
 
     /// Adds an inclusive numeric range.
@@ -206,6 +225,8 @@ pub enum Origin {
     CommandLine,
     /// A parameter file.
     File(PathBuf),
+    /// A `set_parameters` request to the running node.
+    Service,
 }
 
 impl fmt::Display for Origin {
@@ -213,6 +234,7 @@ impl fmt::Display for Origin {
         match self {
             Self::CommandLine => write!(f, "command line"),
             Self::File(p) => write!(f, "{}", p.display()),
+            Self::Service => write!(f, "set_parameters"),
         }
     }
 }
@@ -274,6 +296,9 @@ pub enum ParamError {
         /// What is wrong with the value.
         why: String,
     },
+    /// A parameter the node reads only at start, set while it runs.
+    #[error("parameter '{0}' is read-only while the node runs: set it in the parameter file or with -p, and restart the node")]
+    ReadOnly(String),
     /// Code asked for a parameter it did not declare, or as another type (a bug).
     #[error("parameter '{0}' is not declared with that type (a bug in the node)")]
     Undeclared(String),
@@ -283,6 +308,7 @@ pub enum ParamError {
 #[derive(Debug, Clone)]
 pub struct Params {
     values: BTreeMap<String, ParamValue>,
+    decls: Vec<ParamDecl>,
 }
 
 impl Params {
@@ -326,7 +352,31 @@ impl Params {
                 check(d, ParamValue::parse_cli(text), Origin::CommandLine)?,
             );
         }
-        Ok(Self { values })
+        Ok(Self {
+            values,
+            decls: decls.to_vec(),
+        })
+    }
+
+    /// The declarations the values were checked against.
+    pub fn decls(&self) -> &[ParamDecl] {
+        &self.decls
+    }
+
+    /// Sets `name` to `value` while the node runs: the name must be declared, the parameter
+    /// dynamic, the value of its type and in its range. Nothing changes on an error.
+    pub fn set(&mut self, name: &str, value: ParamValue) -> Result<(), ParamError> {
+        let d = self
+            .decls
+            .iter()
+            .find(|d| d.name == name)
+            .ok_or_else(|| unknown(name, Origin::Service, &self.decls))?;
+        if !d.dynamic {
+            return Err(ParamError::ReadOnly(name.to_owned()));
+        }
+        let v = check(d, value, Origin::Service)?;
+        self.values.insert(name.to_owned(), v);
+        Ok(())
     }
 
     /// Every resolved value, by name.
@@ -411,6 +461,14 @@ fn check(d: &ParamDecl, value: ParamValue, origin: Origin) -> Result<ParamValue,
         ParamValue::DoubleArray(a) => a.clone(),
         _ => vec![],
     };
+    if let (Some(choices), ParamValue::String(s)) = (d.choices, &v) {
+        if !choices.iter().any(|c| c.eq_ignore_ascii_case(s)) {
+            return Err(ParamError::Invalid {
+                name: d.name.to_owned(),
+                why: format!("{s:?} ({origin}) is not one of {}", choices.join(", ")),
+            });
+        }
+    }
     let (min, max) = d.range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
     if numbers
         .iter()

@@ -100,6 +100,13 @@ impl SelectorCore {
         })
     }
 
+    /// New age limit and epsilon (the node's dynamic parameters).
+    pub fn set_limits(&mut self, max_age_s: f64, epsilon: f64) -> Result<(), String> {
+        self.selector
+            .set_limits(max_age_s, epsilon)
+            .map_err(|e| e.to_string())
+    }
+
     /// The newest scored items replace the previous ones.
     pub fn on_scored(&mut self, items: FoodItemArray) {
         self.latest = Some(items);

@@ -97,6 +97,15 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
             &mut events,
             Duration::from_millis(100),
         )?;
+        if let Some(p) = shell.params_changed() {
+            match (p.f64("max_age_s"), p.f64("epsilon")) {
+                (Ok(age), Ok(eps)) => match core.set_limits(age, eps) {
+                    Ok(()) => log::info!(target: "feeding", "max_age_s {age} s, epsilon {eps}"),
+                    Err(e) => log::error!(target: "feeding", "new limits refused: {e}"),
+                },
+                (Err(e), _) | (_, Err(e)) => log::error!(target: "feeding", "{e}"),
+            }
+        }
         for _ in 0..10_000 {
             match clock.take() {
                 Ok(Some((c, _))) => node_clock.on_clock(&c.clock),

@@ -28,7 +28,8 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::Double(0.1),
             "epsilon_greedy: chance of a random (item, action)",
         )
-        .range(0.0, 1.0),
+        .range(0.0, 1.0)
+        .dynamic(),
         ParamDecl::new(
             "linucb_alpha",
             ParamValue::Double(0.01),
@@ -52,7 +53,8 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::Double(1.0),
             "items whose rates are older than this are never chosen (s)",
         )
-        .range(0.0, 3600.0),
+        .range(0.001, 3600.0)
+        .dynamic(),
         ParamDecl::new(
             "urdf_path",
             ParamValue::String("urdf/jaco_forque.urdf".into()),

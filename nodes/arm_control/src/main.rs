@@ -103,7 +103,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let p = &shell.config.params;
     let urdf = p.string("urdf_path")?;
     let (base, tip) = (p.string("base_frame")?, p.string("tip_frame")?);
-    let selector_timeout = Duration::from_secs_f64(p.f64("selector_timeout_s")?);
+    let mut selector_timeout = Duration::from_secs_f64(p.f64("selector_timeout_s")?);
     let tare_samples = p.i64("tare_samples")?.max(1) as usize;
     let model = RobotModel::from_file(&urdf).with_context(|| format!("URDF {urdf}"))?;
     let chain: Chain = model
@@ -185,6 +185,14 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     while !shutdown.requested() {
         let wait = next_tick.saturating_duration_since(Instant::now());
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
+        // Only the selector timeout is dynamic: the safety limits are read at start only,
+        // so nobody can raise them over the network while the fork is near a face.
+        if let Some(p) = shell.params_changed() {
+            if let Ok(s) = p.f64("selector_timeout_s") {
+                selector_timeout = Duration::from_secs_f64(s);
+                log::info!(target: "feeding", "selector_timeout_s {s}");
+            }
+        }
         for _ in 0..10_000 {
             let Some(sub) = &clock_sub else { break };
             match sub.take() {

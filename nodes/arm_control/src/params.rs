@@ -91,7 +91,8 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::Double(3.0),
             "how long to wait for the action selector's answer (s)",
         )
-        .range(0.1, 60.0),
+        .range(0.1, 60.0)
+        .dynamic(),
         ParamDecl::new(
             "use_sim_time",
             ParamValue::Bool(false),

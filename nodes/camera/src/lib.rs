@@ -347,6 +347,11 @@ pub struct FramePairer {
 }
 
 impl FramePairer {
+    /// A new rate limit (`min_interval_ns`, 0: none) from the next frame on; the queues stay.
+    pub fn set_min_interval_ns(&mut self, ns: i64) {
+        self.config.min_interval_ns = ns.max(0);
+    }
+
     /// A pairer with these settings.
     pub fn new(config: PairerConfig) -> Self {
         Self {

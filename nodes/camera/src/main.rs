@@ -109,6 +109,15 @@ fn run(
             &mut events,
             Duration::from_millis(100),
         )?;
+        if let Some(p) = shell.params_changed() {
+            match params::pairer_config(&p) {
+                Ok(c) => {
+                    pairer.set_min_interval_ns(c.min_interval_ns);
+                    log::info!(target: "feeding", "max_rate_hz updated");
+                }
+                Err(e) => log::error!(target: "feeding", "{e}"),
+            }
+        }
         for ev in events.iter() {
             let produced =
                 match ev.token() {

@@ -25,7 +25,8 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::Double(0.0),
             "publish at most this many frames per second (0: no limit)",
         )
-        .range(0.0, 1000.0),
+        .range(0.0, 1000.0)
+        .dynamic(),
         ParamDecl::new(
             "input_qos",
             ParamValue::String("sensor_data".into()),

@@ -26,6 +26,14 @@ fn params() -> Vec<ParamDecl> {
             "item lists kept waiting for their frame",
         )
         .range(1.0, 100.0),
+        ParamDecl::new(
+            "max_rate_hz",
+            ParamValue::Double(0.0),
+            "publish at most this many images per second (0: every matched frame); a phone on \
+             Wi-Fi needs fewer than the camera gives",
+        )
+        .range(0.0, 1000.0)
+        .dynamic(),
     ]
 }
 
@@ -59,7 +67,14 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let (mut published, mut dropped_n) = (0u64, 0u64);
     let mut last_report = Instant::now();
+    let mut max_rate_hz = shell.config.params.f64("max_rate_hz")?;
+    let mut last_published: Option<Instant> = None;
+    let mut rate_skipped = 0u64;
     while !shutdown.requested() {
+        if let Some(p) = shell.params_changed() {
+            max_rate_hz = p.f64("max_rate_hz")?;
+            log::info!(target: "feeding", "max_rate_hz {max_rate_hz}");
+        }
         let (matched, dropped) = inputs.wait(Duration::from_millis(100))?;
         for d in dropped {
             dropped_n += 1;
@@ -72,6 +87,13 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             }
         }
         for (frame, items) in matched {
+            if max_rate_hz > 0.0
+                && last_published.is_some_and(|t| t.elapsed().as_secs_f64() < 1.0 / max_rate_hz)
+            {
+                rate_skipped += 1;
+                continue;
+            }
+            last_published = Some(Instant::now());
             match annotate(&frame, &items)
                 .map_err(|e| e.to_string())
                 .and_then(|img| out.publish(img).map_err(|e| format!("{e:?}")))
@@ -85,7 +107,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             }
         }
         if last_report.elapsed() >= Duration::from_secs(10) {
-            log::info!(target: "feeding", "debug images published {published}, inputs dropped {dropped_n}");
+            log::info!(target: "feeding", "debug images published {published}, inputs dropped {dropped_n}, skipped by max_rate_hz {rate_skipped}");
             last_report = Instant::now();
         }
     }

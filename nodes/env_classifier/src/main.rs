@@ -129,7 +129,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         limiter: RateLimiter::new(Duration::from_secs(1)),
         stats: Stats::default(),
     };
-    let cfg = node.classifier.config().clone();
+    let mut cfg = node.classifier.config().clone();
     let mut last_report = Instant::now();
     // After work (a classification, a frame prepared) look again at once: more input may
     // have come meanwhile.
@@ -170,6 +170,18 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                     "FoodItemArray",
                     format_args!("FoodItemArray does not decode, dropped: {e:?}"),
                 ),
+            }
+        }
+        if let Some(p) = shell.params_changed() {
+            // The classifier figures are dynamic: frames prepared from now on use them.
+            match params::config(&p).map(EnvClassifier::new) {
+                Ok(Ok(c)) => {
+                    cfg = c.config().clone();
+                    node.classifier = c;
+                    log::info!(target: "feeding", "classifier figures updated");
+                }
+                Ok(Err(e)) => log::error!(target: "feeding", "new figures refused: {e}"),
+                Err(e) => log::error!(target: "feeding", "new figures refused: {e}"),
             }
         }
         busy = if let Some((ready, stale)) =

@@ -39,12 +39,18 @@ pub const NODE_PARAMS: &[&str] = &[
 pub fn decls() -> Vec<ParamDecl> {
     let c = Config::default();
     let d = |name, v: f64, desc, lo, hi| {
-        ParamDecl::new(name, ParamValue::Double(v), desc).range(lo, hi)
+        ParamDecl::new(name, ParamValue::Double(v), desc)
+            .range(lo, hi)
+            .dynamic()
     };
     let i = |name, v: i64, desc, lo, hi| {
-        ParamDecl::new(name, ParamValue::Integer(v), desc).range(lo, hi)
+        ParamDecl::new(name, ParamValue::Integer(v), desc)
+            .range(lo, hi)
+            .dynamic()
     };
-    vec![
+    // The classifier figures apply at once (a new classifier for the next frame); the
+    // node's own queues and QoS are read at start only.
+    let mut all = vec![
         d("hough_dp", c.hough_dp, "Hough accumulator resolution (inverse ratio)", 0.1, 10.0),
         d("hough_min_dist", c.hough_min_dist, "smallest distance between circle centres (px)", 1.0, 10000.0),
         d("hough_param1", c.hough_param1, "Hough Canny high threshold", 1.0, 1000.0),
@@ -56,7 +62,7 @@ pub fn decls() -> Vec<ParamDecl> {
         d("plate_center_fraction", c.plate_center_fraction, "central disc (fraction of the radius) checked for consistent depth", 0.01, 1.0),
         d("plate_depth_iqr_mm", c.plate_depth_iqr_mm, "largest depth inter-quartile range in that disc (mm)", 0.0, 10000.0),
         d("rim_width_m", c.rim_width_m, "from the detected circle inwards to where the floor ends (m)", 0.0, 0.2),
-        ParamDecl::new("refine_edges", ParamValue::Bool(c.refine_edges), "find the rim and the plate's outer edge from the radial depth profile"),
+        ParamDecl::new("refine_edges", ParamValue::Bool(c.refine_edges), "find the rim and the plate's outer edge from the radial depth profile").dynamic(),
         d("rim_rise_mm", c.rim_rise_mm, "rise above the floor that ends it (the rim, mm)", 0.0, 1000.0),
         d("table_step_mm", c.table_step_mm, "drop from the plate floor to the table (mm)", 0.0, 1000.0),
         d("table_ring_px", c.table_ring_px, "table ring width outside the plate (px)", 1.0, 1000.0),
@@ -104,7 +110,11 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::String("sensor_data".into()),
             "QoS of /feeding/rgbd: sensor_data (best effort) or default (reliable)",
         ),
-    ]
+    ];
+    for d in &mut all {
+        d.dynamic &= !NODE_PARAMS.contains(&d.name);
+    }
+    all
 }
 
 /// The classifier figures from resolved parameters (checked).

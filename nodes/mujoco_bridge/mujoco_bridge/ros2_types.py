@@ -452,6 +452,165 @@ class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal
     goals_canceling: t.sequence[GoalInfo] = field(default_factory=list)
 
 
+# --- rcl_interfaces: the parameter services, in rmw_cyclonedds' request/reply layout -----
+
+
+@dataclass
+class ParameterValue(IdlStruct, typename=_ros("rcl_interfaces", "ParameterValue")):
+    type: t.uint8 = 0
+    bool_value: bool = False
+    integer_value: t.int64 = 0
+    double_value: t.float64 = 0.0
+    string_value: str = ""
+    byte_array_value: t.sequence[t.uint8] = field(default_factory=list)
+    bool_array_value: t.sequence[bool] = field(default_factory=list)
+    integer_array_value: t.sequence[t.int64] = field(default_factory=list)
+    double_array_value: t.sequence[t.float64] = field(default_factory=list)
+    string_array_value: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class Parameter(IdlStruct, typename=_ros("rcl_interfaces", "Parameter")):
+    name: str = ""
+    value: ParameterValue = field(default_factory=ParameterValue)
+
+
+@dataclass
+class SetParametersResult(IdlStruct, typename=_ros("rcl_interfaces", "SetParametersResult")):
+    successful: bool = False
+    reason: str = ""
+
+
+@dataclass
+class FloatingPointRange(IdlStruct, typename=_ros("rcl_interfaces", "FloatingPointRange")):
+    from_value: t.float64 = 0.0
+    to_value: t.float64 = 0.0
+    step: t.float64 = 0.0
+
+
+@dataclass
+class IntegerRange(IdlStruct, typename=_ros("rcl_interfaces", "IntegerRange")):
+    from_value: t.int64 = 0
+    to_value: t.int64 = 0
+    step: t.uint64 = 0
+
+
+@dataclass
+class ParameterDescriptor(IdlStruct, typename=_ros("rcl_interfaces", "ParameterDescriptor")):
+    name: str = ""
+    type: t.uint8 = 0
+    description: str = ""
+    additional_constraints: str = ""
+    read_only: bool = False
+    dynamic_typing: bool = False
+    floating_point_range: t.sequence[FloatingPointRange, 1] = field(default_factory=list)
+    integer_range: t.sequence[IntegerRange, 1] = field(default_factory=list)
+
+
+@dataclass
+class ParameterEvent(IdlStruct, typename=_ros("rcl_interfaces", "ParameterEvent")):
+    stamp: Time = field(default_factory=Time)
+    node: str = ""
+    new_parameters: t.sequence[Parameter] = field(default_factory=list)
+    changed_parameters: t.sequence[Parameter] = field(default_factory=list)
+    deleted_parameters: t.sequence[Parameter] = field(default_factory=list)
+
+
+def _srv(name: str, part: str) -> str:
+    return f"rcl_interfaces::srv::dds_::{name}_{part}_"
+
+
+@dataclass
+class ListParametersRequest(IdlStruct, typename=_srv("ListParameters", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    prefixes: t.sequence[str] = field(default_factory=list)
+    depth: t.uint64 = 0
+
+
+@dataclass
+class ListParametersResult(IdlStruct, typename=_ros("rcl_interfaces", "ListParametersResult")):
+    names: t.sequence[str] = field(default_factory=list)
+    prefixes: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class ListParametersResponse(IdlStruct, typename=_srv("ListParameters", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    result: ListParametersResult = field(default_factory=ListParametersResult)
+
+
+@dataclass
+class GetParametersRequest(IdlStruct, typename=_srv("GetParameters", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    names: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class GetParametersResponse(IdlStruct, typename=_srv("GetParameters", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    values: t.sequence[ParameterValue] = field(default_factory=list)
+
+
+@dataclass
+class GetParameterTypesRequest(IdlStruct, typename=_srv("GetParameterTypes", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    names: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class GetParameterTypesResponse(IdlStruct, typename=_srv("GetParameterTypes", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    types: t.sequence[t.uint8] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParametersRequest(IdlStruct, typename=_srv("DescribeParameters", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    names: t.sequence[str] = field(default_factory=list)
+
+
+@dataclass
+class DescribeParametersResponse(IdlStruct, typename=_srv("DescribeParameters", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    descriptors: t.sequence[ParameterDescriptor] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersRequest(IdlStruct, typename=_srv("SetParameters", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    parameters: t.sequence[Parameter] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersResponse(IdlStruct, typename=_srv("SetParameters", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    results: t.sequence[SetParametersResult] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersAtomicallyRequest(IdlStruct, typename=_srv("SetParametersAtomically", "Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    parameters: t.sequence[Parameter] = field(default_factory=list)
+
+
+@dataclass
+class SetParametersAtomicallyResponse(IdlStruct, typename=_srv("SetParametersAtomically", "Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    result: SetParametersResult = field(default_factory=SetParametersResult)
+
+
 TYPES: dict[str, type[IdlStruct]] = {
     "builtin_interfaces/msg/Time": Time,
     "builtin_interfaces/msg/Duration": Duration,

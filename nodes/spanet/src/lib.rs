@@ -158,6 +158,18 @@ struct Prepared {
 }
 
 impl Spanet {
+    /// The environment assumed for UNKNOWN items from the next call on (the node's dynamic
+    /// parameter): ISOLATED, WALL or STACK.
+    pub fn set_unknown_environment(&mut self, env: u8) -> Result<(), SpanetError> {
+        if !(FoodItem::ISOLATED..=FoodItem::STACK).contains(&env) {
+            return Err(SpanetError::Config(format!(
+                "unknown_environment {env} is not ISOLATED (1), WALL (2) or STACK (3)"
+            )));
+        }
+        self.unknown_environment = env;
+        Ok(())
+    }
+
     /// Loads the card, the runtime and the model, and checks the model against the card.
     pub fn new(cfg: &SpanetConfig) -> Result<Self, SpanetError> {
         if !(FoodItem::ISOLATED..=FoodItem::STACK).contains(&cfg.unknown_environment) {

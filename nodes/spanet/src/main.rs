@@ -199,6 +199,17 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
             &mut events,
             Duration::from_millis(100),
         )?;
+        if let Some(p) = shell.params_changed() {
+            match params::config(&p)
+                .map(|c| node.spanet.set_unknown_environment(c.unknown_environment))
+            {
+                Ok(Ok(())) => log::info!(target: "feeding", "unknown_environment updated"),
+                Ok(Err(e)) => {
+                    log::error!(target: "feeding", "new unknown_environment refused: {e}")
+                }
+                Err(e) => log::error!(target: "feeding", "new unknown_environment refused: {e}"),
+            }
+        }
         // Frames first, so items of a frame that came in the same wake-up match.
         let mut matched: Vec<Matched> = Vec::new();
         let mut ahead: Vec<Matched> = Vec::new();
