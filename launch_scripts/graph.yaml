@@ -22,6 +22,9 @@ nodes:
     params: config/arm_control.yaml
   - name: debug_image
     executable: feeding-debug-image
+  - name: web_ui
+    executable: feeding-web-ui
+    params: config/web_ui.yaml
 # The simulator stands in for the JACO, the forque and the camera (run_graph.py --sim).
 simulator:
   name: mujoco_bridge

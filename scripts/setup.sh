@@ -7,7 +7,7 @@ cd "$(dirname "$0")/.."
 
 # libosmesa6: MuJoCo renders the simulated camera on the CPU (MUJOCO_GL=osmesa).
 # fonts-dejavu-core: the text of `feeding analyze --plot-dir` plots (DejaVu Sans, read at run time).
-apt_packages=(iproute2 python3-venv libosmesa6 libopencv-dev clang libclang-dev fonts-dejavu-core libssl-dev pkg-config openssl)
+apt_packages=(iproute2 python3-venv libosmesa6 libopencv-dev clang libclang-dev fonts-dejavu-core libssl-dev pkg-config openssl chromium)
 missing=()
 for p in "${apt_packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

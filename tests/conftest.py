@@ -203,12 +203,15 @@ def wait_probe_catalogue(proc: Proc, timeout: float = 15.0) -> dict[str, dict]:
         time.sleep(0.1)
 
 
-def start_sim_graph(launch, scene: Path, sim_args: str = "", max_restarts: int = 0):
+def start_sim_graph(launch, scene: Path, sim_args: str = "", max_restarts: int = 0, ros_args=()):
     """The whole graph with the MuJoCo bridge on ``scene`` in simulated time
-    (launch_scripts/run_graph.py --sim --sim-time), once its action server is up."""
+    (launch_scripts/run_graph.py --sim --sim-time), once its action server is up.
+    ``ros_args`` go to every node (after their own parameter files); the page's server
+    listens on a free port on loopback unless they say otherwise."""
+    any_port = REPO_ROOT / "tests" / "data" / "web_ui_any_port.yaml"
     graph = launch([sys.executable, REPO_ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
                     "--sim-args", f"--scene {scene} --camera-rate 10 {sim_args}".strip(),
-                    "--max-restarts", str(max_restarts)],
+                    "--max-restarts", str(max_restarts), "--", "--params-file", any_port, *ros_args],
                    env={"MUJOCO_GL": "osmesa"}, tag="graph")
     wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
                what="the graph to start")

@@ -78,12 +78,12 @@ def publication_guids(participant, ros_type: str, ros_topic: str) -> set[bytes]:
 
 
 def test_every_node_of_the_graph_is_listed(bin_path, participant, domain_id, tmp_path):
-    """The seven nodes, started by run_graph.py (no simulator), each with a publisher."""
+    """The eight nodes, started by run_graph.py (no simulator), each with a publisher."""
     import os
     import signal
     import sys
     for exe in ("feeding-camera", "feeding-detection", "feeding-env-classifier", "feeding-spanet",
-                "feeding-action-selector", "feeding-arm-control", "feeding-debug-image"):
+                "feeding-action-selector", "feeding-arm-control", "feeding-debug-image", "feeding-web-ui"):
         bin_path(exe)
     rd = discovery_reader(participant, 16)
     log = open(tmp_path / "graph.log", "wb")
@@ -91,7 +91,7 @@ def test_every_node_of_the_graph_is_listed(bin_path, participant, domain_id, tmp
                              cwd=REPO_ROOT, stdout=log, stderr=log, env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
     try:
         want = {("/", n) for n in ("camera", "detection", "env_classifier", "spanet", "action_selector",
-                                   "arm_control", "debug_image")}
+                                   "arm_control", "debug_image", "web_ui")}
         seen: dict = {}
         wait_until(lambda: want <= set(nodes_seen(rd, seen)), 30,
                    what=f"all nodes in ros_discovery_info (have {sorted(seen)})")

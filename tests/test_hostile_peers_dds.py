@@ -20,7 +20,8 @@ from mujoco_bridge import ros2_types as rt
 NAN, INF = float("nan"), float("inf")
 W, H = 640, 480
 K = [615.0, 0.0, 319.5, 0.0, 615.0, 239.5, 0.0, 0.0, 1.0]
-NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "arm_control", "debug_image"]
+NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "arm_control", "debug_image",
+         "web_ui"]
 JOINTS = [f"j2n6s200_joint_{i}" for i in range(1, 7)]
 
 
@@ -141,6 +142,7 @@ def test_the_graph_survives_a_hostile_peer_and_never_moves_the_arm(participant, 
         "detected": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected", big),
         "classified": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/classified", big),
         "scored": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", big),
+        "debug": rt.writer(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", big),
         "joints": rt.writer(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(depth=100)),
         "wrench": rt.writer(participant, "geometry_msgs/msg/WrenchStamped", "/wireless_ft/ftSensor3",
                             rt.qos(reliable=False, depth=100)),
@@ -153,7 +155,7 @@ def test_the_graph_survives_a_hostile_peer_and_never_moves_the_arm(participant, 
     # One of each, paced so the receivers' histories are not overrun.
     for key, msgs in [("color", bad_images("rgb8", 3)), ("depth", bad_images("16UC1", 2)), ("info", bad_infos()),
                       ("rgbd", bad_frames()), ("detected", bad_items()), ("classified", bad_items()),
-                      ("scored", bad_items()), ("joints", bad_joints()), ("wrench", bad_wrenches())]:
+                      ("scored", bad_items()), ("debug", bad_images("rgb8", 3)), ("joints", bad_joints()), ("wrench", bad_wrenches())]:
         for m in msgs:
             w[key].write(m)
             time.sleep(0.03)

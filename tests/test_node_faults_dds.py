@@ -20,7 +20,8 @@ from conftest import REPO_ROOT, wait_until
 from test_acquisition_faults_dds import Rig
 
 SUCCESS, CANCELED = 0, 3
-NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "debug_image", "arm_control"]
+NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "debug_image", "web_ui",
+         "arm_control"]
 
 
 def pid_of(rig, name):

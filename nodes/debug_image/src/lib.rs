@@ -251,6 +251,23 @@ pub fn mark_attempts(image: &Image, marks: &[AttemptMark]) -> Result<Image, Debu
     })
 }
 
+/// An rgb8 image as JPEG bytes at `quality` (1..100): what the bite-choice page shows.
+pub fn encode_jpeg(image: &Image, quality: i32) -> Result<Vec<u8>, DebugImageError> {
+    let rgb = rgb8_mat(image)?;
+    let mut bgr = Mat::default();
+    imgproc::cvt_color_def(&rgb, &mut bgr, imgproc::COLOR_RGB2BGR)?;
+    let mut buf = opencv::core::Vector::<u8>::new();
+    let params = opencv::core::Vector::<i32>::from_slice(&[
+        opencv::imgcodecs::IMWRITE_JPEG_QUALITY,
+        quality.clamp(1, 100),
+    ]);
+    if opencv::imgcodecs::imencode(".jpg", &bgr, &mut buf, &params)? {
+        Ok(buf.to_vec())
+    } else {
+        Err(DebugImageError::Write("JPEG in memory".into()))
+    }
+}
+
 /// Writes an rgb8 image to `path` (PNG, or any format OpenCV knows by the extension).
 pub fn save_image(image: &Image, path: &std::path::Path) -> Result<(), DebugImageError> {
     let rgb = rgb8_mat(image)?;

@@ -1,0 +1,398 @@
+//! `feeding-web-ui`: the bite-choice page on `http://<robot>:<port>/?token=<token>`.
+//!
+//! Subscribes `/feeding/debug_image` (the annotated plate, sent to the screens as JPEG at
+//! most `image_rate_hz` times a second) and `/feeding/food_items/scored`; sends goals to
+//! the `/feeding/acquire_food` action (`feeding_msgs/action/AcquireFood`), one at a time
+//! for every screen together. Without a `token` parameter the node makes a random one and
+//! logs the URL; every request without it gets 401, so nobody else on the network can move
+//! the arm. Parameters: `port`, `bind`, `token`, `image_rate_hz`, `jpeg_quality`,
+//! `goal_timeout_s`.
+
+use std::io::Read;
+use std::net::TcpListener;
+use std::sync::mpsc::sync_channel;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use feeding_msgs::feeding::{
+    AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, FoodItemArray,
+};
+use feeding_msgs::sensor_msgs::Image;
+use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::node::{Wire, WireActionClient};
+use feeding_node_shell::shutdown::ShutdownFlag;
+use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
+use feeding_web_ui::server::{Hub, Server};
+use feeding_web_ui::session::{describe_target, refusal_json, Action, Session};
+use ros2_client::action::GoalId;
+use ros2_client::action_msgs::GoalStatusEnum;
+use ros2_client::service::request_id::RmwRequestId;
+use rustdds::mio1::{Events, Interest, Poll, Token};
+
+type Client = WireActionClient<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>;
+
+fn params() -> Vec<ParamDecl> {
+    vec![
+        ParamDecl::new("port", ParamValue::Integer(8080), "TCP port of the page (0: any free one, logged)")
+            .range(0.0, 65535.0),
+        ParamDecl::new(
+            "bind",
+            ParamValue::String("0.0.0.0".into()),
+            "address to listen on: 0.0.0.0 for a phone on the robot's network, 127.0.0.1 for this machine only",
+        ),
+        ParamDecl::new(
+            "token",
+            ParamValue::String(String::new()),
+            "the secret every request must carry (?token=...); empty: a random one, logged with the URL",
+        ),
+        ParamDecl::new("image_rate_hz", ParamValue::Double(5.0), "plate images sent to the screens per second")
+            .range(0.1, 30.0)
+            .dynamic(),
+        ParamDecl::new("jpeg_quality", ParamValue::Integer(80), "JPEG quality of those images")
+            .range(10.0, 100.0)
+            .dynamic(),
+        ParamDecl::new(
+            "goal_timeout_s",
+            ParamValue::Double(300.0),
+            "a goal with no result after this long is cancelled (s)",
+        )
+        .range(1.0, 3600.0),
+    ]
+}
+
+fn main() {
+    let shell = NodeShell::start_or_exit("feeding-web-ui", "web_ui", &params());
+    if let Err(e) = run(shell, ShutdownFlag::install().unwrap_or_default()) {
+        log::error!(target: "feeding", "{e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// A random token: 16 bytes from the kernel, as hex.
+fn random_token() -> anyhow::Result<String> {
+    let mut b = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut b))
+        .context("no random token: /dev/urandom cannot be read (set the token parameter)")?;
+    Ok(b.iter().map(|x| format!("{x:02x}")).collect())
+}
+
+/// The one goal, as the node drives it without blocking.
+enum Goal {
+    Idle,
+    Sending {
+        goal: AcquireFoodGoal,
+        req: RmwRequestId,
+        goal_id: GoalId,
+        sent: Instant,
+        first_sent: Instant,
+        cancel: bool,
+    },
+    Running {
+        goal_id: GoalId,
+        result_req: RmwRequestId,
+        last_ask: Instant,
+        accepted: Instant,
+        canceled: bool,
+    },
+}
+
+const FRAMES: Token = Token(0);
+const ITEMS: Token = Token(1);
+
+#[allow(clippy::too_many_lines)]
+fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
+    let p = shell.config.params.clone();
+    let mut token = p.string("token")?;
+    let generated = token.is_empty();
+    if generated {
+        token = random_token()?;
+    }
+    let bind = p.string("bind")?;
+    let port = u16::try_from(p.i64("port")?).context("parameter 'port'")?;
+    let mut image_period = Duration::from_secs_f64(1.0 / p.f64("image_rate_hz")?);
+    let mut jpeg_quality = i32::try_from(p.i64("jpeg_quality")?).unwrap_or(80);
+    let goal_timeout = Duration::from_secs_f64(p.f64("goal_timeout_s")?);
+
+    let mut images = shell.subscription::<Image>("/feeding/debug_image", &qos::reliable(2))?;
+    let mut scored =
+        shell.subscription::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())?;
+    let client: Client =
+        shell.action_client("/feeding/acquire_food", "feeding_msgs/action/AcquireFood")?;
+    let mut poll = Poll::new()?;
+    poll.registry()
+        .register(&mut images, FRAMES, Interest::READABLE)?;
+    poll.registry()
+        .register(&mut scored, ITEMS, Interest::READABLE)?;
+    let mut events = Events::with_capacity(16);
+
+    let listener = TcpListener::bind((bind.as_str(), port))
+        .with_context(|| format!("cannot listen on {bind}:{port}"))?;
+    let hub = Hub::new();
+    let (tx, rx) = sync_channel(64);
+    let server = Server::start(listener, hub.clone(), token.clone(), tx)
+        .context("cannot start the page's server")?;
+    let shown_host = if bind == "0.0.0.0" {
+        "<this robot's address>".to_owned()
+    } else {
+        bind.clone()
+    };
+    log::info!(target: "feeding", "page on http://{shown_host}:{}/?token={}{}", server.addr.port(),
+        if generated { token.as_str() } else { "<the token parameter>" },
+        if generated { " (random token: set the token parameter to keep one)" } else { "" });
+    // For scripts and tests: where it listens (never the token).
+    println!(
+        "{}",
+        serde_json::json!({ "listening": server.addr.to_string() })
+    );
+
+    let mut session = Session::new();
+    let mut shown_version = u64::MAX;
+    let mut goal = Goal::Idle;
+    let mut last_image: Option<Instant> = None;
+    let mut limiter = RateLimiter::new(Duration::from_secs(1));
+    let mut last_report = Instant::now();
+    let (mut images_sent, mut goals_sent) = (0u64, 0u64);
+    while !shutdown.requested() {
+        feeding_node_shell::shutdown::poll_events(
+            &mut poll,
+            &mut events,
+            Duration::from_millis(20),
+        )?;
+        if let Some(p) = shell.params_changed() {
+            image_period = Duration::from_secs_f64(1.0 / p.f64("image_rate_hz")?);
+            jpeg_quality = i32::try_from(p.i64("jpeg_quality")?).unwrap_or(80);
+        }
+        // The newest annotated image, at most image_rate_hz.
+        let mut newest: Option<Image> = None;
+        for _ in 0..100 {
+            match images.take() {
+                Ok(Some((img, _))) => newest = Some(img),
+                Ok(None) => break,
+                Err(e) => limiter.warn(
+                    "image",
+                    format_args!("debug image does not decode, dropped: {e:?}"),
+                ),
+            }
+        }
+        if let Some(img) = newest {
+            if last_image.is_none_or(|t| t.elapsed() >= image_period) && hub.clients() > 0 {
+                match feeding_debug_image::encode_jpeg(&img, jpeg_quality) {
+                    Ok(jpeg) => {
+                        hub.set_image(jpeg);
+                        images_sent += 1;
+                        last_image = Some(Instant::now());
+                    }
+                    Err(e) => limiter.warn("jpeg", format_args!("plate image not shown: {e}")),
+                }
+            }
+        }
+        for _ in 0..100 {
+            match scored.take() {
+                Ok(Some((items, _))) => session.on_items(&items),
+                Ok(None) => break,
+                Err(e) => limiter.warn(
+                    "items",
+                    format_args!("scored items do not decode, dropped: {e:?}"),
+                ),
+            }
+        }
+        // Screens' commands.
+        while let Ok((screen, cmd)) = rx.try_recv() {
+            log::info!(target: "feeding", "web: screen {screen}: {cmd:?}");
+            match session.command(screen, cmd) {
+                Ok(None) => {}
+                Ok(Some(Action::SendGoal(item_id))) => {
+                    let g = AcquireFoodGoal { item_id };
+                    match client.send_goal(Wire(g.clone())) {
+                        Ok((req, goal_id)) => {
+                            goals_sent += 1;
+                            let now = Instant::now();
+                            goal = Goal::Sending {
+                                goal: g,
+                                req,
+                                goal_id,
+                                sent: now,
+                                first_sent: now,
+                                cancel: false,
+                            };
+                        }
+                        Err(e) => session
+                            .on_failed("failed", format!("the goal could not be sent: {e:?}")),
+                    }
+                }
+                Ok(Some(Action::CancelGoal)) => match &mut goal {
+                    Goal::Sending { cancel, .. } => *cancel = true,
+                    Goal::Running {
+                        goal_id, canceled, ..
+                    } => {
+                        if !*canceled {
+                            *canceled = true;
+                            if let Err(e) = client.cancel_goal(*goal_id) {
+                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
+                            }
+                        }
+                    }
+                    Goal::Idle => {}
+                },
+                Err(why) => {
+                    log::info!(target: "feeding", "web: screen {screen} refused: {why}");
+                    hub.tell(screen, refusal_json(&why));
+                }
+            }
+        }
+        // The goal.
+        goal = match goal {
+            Goal::Idle => Goal::Idle,
+            Goal::Sending {
+                goal: g,
+                req,
+                goal_id,
+                sent,
+                first_sent,
+                cancel,
+            } => {
+                match client.receive_goal_response(req) {
+                    Ok(Some(r)) if r.accepted => {
+                        session.on_accepted();
+                        let now = Instant::now();
+                        if cancel {
+                            if let Err(e) = client.cancel_goal(goal_id) {
+                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
+                            }
+                        }
+                        match client.request_result(goal_id) {
+                            Ok(result_req) => Goal::Running {
+                                goal_id,
+                                result_req,
+                                last_ask: now,
+                                accepted: now,
+                                canceled: cancel,
+                            },
+                            Err(e) => {
+                                session.on_failed(
+                                    "failed",
+                                    format!("cannot ask for the result: {e:?}"),
+                                );
+                                Goal::Idle
+                            }
+                        }
+                    }
+                    Ok(Some(_)) => {
+                        session.on_failed(
+                            "refused",
+                            "the arm refused the goal (another goal is running)".into(),
+                        );
+                        Goal::Idle
+                    }
+                    Ok(None) if first_sent.elapsed() > Duration::from_secs(10) => {
+                        session.on_failed(
+                            "failed",
+                            "no answer from /feeding/acquire_food: is arm_control running?".into(),
+                        );
+                        Goal::Idle
+                    }
+                    Ok(None) if sent.elapsed() > Duration::from_secs(1) => {
+                        // A goal sent before the server matched is lost: send it again.
+                        match client.send_goal(Wire(g.clone())) {
+                            Ok((req, goal_id)) => Goal::Sending {
+                                goal: g,
+                                req,
+                                goal_id,
+                                sent: Instant::now(),
+                                first_sent,
+                                cancel,
+                            },
+                            Err(e) => {
+                                session.on_failed(
+                                    "failed",
+                                    format!("the goal could not be sent: {e:?}"),
+                                );
+                                Goal::Idle
+                            }
+                        }
+                    }
+                    Ok(None) => Goal::Sending {
+                        goal: g,
+                        req,
+                        goal_id,
+                        sent,
+                        first_sent,
+                        cancel,
+                    },
+                    Err(e) => {
+                        session.on_failed(
+                            "failed",
+                            format!("the goal's answer does not decode: {e:?}"),
+                        );
+                        Goal::Idle
+                    }
+                }
+            }
+            Goal::Running {
+                goal_id,
+                mut result_req,
+                mut last_ask,
+                accepted,
+                mut canceled,
+            } => {
+                loop {
+                    match client.receive_feedback(goal_id) {
+                        Ok(Some(Wire(f))) => session.on_feedback(&f.phase, f.force_n),
+                        Ok(None) => break,
+                        Err(e) => {
+                            limiter
+                                .warn("feedback", format_args!("feedback does not decode: {e:?}"));
+                            break;
+                        }
+                    }
+                }
+                match client.receive_result(result_req) {
+                    Ok(Some((status, Wire(r)))) => {
+                        let was_canceled = status == GoalStatusEnum::Canceled;
+                        log::info!(target: "feeding", "web: goal ended {status:?}: {}", describe_target(&r.target));
+                        session.on_result(&r, was_canceled);
+                        Goal::Idle
+                    }
+                    Ok(None) => {
+                        if accepted.elapsed() > goal_timeout && !canceled {
+                            canceled = true;
+                            log::error!(target: "feeding", "web: no result after {goal_timeout:?}: cancelling the goal");
+                            if let Err(e) = client.cancel_goal(goal_id) {
+                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
+                            }
+                        }
+                        if last_ask.elapsed() > Duration::from_secs(2) {
+                            if let Ok(r) = client.request_result(goal_id) {
+                                result_req = r;
+                            }
+                            last_ask = Instant::now();
+                        }
+                        Goal::Running {
+                            goal_id,
+                            result_req,
+                            last_ask,
+                            accepted,
+                            canceled,
+                        }
+                    }
+                    Err(e) => {
+                        session.on_failed("failed", format!("the result does not decode: {e:?}"));
+                        Goal::Idle
+                    }
+                }
+            }
+        };
+        if session.version() != shown_version {
+            shown_version = session.version();
+            hub.set_view(session.view_json());
+        }
+        if last_report.elapsed() >= Duration::from_secs(10) {
+            log::info!(target: "feeding", "web: {} screens, {images_sent} images sent, {goals_sent} goals, {} unauthorized requests refused",
+                hub.clients(), hub.refused_unauthorized());
+            last_report = Instant::now();
+        }
+    }
+    drop(server);
+    Ok(())
+}
