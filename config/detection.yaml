@@ -19,6 +19,13 @@ detection:
     nms_threshold: 0.5
     max_detections: 50
     threads: 1
+    # Frames at most between this node's output and SPANet's scored items. 1: a frame goes
+    # down the chain only when the one before it is scored, and frames that come meanwhile
+    # are dropped, never queued. On 2 cores that keeps camera -> scored items near one
+    # frame's own time (bench/PERCEPTION.md); 0 lets every stage work on its own frame,
+    # which needs a core per stage.
+    max_in_flight: 1
+    in_flight_timeout_s: 0.25
     # Replaces the card's class names (same count); empty: the card's.
     class_names: []
     # QoS of /feeding/rgbd: sensor_data (best effort: a 1.5 MB frame that lost a fragment

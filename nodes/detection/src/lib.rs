@@ -6,6 +6,7 @@
 //! nearest-box tracker ([`tracker`]).
 
 pub mod card;
+pub mod flow;
 pub mod params;
 pub mod postprocess;
 pub mod preprocess;
@@ -95,6 +96,19 @@ impl std::fmt::Debug for Detector {
 }
 
 impl Detector {
+    /// Replaces the score threshold, NMS threshold and count limit (the node's dynamic
+    /// parameters) from the next frame on.
+    pub fn set_post(&mut self, post: PostConfig) -> Result<(), DetectError> {
+        if !(0.0..=1.0).contains(&post.nms_threshold) || !post.score_threshold.is_finite() {
+            return Err(DetectError::Config(format!(
+                "nms_threshold {} must be in [0, 1] and score_threshold {} finite",
+                post.nms_threshold, post.score_threshold
+            )));
+        }
+        self.post = post;
+        Ok(())
+    }
+
     /// Loads the card, the runtime and the model, and checks the model against the card.
     pub fn new(cfg: &DetectorConfig) -> Result<Self, DetectError> {
         if !(0.0..=1.0).contains(&cfg.post.nms_threshold) || !cfg.post.score_threshold.is_finite() {

@@ -1,11 +1,14 @@
 //! `feeding-detection`: the ROS shell around [`feeding_detection::Detector`]. Subscribes
 //! `/feeding/rgbd` (RgbdFrame), always works on the newest frame (older ones waiting are
 //! dropped and counted), publishes `FoodItemArray` on `/feeding/food_items/detected`.
+//! With `max_in_flight` > 0 it also reads `/feeding/food_items/scored` and takes a frame
+//! only when the chain below has room ([`feeding_detection::flow`]).
 //! Parameters: `config/detection.yaml`; topics are renamed with `-r FROM:=TO`.
 
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use feeding_detection::flow::InFlight;
 use feeding_detection::{params, Detector};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::logging::RateLimiter;
@@ -16,6 +19,7 @@ use ros2_client::Publisher;
 use rustdds::mio1::{Events, Interest, Poll, Token};
 
 const FRAMES: Token = Token(0);
+const SCORED: Token = Token(1);
 
 fn main() {
     let shell = match NodeShell::start("detection", &params::decls()) {
@@ -39,6 +43,7 @@ fn main() {
 struct Stats {
     detected: u64,
     stale_dropped: u64,
+    chain_full: u64,
     bad_frames: u64,
     publish_failed: u64,
 }
@@ -59,16 +64,40 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut poll = Poll::new()?;
     poll.registry()
         .register(&mut frames, FRAMES, Interest::READABLE)?;
+    let flow_of = |p: &feeding_node_shell::Params| -> anyhow::Result<(usize, Duration)> {
+        Ok((
+            usize::try_from(p.i64("max_in_flight")?).unwrap_or(0),
+            Duration::from_secs_f64(p.f64("in_flight_timeout_s")?),
+        ))
+    };
+    let (limit, timeout) = flow_of(&shell.config.params)?;
+    let mut flow = InFlight::new(limit, timeout);
+    let mut scored: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+    poll.registry()
+        .register(&mut scored, SCORED, Interest::READABLE)?;
     let mut events = Events::with_capacity(16);
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let mut stats = Stats::default();
     let mut last_report = Instant::now();
     while !shutdown.requested() {
-        feeding_node_shell::shutdown::poll_events(
-            &mut poll,
-            &mut events,
-            Duration::from_millis(100),
-        )?;
+        let wait = flow.next_expiry().map_or(Duration::from_millis(100), |t| {
+            t.saturating_duration_since(Instant::now())
+                .min(Duration::from_millis(100))
+        });
+        feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
+        for _ in 0..1000 {
+            match scored.take() {
+                Ok(Some((items, _))) => {
+                    flow.scored((items.header.stamp.sec, items.header.stamp.nanosec));
+                }
+                Ok(None) => break,
+                Err(e) => limiter.warn(
+                    "scored",
+                    format_args!("scored FoodItemArray does not decode, ignored: {e:?}"),
+                ),
+            }
+        }
         // Take everything waiting, keep only the newest.
         let mut newest: Option<RgbdFrame> = None;
         for _ in 0..10_000 {
@@ -85,10 +114,29 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 ),
             }
         }
+        if let Some(p) = shell.params_changed() {
+            let (limit, timeout) = flow_of(&p)?;
+            flow.set(limit, timeout);
+            match params::config(&p).map(|c| detector.set_post(c.post)) {
+                Ok(Ok(())) => log::info!(target: "feeding", "thresholds updated"),
+                Ok(Err(e)) => log::error!(target: "feeding", "new thresholds refused: {e}"),
+                Err(e) => log::error!(target: "feeding", "new thresholds refused: {e}"),
+            }
+        }
+        // A frame that came while the chain below is full is dropped: it would only wait.
+        let newest = newest.filter(|_| {
+            let room = flow.has_room(Instant::now());
+            stats.chain_full += u64::from(!room);
+            room
+        });
         if let Some(frame) = newest {
+            let stamp = (frame.header.stamp.sec, frame.header.stamp.nanosec);
             match detector.process(&frame) {
                 Ok(items) => match out.publish(items) {
-                    Ok(()) => stats.detected += 1,
+                    Ok(()) => {
+                        stats.detected += 1;
+                        flow.started(stamp, Instant::now());
+                    }
                     Err(e) => {
                         stats.publish_failed += 1;
                         limiter.warn("publish", format_args!("cannot publish: {e:?}"));
@@ -101,8 +149,8 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             }
         }
         if last_report.elapsed() >= Duration::from_secs(10) {
-            log::info!(target: "feeding", "detected {} frames, stale frames dropped {}, bad frames {}, publish failures {}",
-                stats.detected, stats.stale_dropped, stats.bad_frames, stats.publish_failed);
+            log::info!(target: "feeding", "detected {} frames, stale frames dropped {}, dropped with the chain full {} (given up after the timeout {}), bad frames {}, publish failures {}",
+                stats.detected, stats.stale_dropped, stats.chain_full, flow.timed_out(), stats.bad_frames, stats.publish_failed);
             last_report = Instant::now();
         }
     }
