@@ -24,13 +24,14 @@ readonly DEFAULT_CA_NAME="sros2testCA" # SROS2's default CA common name
 # Without ENCLAVE arguments: one enclave per node of launch_scripts/graph.yaml (the names
 # run_graph.py --keystore gives them) and /feeding/cli for the `feeding` tools.
 readonly DEFAULT_ENCLAVES=(/feeding/camera /feeding/detection /feeding/env_classifier /feeding/spanet
-    /feeding/action_selector /feeding/arm_control /feeding/debug_image /feeding/cli)
+    /feeding/action_selector /feeding/arm_control /feeding/debug_image /feeding/web_ui /feeding/cli)
 readonly DOMAIN_MIN=0 DOMAIN_MAX=232 # must match governance.xml
 # Topics every ros2-client node uses, granted to restricted enclaves unless --no-ros-builtins:
 # the Context writes ros_discovery_info and each Node writes rt/parameter_events and (with
-# rosout on) rt/rosout; the Spinner reads ros_discovery_info and rt/clock.
-readonly ROS_BUILTIN_PUBLISH=(ros_discovery_info rt/rosout rt/parameter_events)
-readonly ROS_BUILTIN_SUBSCRIBE=(ros_discovery_info rt/clock)
+# rosout on) rt/rosout; the Spinner reads ros_discovery_info and rt/clock; every node serves
+# its parameter services (reads rq/<node>/*_parametersRequest, answers on rr/...Reply).
+readonly ROS_BUILTIN_PUBLISH=(ros_discovery_info rt/rosout rt/parameter_events 'rr/*parameter*')
+readonly ROS_BUILTIN_SUBSCRIBE=(ros_discovery_info rt/clock 'rq/*parameter*')
 
 usage() {
     cat <<EOF

@@ -372,9 +372,19 @@ impl NodeShell {
         crate::logging::attach_rosout(node.logging_handle(), config.name.clone());
         let live = crate::param_services::LiveParams::new(config.params.clone());
         let fqn = node.fully_qualified_name();
-        let param_services =
-            crate::param_services::ParamServices::start(&mut node, &fqn, live.clone())
-                .map_err(ShellError::Dds)?;
+        // Without them the node still works (a secured enclave may not be granted them):
+        // `ros2 param` just does not see it.
+        let param_services = match crate::param_services::ParamServices::start(
+            &mut node,
+            &fqn,
+            live.clone(),
+        ) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                log::warn!(target: "feeding", "no parameter services ({e}): ros2 param will not see this node");
+                None
+            }
+        };
         log::info!(target: "feeding", "node {} started on ROS domain {domain}{}{}", node.fully_qualified_name(),
             if env.localhost_only() { " (localhost only)" } else { "" },
             secure.map(|e| format!(", secure (enclave {e})")).unwrap_or_default());
@@ -384,7 +394,7 @@ impl NodeShell {
             context,
             status_drain: Some(status_drain),
             live,
-            param_services: Some(param_services),
+            param_services,
         })
     }
 
