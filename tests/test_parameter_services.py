@@ -29,6 +29,7 @@ NODES = {
     "action_selector": ("max_age_s", (DOUBLE, 2.5), "policy"),
     "arm_control": ("selector_timeout_s", (DOUBLE, 4.0), "free_space_force_n"),
     "debug_image": ("max_rate_hz", (DOUBLE, 0.0), "frame_queue"),
+    "web_ui": ("image_rate_hz", (DOUBLE, 4.0), "token"),
 }
 
 
@@ -71,9 +72,12 @@ class ParamClient:
         return self.set.call(parameters=[rt.Parameter(name=name, value=value(kind, v))]).results[0]
 
 
-def test_every_node_lists_gets_and_sets_parameters_for_an_rmw_cyclonedds_client(participant, launch, bin_path):
+def test_every_node_lists_gets_and_sets_parameters_for_an_rmw_cyclonedds_client(participant, launch, bin_path,
+                                                                              tmp_path):
     bin_path("feeding-arm-control")
-    graph = start_sim_graph(launch, SCENE)
+    web = tmp_path / "web_ui.yaml"
+    web.write_text("web_ui:\n  ros__parameters:\n    token: do-not-tell-1234\n")
+    graph = start_sim_graph(launch, SCENE, ros_args=["--params-file", str(web)])
     from cyclonedds.sub import DataReader
     from cyclonedds.topic import Topic
     events = DataReader(participant, Topic(participant, "rt/parameter_events", rt.ParameterEvent), qos=rt.qos(depth=50))
@@ -111,6 +115,8 @@ def test_every_node_lists_gets_and_sets_parameters_for_an_rmw_cyclonedds_client(
                    any(e.node == f"/{node}" and [p.name for p in e.changed_parameters] == [dyn] for e in seen_events),
                    timeout=10, what=f"/parameter_events from /{node}")
         assert f"parameter {dyn} set to" in graph.stderr(), node
+    # The page's token is never given out.
+    assert clients["web_ui"].value("token") == "", "the token parameter was readable"
     # Ranges and choices are checked as in a parameter file.
     r = clients["spanet"].set_one("unknown_environment", STRING, "SOUP")
     assert not r.successful and "ISOLATED" in r.reason, r

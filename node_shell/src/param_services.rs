@@ -216,12 +216,18 @@ impl LiveParams {
         }
     }
 
-    /// `get_parameters`: each value, NOT_SET for a name the node does not declare.
+    /// `get_parameters`: each value, NOT_SET for a name the node does not declare; a
+    /// secret's value is never given (an empty string of its type).
     pub fn get(&self, names: &[String]) -> Vec<raw::ParameterValue> {
         let st = self.lock();
         names
             .iter()
-            .map(|n| st.params.all().get(n).map_or_else(not_set, to_raw))
+            .map(|n| {
+                if st.params.decls().iter().any(|d| d.name == n && d.secret) {
+                    return to_raw(&ParamValue::String(String::new()));
+                }
+                st.params.all().get(n).map_or_else(not_set, to_raw)
+            })
             .collect()
     }
 
@@ -509,6 +515,7 @@ mod tests {
             ParamDecl::new("model_path", ParamValue::String("m.onnx".into()), "model"),
             ParamDecl::new("limits.force_n", ParamValue::Double(8.0), "force").dynamic(),
             ParamDecl::new("limits.deep.x", ParamValue::Integer(1), "x").range(0.0, 9.0),
+            ParamDecl::new("token", ParamValue::String("s3cret".into()), "t").secret(),
         ];
         LiveParams::new(Params::resolve("/", "n", &decls, &[], &[]).unwrap())
     }
@@ -526,10 +533,16 @@ mod tests {
         let all = l.list(&[], 0);
         assert_eq!(
             all.names,
-            ["limits.deep.x", "limits.force_n", "model_path", "rate_hz"]
+            [
+                "limits.deep.x",
+                "limits.force_n",
+                "model_path",
+                "rate_hz",
+                "token"
+            ]
         );
         assert_eq!(all.prefixes, ["limits.deep", "limits"]);
-        assert_eq!(l.list(&[], 1).names, ["model_path", "rate_hz"]);
+        assert_eq!(l.list(&[], 1).names, ["model_path", "rate_hz", "token"]);
         assert_eq!(l.list(&["limits".into()], 1).names, ["limits.force_n"]);
         assert_eq!(
             l.list(&["limits".into()], 0).names,
@@ -546,6 +559,8 @@ mod tests {
             (raw::ParameterType::DOUBLE, 30.0)
         );
         assert_eq!(v[1].ptype, raw::ParameterType::NOT_SET);
+        let t = l.get(&["token".into()]);
+        assert_eq!(t[0].string_value, "", "a secret is never given out");
         assert_eq!(
             l.types(&["model_path".into(), "nope".into()]),
             [raw::ParameterType::STRING, raw::ParameterType::NOT_SET]

@@ -184,6 +184,8 @@ pub struct ParamDecl {
     pub dynamic: bool,
     /// The values a string parameter may take (compared ignoring ASCII case); `None`: any.
     pub choices: Option<&'static [&'static str]>,
+    /// A secret (a token): the parameter services never give its value out.
+    pub secret: bool,
 }
 
 impl ParamDecl {
@@ -196,7 +198,14 @@ impl ParamDecl {
             range: None,
             dynamic: false,
             choices: None,
+            secret: false,
         }
+    }
+
+    /// Marks the parameter as a secret (see [`ParamDecl::secret`]).
+    pub fn secret(mut self) -> Self {
+        self.secret = true;
+        self
     }
 
     /// Limits a string parameter to `choices` (compared ignoring ASCII case).

@@ -44,7 +44,8 @@ fn params() -> Vec<ParamDecl> {
             "token",
             ParamValue::String(String::new()),
             "the secret every request must carry (?token=...); empty: a random one, logged with the URL",
-        ),
+        )
+        .secret(),
         ParamDecl::new("image_rate_hz", ParamValue::Double(5.0), "plate images sent to the screens per second")
             .range(0.1, 30.0)
             .dynamic(),
