@@ -18,7 +18,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use tungstenite::protocol::{Role, WebSocket};
-use tungstenite::Message;
+use tungstenite::{Bytes, Message};
 
 use crate::http::{self, Route};
 use crate::session::{refusal_json, ClientId, Command};
@@ -36,7 +36,7 @@ pub const PAGE: &str = include_str!("page.html");
 #[derive(Default)]
 struct HubState {
     view: (u64, Arc<String>),
-    image: (u64, Arc<Vec<u8>>),
+    image: (u64, Bytes),
     direct: HashMap<ClientId, VecDeque<String>>,
 }
 
@@ -71,13 +71,13 @@ impl Hub {
     /// A new plate image (JPEG) for every screen.
     pub fn set_image(&self, jpeg: Vec<u8>) {
         let mut st = self.lock();
-        st.image = (st.image.0 + 1, Arc::new(jpeg));
+        st.image = (st.image.0 + 1, Bytes::from(jpeg));
     }
 
     /// The newest image, if any.
-    pub fn image(&self) -> Option<Arc<Vec<u8>>> {
+    pub fn image(&self) -> Option<Bytes> {
         let st = self.lock();
-        (st.image.0 > 0).then(|| Arc::clone(&st.image.1))
+        (st.image.0 > 0).then(|| st.image.1.clone())
     }
 
     /// A message for screen `client` only. False when that screen is gone or its queue is
@@ -345,7 +345,7 @@ fn serve_socket(
         let (view, image, direct) = {
             let mut st = hub.lock();
             let view = (st.view.0 > sent_view).then(|| (st.view.0, Arc::clone(&st.view.1)));
-            let image = (st.image.0 > sent_image).then(|| (st.image.0, Arc::clone(&st.image.1)));
+            let image = (st.image.0 > sent_image).then(|| (st.image.0, st.image.1.clone()));
             let direct: Vec<String> = match st.direct.get_mut(&client) {
                 Some(q) => q.drain(..).collect(),
                 None => return "its message queue overflowed".into(),
@@ -359,7 +359,8 @@ fn serve_socket(
         }
         if let Some((seq, img)) = image {
             sent_image = seq;
-            out.push(Message::binary(img.as_slice().to_vec()));
+            // Bytes: every screen shares the one encoded image, no copy per screen.
+            out.push(Message::Binary(img));
         }
         if last_ping.elapsed() > Duration::from_secs(5) {
             last_ping = Instant::now();
