@@ -2,7 +2,8 @@
 //!
 //! `feeding_msgs` types come from this package's own `msg/` and `action/` files; the
 //! standard ones from `ros2_std/`, vendored from ROS 2 Jazzy by
-//! `scripts/vendor_std_msgs.py`. MCAP schema text and the type checks read them here.
+//! `scripts/vendor_std_msgs.py` (control_msgs, which rosbags does not carry, is written out
+//! there from control_msgs 4.x/5.x). MCAP schema text and the type checks read them here.
 
 /// `(pkg/msg/Name, .msg text)` for every message type the graph uses.
 pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
@@ -71,12 +72,36 @@ pub const MESSAGE_DEFINITIONS: &[(&str, &str)] = &[
         include_str!("../ros2_std/geometry_msgs/msg/WrenchStamped.msg"),
     ),
     (
+        "geometry_msgs/msg/Transform",
+        include_str!("../ros2_std/geometry_msgs/msg/Transform.msg"),
+    ),
+    (
+        "geometry_msgs/msg/Twist",
+        include_str!("../ros2_std/geometry_msgs/msg/Twist.msg"),
+    ),
+    (
         "trajectory_msgs/msg/JointTrajectory",
         include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectory.msg"),
     ),
     (
         "trajectory_msgs/msg/JointTrajectoryPoint",
         include_str!("../ros2_std/trajectory_msgs/msg/JointTrajectoryPoint.msg"),
+    ),
+    (
+        "trajectory_msgs/msg/MultiDOFJointTrajectory",
+        include_str!("../ros2_std/trajectory_msgs/msg/MultiDOFJointTrajectory.msg"),
+    ),
+    (
+        "trajectory_msgs/msg/MultiDOFJointTrajectoryPoint",
+        include_str!("../ros2_std/trajectory_msgs/msg/MultiDOFJointTrajectoryPoint.msg"),
+    ),
+    (
+        "control_msgs/msg/JointTolerance",
+        include_str!("../ros2_std/control_msgs/msg/JointTolerance.msg"),
+    ),
+    (
+        "control_msgs/msg/JointComponentTolerance",
+        include_str!("../ros2_std/control_msgs/msg/JointComponentTolerance.msg"),
     ),
     (
         "diagnostic_msgs/msg/DiagnosticArray",
@@ -127,11 +152,17 @@ pub const SERVICE_DEFINITIONS: &[(&str, &str)] = &[(
     include_str!("../srv/SelectTarget.srv"),
 )];
 
-/// `(pkg/action/Name, .action text)` for every action of `feeding_msgs`.
-pub const ACTION_DEFINITIONS: &[(&str, &str)] = &[(
-    "feeding_msgs/action/AcquireFood",
-    include_str!("../action/AcquireFood.action"),
-)];
+/// `(pkg/action/Name, .action text)` for every action the graph serves or calls.
+pub const ACTION_DEFINITIONS: &[(&str, &str)] = &[
+    (
+        "feeding_msgs/action/AcquireFood",
+        include_str!("../action/AcquireFood.action"),
+    ),
+    (
+        "control_msgs/action/FollowJointTrajectory",
+        include_str!("../ros2_std/control_msgs/action/FollowJointTrajectory.action"),
+    ),
+];
 
 /// The `.msg` text of a message type given as `pkg/msg/Name` or `pkg/Name`.
 pub fn message_definition(type_name: &str) -> Option<&'static str> {

@@ -94,3 +94,23 @@ pub struct WrenchStamped {
     pub wrench: Wrench,
 }
 ros_message!(WrenchStamped, "geometry_msgs/msg/WrenchStamped");
+
+/// `geometry_msgs/Transform` (in `trajectory_msgs/MultiDOFJointTrajectoryPoint`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Transform {
+    /// Translation (m).
+    pub translation: Vector3,
+    /// Rotation.
+    pub rotation: Quaternion,
+}
+ros_message!(Transform, "geometry_msgs/msg/Transform");
+
+/// `geometry_msgs/Twist` (in `trajectory_msgs/MultiDOFJointTrajectoryPoint`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Twist {
+    /// Linear velocity (m/s).
+    pub linear: Vector3,
+    /// Angular velocity (rad/s).
+    pub angular: Vector3,
+}
+ros_message!(Twist, "geometry_msgs/msg/Twist");

@@ -10,6 +10,7 @@
 
 pub mod builtin_interfaces;
 pub mod cdr;
+pub mod control_msgs;
 pub mod definitions;
 pub mod diagnostic_msgs;
 pub mod feeding;

@@ -10,7 +10,8 @@ use feeding_msgs::msgdef::{
 };
 use feeding_msgs::RosMessage;
 use feeding_msgs::{
-    builtin_interfaces as bi, diagnostic_msgs as dm, feeding as fm, geometry_msgs as gm,
+    builtin_interfaces as bi, control_msgs as cm, diagnostic_msgs as dm, feeding as fm,
+    geometry_msgs as gm,
 };
 use feeding_msgs::{
     rosgraph_msgs as rg, sensor_msgs as sm, std_msgs as stdm, trajectory_msgs as tm,
@@ -161,6 +162,15 @@ fn every_rust_type_matches_its_definition_file() {
     trace::<gm::WrenchStamped>(t, n);
     trace::<tm::JointTrajectory>(t, n);
     trace::<tm::JointTrajectoryPoint>(t, n);
+    trace::<gm::Transform>(t, n);
+    trace::<gm::Twist>(t, n);
+    trace::<tm::MultiDOFJointTrajectory>(t, n);
+    trace::<tm::MultiDOFJointTrajectoryPoint>(t, n);
+    trace::<cm::JointTolerance>(t, n);
+    trace::<cm::JointComponentTolerance>(t, n);
+    trace::<cm::FollowJointTrajectoryGoal>(t, n);
+    trace::<cm::FollowJointTrajectoryResult>(t, n);
+    trace::<cm::FollowJointTrajectoryFeedback>(t, n);
     trace::<dm::DiagnosticArray>(t, n);
     trace::<dm::DiagnosticStatus>(t, n);
     trace::<dm::KeyValue>(t, n);
@@ -203,6 +213,61 @@ fn every_rust_type_matches_its_definition_file() {
 #[test]
 fn constants_match_their_definition_files() {
     let rust: &[(&str, &str, i64)] = &[
+        (
+            "control_msgs/msg/JointComponentTolerance",
+            "X_AXIS",
+            cm::JointComponentTolerance::X_AXIS as i64,
+        ),
+        (
+            "control_msgs/msg/JointComponentTolerance",
+            "Y_AXIS",
+            cm::JointComponentTolerance::Y_AXIS as i64,
+        ),
+        (
+            "control_msgs/msg/JointComponentTolerance",
+            "Z_AXIS",
+            cm::JointComponentTolerance::Z_AXIS as i64,
+        ),
+        (
+            "control_msgs/msg/JointComponentTolerance",
+            "TRANSLATION",
+            cm::JointComponentTolerance::TRANSLATION as i64,
+        ),
+        (
+            "control_msgs/msg/JointComponentTolerance",
+            "ROTATION",
+            cm::JointComponentTolerance::ROTATION as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "SUCCESSFUL",
+            cm::FollowJointTrajectoryResult::SUCCESSFUL as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "INVALID_GOAL",
+            cm::FollowJointTrajectoryResult::INVALID_GOAL as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "INVALID_JOINTS",
+            cm::FollowJointTrajectoryResult::INVALID_JOINTS as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "OLD_HEADER_TIMESTAMP",
+            cm::FollowJointTrajectoryResult::OLD_HEADER_TIMESTAMP as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "PATH_TOLERANCE_VIOLATED",
+            cm::FollowJointTrajectoryResult::PATH_TOLERANCE_VIOLATED as i64,
+        ),
+        (
+            "control_msgs/action/FollowJointTrajectory_Result",
+            "GOAL_TOLERANCE_VIOLATED",
+            cm::FollowJointTrajectoryResult::GOAL_TOLERANCE_VIOLATED as i64,
+        ),
         (
             "feeding_msgs/msg/FoodItem",
             "UNKNOWN",

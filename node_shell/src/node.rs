@@ -628,12 +628,29 @@ impl NodeShell {
         R: Serialize + DeserializeOwned + Clone + 'static,
         F: Serialize + DeserializeOwned + 'static,
     {
+        self.action_client_with(name, action_type, ros2_client::ServiceMapping::Enhanced)
+    }
+
+    /// An action client in the request/reply layout `mapping`: `Enhanced` for the graph's
+    /// own servers and rmw_fastrtps ones, `Cyclone` for a server on rmw_cyclonedds (which
+    /// answers only requests that carry its header).
+    pub fn action_client_with<G, R, F>(
+        &mut self,
+        name: &str,
+        action_type: &str,
+        mapping: ros2_client::ServiceMapping,
+    ) -> Result<WireActionClient<G, R, F>, ShellError>
+    where
+        G: Serialize + DeserializeOwned + Clone + 'static,
+        R: Serialize + DeserializeOwned + Clone + 'static,
+        F: Serialize + DeserializeOwned + 'static,
+    {
         let (ros_name, resolved) = self.resolved_name(name)?;
         let (pkg, ty) = split_type(action_type);
         let (service, feedback, status) = action_qos();
         self.node
             .create_action_client(
-                ros2_client::ServiceMapping::Enhanced,
+                mapping,
                 &ros_name,
                 &ros2_client::ActionTypeName::new(pkg, ty),
                 ros2_client::action::ActionClientQosPolicies {

@@ -880,6 +880,27 @@ impl Controller {
         self.hold_command(now_ns)
     }
 
+    /// The arm's controller refused, aborted or did not answer the last command
+    /// (`control_msgs/action/FollowJointTrajectory`): the attempt stops with
+    /// `MOTION_FAILED` and `reason`, without backing away (the arm did not do what it was
+    /// told, so no further motion is planned). Returns the hold to send; `None` when idle
+    /// or already stopping (the hold is out).
+    pub fn command_failed(&mut self, now_ns: u64, reason: &str) -> Option<JointTrajectory> {
+        if matches!(self.state, State::Idle | State::Stopping { .. }) {
+            return None;
+        }
+        let cmd = self.begin_stop(
+            now_ns,
+            AcquireFoodResult::MOTION_FAILED,
+            format!("the arm's controller: {reason}"),
+            false,
+        );
+        if let Some(c) = &cmd {
+            self.record(now_ns, c);
+        }
+        cmd
+    }
+
     /// A wrench sample (tared, sensor frame) arriving at `now_ns`: checked at once against
     /// the phase's limits. Returns the command to send now: the hold, when the sample trips
     /// the safety monitor or reaches the skewering force.

@@ -2,17 +2,22 @@
 //! the action `/feeding/acquire_food` (`feeding_msgs/action/AcquireFood`, one goal at a
 //! time); for a goal it asks `/feeding/select_target` for a target, looks the item up in the
 //! newest `/feeding/food_items/scored` (food and environment), and runs the controller at
-//! `control_rate_hz`: commands on `/jaco_arm_controller/joint_trajectory`, every wrench
+//! `control_rate_hz`: commands on `/jaco_arm_controller/joint_trajectory` (or, with
+//! `trajectory_output: action`, as goals of `/jaco_arm_controller/follow_joint_trajectory`:
+//! `command_sink.rs`), every wrench
 //! sample of `/wireless_ft/ftSensor3` checked the moment it arrives (a hold goes out at
 //! once), feedback with the phase and force, the result, and an `AcquisitionTrial` on
 //! `/feeding/acquisition/trials`. The F/T sensor is tared in software (the mean of the last
 //! `tare_samples` samples while the arm is still). Safety state on `/diagnostics` at 1 Hz.
 //! A cancel request stops the current goal (one goal at a time, so it is the one meant).
 
+mod command_sink;
+
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use command_sink::CommandSink;
 use feeding_arm_control::controller::{JointStateSample, Target, TickInput};
 use feeding_arm_control::{params, Controller, ControllerConfig};
 use feeding_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
@@ -23,7 +28,6 @@ use feeding_msgs::feeding::{
 use feeding_msgs::geometry_msgs::WrenchStamped;
 use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
 use feeding_msgs::sensor_msgs::JointState;
-use feeding_msgs::trajectory_msgs::JointTrajectory;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
@@ -105,6 +109,8 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     let (base, tip) = (p.string("base_frame")?, p.string("tip_frame")?);
     let mut selector_timeout = Duration::from_secs_f64(p.f64("selector_timeout_s")?);
     let tare_samples = p.i64("tare_samples")?.max(1) as usize;
+    let (output, controller_rmw) = (p.string("trajectory_output")?, p.string("controller_rmw")?);
+    let controller_timeout_s = p.f64("controller_timeout_s")?;
     let model = RobotModel::from_file(&urdf).with_context(|| format!("URDF {urdf}"))?;
     let chain: Chain = model
         .chain(&base, &tip)
@@ -129,10 +135,16 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         shell.subscription("/wireless_ft/ftSensor3", &burst_tolerant)?;
     let scored: Subscription<FoodItemArray> =
         shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
-    let commands = shell.publisher::<JointTrajectory>(
-        "/jaco_arm_controller/joint_trajectory",
-        &qos::reliable(10),
-    )?;
+    let mut commands = match output.as_str() {
+        "action" => {
+            let mapping = match controller_rmw.as_str() {
+                "rmw_fastrtps_cpp" => ros2_client::ServiceMapping::Enhanced,
+                _ => ros2_client::ServiceMapping::Cyclone,
+            };
+            CommandSink::action(&mut shell, mapping, controller_timeout_s)?
+        }
+        _ => CommandSink::topic(&mut shell)?,
+    };
     let trials =
         shell.publisher::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
     let diagnostics = shell.publisher::<DiagnosticArray>("/diagnostics", &qos::default_qos())?;
@@ -151,8 +163,8 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         .register(&mut joints, Token(1), Interest::READABLE)?;
     let mut events = Events::with_capacity(16);
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
-    log::info!(target: "feeding", "arm control: chain {base} -> {tip}, {} Hz; action /feeding/acquire_food",
-        1e9 / period.as_nanos() as f64);
+    log::info!(target: "feeding", "arm control: chain {base} -> {tip}, {} Hz; action /feeding/acquire_food; commands: {}",
+        1e9 / period.as_nanos() as f64, commands.describe());
 
     let mut latest_js: Option<JointStateSample> = None;
     let mut latest_scored: Option<FoodItemArray> = None;
@@ -174,14 +186,8 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     // Control loop timing since the last diagnostics: tick-to-tick intervals (us).
     let mut last_tick: Option<Instant> = None;
     let mut tick_intervals_us: Vec<u64> = Vec::with_capacity(200);
-    let publish_cmd = |cmd: JointTrajectory, limiter: &mut RateLimiter| {
-        if let Err(e) = commands.publish(cmd) {
-            limiter.warn(
-                "command",
-                format_args!("cannot publish a joint trajectory: {e:?}"),
-            );
-        }
-    };
+    let t0 = Instant::now();
+    let mono_ns = move || t0.elapsed().as_nanos() as u64;
     while !shutdown.requested() {
         let wait = next_tick.saturating_duration_since(Instant::now());
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
@@ -231,7 +237,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     let arrival = clock.arrival_ns(&w.header.stamp);
                     if let Some(cmd) = ctl.on_wrench(arrival, tared) {
                         stops += 1;
-                        publish_cmd(cmd, &mut limiter);
+                        commands.send(cmd, mono_ns(), &mut limiter);
                     }
                 }
                 Ok(None) => break,
@@ -497,7 +503,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 },
             );
             for cmd in out.commands {
-                publish_cmd(cmd, &mut limiter);
+                commands.send(cmd, mono_ns(), &mut limiter);
             }
             if out.tare_request {
                 raw.clear();
@@ -533,6 +539,18 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                     &mut goals,
                 );
                 state = GoalState::Idle;
+            }
+        }
+        // The controller's answers (action output): a refusal, an abort or no answer to
+        // the last command stops the attempt; a refused hold was answered by cancelling
+        // every goal (the controller then holds).
+        for (reason, was_hold) in commands.poll(mono_ns(), &mut limiter) {
+            log::error!(target: "feeding", "follow_joint_trajectory: {reason}{}",
+                if was_hold { "; every goal canceled so that the controller holds" } else { "" });
+            if let Some(hold) = ctl.command_failed(clock.now_ns(), &reason) {
+                if !was_hold {
+                    commands.send(hold, mono_ns(), &mut limiter);
+                }
             }
         }
         // Result requests: answered when the goal is done.
@@ -646,7 +664,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         if let Some(js) = &latest_js {
             let hold = feeding_arm_control::trajectory::hold(&chain, &js.position, 0.05);
             if let Ok(h) = hold {
-                let _ = commands.publish(h);
+                commands.send(h, mono_ns(), &mut limiter);
             }
         }
     }

@@ -99,6 +99,25 @@ pub fn decls() -> Vec<ParamDecl> {
             "take the time from /clock (the simulator's) and each sample's stamp as its arrival",
         ),
         ParamDecl::new(
+            "trajectory_output",
+            ParamValue::String("topic".into()),
+            "where commands go: the controller's ~/joint_trajectory topic, or its \
+             follow_joint_trajectory action (control_msgs/action/FollowJointTrajectory)",
+        )
+        .choices(&["topic", "action"]),
+        ParamDecl::new(
+            "controller_rmw",
+            ParamValue::String("rmw_cyclonedds_cpp".into()),
+            "the RMW of the controller's action server (its request/reply layout differs)",
+        )
+        .choices(&["rmw_cyclonedds_cpp", "rmw_fastrtps_cpp"]),
+        ParamDecl::new(
+            "controller_timeout_s",
+            ParamValue::Double(1.0),
+            "a follow_joint_trajectory goal not answered this long fails the attempt (s)",
+        )
+        .range(0.05, 10.0),
+        ParamDecl::new(
             "tare_samples",
             ParamValue::Integer(25),
             "wrench samples averaged by the software tare",

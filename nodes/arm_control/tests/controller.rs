@@ -644,3 +644,40 @@ fn a_target_from_the_selector_message_plans_every_variant_of_its_action() {
     bad.action = 9;
     assert!(Target::from_acquisition_target(&bad, "x", 0, &g).is_err());
 }
+
+#[test]
+fn a_command_the_arm_controller_fails_holds_and_ends_the_goal_without_backing_away() {
+    let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
+    // Step until the approach, as the shell does between ticks.
+    let mut steps = 0;
+    while ctrl.phase() != Phase::Approaching {
+        assert!(sim.run(&mut ctrl, 1, |_, _, _| false).is_none());
+        steps += 1;
+        assert!(steps < 60_000, "never approached");
+    }
+    let before = sim.sent.len();
+    let hold = ctrl
+        .command_failed(
+            sim.now_ns,
+            "the trajectory was aborted (PATH_TOLERANCE_VIOLATED)",
+        )
+        .expect("a hold");
+    sim.send(hold, false);
+    assert!(is_hold(&sim, before));
+    // A second failure while stopping sends nothing more.
+    assert!(ctrl.command_failed(sim.now_ns, "again").is_none());
+    let out = sim
+        .run(&mut ctrl, 10_000, |_, _, _| false)
+        .expect("the goal ends");
+    check_all(&sim);
+    assert_eq!(out.status, AcquireFoodResult::MOTION_FAILED, "{out:?}");
+    assert!(
+        out.reason
+            .contains("the arm's controller: the trajectory was aborted"),
+        "{}",
+        out.reason
+    );
+    assert_eq!(sim.sent.len(), before + 1, "no back-away after the hold");
+    // Idle: nothing to stop.
+    assert!(ctrl.command_failed(sim.now_ns, "late").is_none());
+}

@@ -102,6 +102,7 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     from . import scene as scene_mod
     from .sim import ARM_JOINTS, BridgeError, Intrinsics, Sim, load_success_table
+    from .trajectory_action import INVALID_GOAL, TrajectoryActionServer
     from .transport import RateLimitedLog
 
     try:
@@ -148,7 +149,8 @@ def main(argv=None):
     due = {k: sim.time for k in periods}
     if args.camera_rate == 0:
         due["cam"] = math.inf
-    faults = Faults()
+    action = TrajectoryActionServer(sim, ARM_JOINTS)
+    faults = Faults(action)
     sent_attempts = 0
     sent_bites = 0
     frames = 0
@@ -172,6 +174,40 @@ def main(argv=None):
                 sim.set_trajectory(list(msg.joint_names), pts, start)
             except BridgeError as e:
                 log("trajectory", f"trajectory refused, arm holds: {e}")
+        serve_trajectory_action()
+
+    def serve_trajectory_action():
+        """FollowJointTrajectory requests, between physics steps like the topic's."""
+        for req in tx.fjt_goal_requests():
+            st = req.goal.trajectory.header.stamp
+            start = st.sec + st.nanosec * 1e-9 if args.clock and (st.sec or st.nanosec) else None
+            faults.trajectory(sim.time, len(req.goal.trajectory.points))
+            ok, why = action.on_goal(bytes(req.goal_id.uuid), req.goal, start)
+            if ok:
+                action.active.stamp_ns = now_ns()
+            else:
+                log("fjt_goal", f"follow_joint_trajectory goal rejected, arm holds: {why}")
+            tx.fjt_reply_goal(req, ok, now_ns())
+        for req in tx.fjt_cancel_requests():
+            code, goals = action.on_cancel(bytes(req.goal_info.goal_id.uuid))
+            tx.fjt_reply_cancel(req, code, [(g.goal_id, g.stamp_ns) for g in goals])
+        for req in tx.fjt_result_requests():
+            for r, g in action.on_result_request(bytes(req.goal_id.uuid), req):
+                if g is None:
+                    tx.fjt_reply_result(r, 0, INVALID_GOAL, "unknown goal id")
+                else:
+                    tx.fjt_reply_result(r, g.status, g.error_code, g.error_string)
+
+    def after_step():
+        fb = action.step()
+        if fb is not None:
+            g, desired, actual = fb
+            tx.fjt_feedback(g.goal_id, now_ns(), ARM_JOINTS, desired, actual)
+        for r, g in action.answers_due():
+            tx.fjt_reply_result(r, g.status, g.error_code, g.error_string)
+        if action.status_changed:
+            action.status_changed = False
+            tx.fjt_status([(g.goal_id, g.stamp_ns, g.status) for g in action.goals])
 
     while not stop["flag"]:
         if args.duration is not None and sim.time - sim0 >= args.duration:
@@ -204,6 +240,7 @@ def main(argv=None):
             if steps:
                 take_trajectories()
             sim.step(1)
+            after_step()
             steps += 1
             if sim.time >= due["ft"]:
                 w = faults.wrench(sim.time, sim.wrench())
@@ -251,10 +288,13 @@ class Faults:
     """Faults injected for tests through ``/sim/faults`` (std_msgs/String, JSON):
     ``{"wrench": "silent"}`` stops the F/T stream, ``{"wrench": "normal"}`` restarts it,
     ``{"spike_n": 30, "spike_s": 0.05}`` adds that force along the sensor's z for that
-    long; ``{"camera_drop": 0.5}`` leaves out that fraction of camera frames; ``{"reset": true}`` (test set-up) puts the items back and the arm at home. The ground truth reports when each began and the trajectories received since
+    long; ``{"fjt": "reject" | "abort" | "normal"}`` makes the FollowJointTrajectory server
+    reject goals, abort the running one, or behave again (trajectory_action.py);
+    ``{"camera_drop": 0.5}`` leaves out that fraction of camera frames; ``{"reset": true}`` (test set-up) puts the items back and the arm at home. The ground truth reports when each began and the trajectories received since
     (sim time, number of points), so a test can measure the stop delay."""
 
-    def __init__(self):
+    def __init__(self, action=None):
+        self.action = action
         self.silent = False
         self.spike = None  # (until, newtons)
         self.camera_drop = 0.0  # fraction of camera frames not published
@@ -269,6 +309,8 @@ class Faults:
                 raise ValueError("not a JSON object")
             if doc.get("reset") is True:
                 self.silent, self.spike, self.log, self.received = False, None, [], []
+                if self.action is not None:
+                    self.action.reject_all = False
                 self.camera_drop = 0.0
                 print(f"[INFO] [mujoco_bridge]: reset at {t:.3f} s: items back, arm at home", file=sys.stderr,
                       flush=True)
@@ -278,6 +320,11 @@ class Faults:
                     raise ValueError(f"wrench: {doc['wrench']!r} is not silent or normal")
                 self.silent = doc["wrench"] == "silent"
                 self.log.append({"kind": f"wrench_{doc['wrench']}", "t": round(t, 4)})
+            if "fjt" in doc:
+                if self.action is None:
+                    raise ValueError("fjt: no FollowJointTrajectory server")
+                self.action.fault(str(doc["fjt"]))
+                self.log.append({"kind": f"fjt_{doc['fjt']}", "t": round(t, 4)})
             if "camera_drop" in doc:
                 p = float(doc["camera_drop"])
                 if not 0.0 <= p <= 1.0:

@@ -181,6 +181,33 @@ class JointTrajectory(IdlStruct, typename=_ros("trajectory_msgs", "JointTrajecto
     points: t.sequence[JointTrajectoryPoint] = field(default_factory=list)
 
 
+@dataclass
+class Transform(IdlStruct, typename=_ros("geometry_msgs", "Transform")):
+    translation: Vector3 = field(default_factory=Vector3)
+    rotation: Quaternion = field(default_factory=Quaternion)
+
+
+@dataclass
+class Twist(IdlStruct, typename=_ros("geometry_msgs", "Twist")):
+    linear: Vector3 = field(default_factory=Vector3)
+    angular: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class MultiDOFJointTrajectoryPoint(IdlStruct, typename=_ros("trajectory_msgs", "MultiDOFJointTrajectoryPoint")):
+    transforms: t.sequence[Transform] = field(default_factory=list)
+    velocities: t.sequence[Twist] = field(default_factory=list)
+    accelerations: t.sequence[Twist] = field(default_factory=list)
+    time_from_start: Duration = field(default_factory=Duration)
+
+
+@dataclass
+class MultiDOFJointTrajectory(IdlStruct, typename=_ros("trajectory_msgs", "MultiDOFJointTrajectory")):
+    header: Header = field(default_factory=Header)
+    joint_names: t.sequence[str] = field(default_factory=list)
+    points: t.sequence[MultiDOFJointTrajectoryPoint] = field(default_factory=list)
+
+
 # --- diagnostic_msgs ----------------------------------------------------------------------
 
 
@@ -450,6 +477,99 @@ class CancelGoalResponse(IdlStruct, typename="action_msgs::srv::dds_::CancelGoal
     sequence_number: t.int64 = 0
     return_code: t.int8 = 0
     goals_canceling: t.sequence[GoalInfo] = field(default_factory=list)
+
+
+# --- control_msgs/action/FollowJointTrajectory (control_msgs 4.x Humble, 5.x Jazzy) --------
+# The action of ros2_controllers' joint_trajectory_controller, in rmw_cyclonedds' layout:
+# the simulator serves it, arm_control calls it (trajectory_output: action).
+
+
+@dataclass
+class JointTolerance(IdlStruct, typename=_ros("control_msgs", "JointTolerance")):
+    name: str = ""
+    position: t.float64 = 0.0
+    velocity: t.float64 = 0.0
+    acceleration: t.float64 = 0.0
+
+
+@dataclass
+class JointComponentTolerance(IdlStruct, typename=_ros("control_msgs", "JointComponentTolerance")):
+    joint_name: str = ""
+    component: t.uint16 = 0
+    position: t.float64 = 0.0
+    velocity: t.float64 = 0.0
+    acceleration: t.float64 = 0.0
+
+
+def _fjt(part: str) -> str:
+    return f"control_msgs::action::dds_::FollowJointTrajectory_{part}_"
+
+
+@dataclass
+class FollowJointTrajectoryGoal(IdlStruct, typename=_fjt("Goal")):
+    trajectory: JointTrajectory = field(default_factory=JointTrajectory)
+    multi_dof_trajectory: MultiDOFJointTrajectory = field(default_factory=MultiDOFJointTrajectory)
+    path_tolerance: t.sequence[JointTolerance] = field(default_factory=list)
+    component_path_tolerance: t.sequence[JointComponentTolerance] = field(default_factory=list)
+    goal_tolerance: t.sequence[JointTolerance] = field(default_factory=list)
+    component_goal_tolerance: t.sequence[JointComponentTolerance] = field(default_factory=list)
+    goal_time_tolerance: Duration = field(default_factory=Duration)
+
+
+@dataclass
+class FollowJointTrajectoryResult(IdlStruct, typename=_fjt("Result")):
+    error_code: t.int32 = 0
+    error_string: str = ""
+
+
+@dataclass
+class FollowJointTrajectoryFeedback(IdlStruct, typename=_fjt("Feedback")):
+    header: Header = field(default_factory=Header)
+    joint_names: t.sequence[str] = field(default_factory=list)
+    desired: JointTrajectoryPoint = field(default_factory=JointTrajectoryPoint)
+    actual: JointTrajectoryPoint = field(default_factory=JointTrajectoryPoint)
+    error: JointTrajectoryPoint = field(default_factory=JointTrajectoryPoint)
+    multi_dof_joint_names: t.sequence[str] = field(default_factory=list)
+    multi_dof_desired: MultiDOFJointTrajectoryPoint = field(default_factory=MultiDOFJointTrajectoryPoint)
+    multi_dof_actual: MultiDOFJointTrajectoryPoint = field(default_factory=MultiDOFJointTrajectoryPoint)
+    multi_dof_error: MultiDOFJointTrajectoryPoint = field(default_factory=MultiDOFJointTrajectoryPoint)
+
+
+@dataclass
+class FjtSendGoalRequest(IdlStruct, typename=_fjt("SendGoal_Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+    goal: FollowJointTrajectoryGoal = field(default_factory=FollowJointTrajectoryGoal)
+
+
+@dataclass
+class FjtSendGoalResponse(IdlStruct, typename=_fjt("SendGoal_Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    accepted: bool = False
+    stamp: Time = field(default_factory=Time)
+
+
+@dataclass
+class FjtGetResultRequest(IdlStruct, typename=_fjt("GetResult_Request")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    goal_id: UUID = field(default_factory=UUID)
+
+
+@dataclass
+class FjtGetResultResponse(IdlStruct, typename=_fjt("GetResult_Response")):
+    client_guid: t.uint64 = 0
+    sequence_number: t.int64 = 0
+    status: t.int8 = 0
+    result: FollowJointTrajectoryResult = field(default_factory=FollowJointTrajectoryResult)
+
+
+@dataclass
+class FjtFeedbackMessage(IdlStruct, typename=_fjt("FeedbackMessage")):
+    goal_id: UUID = field(default_factory=UUID)
+    feedback: FollowJointTrajectoryFeedback = field(default_factory=FollowJointTrajectoryFeedback)
 
 
 # --- rcl_interfaces: the parameter services, in rmw_cyclonedds' request/reply layout -----

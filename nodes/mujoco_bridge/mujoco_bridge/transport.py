@@ -3,7 +3,9 @@ naming (``rt/`` topics, ``pkg::msg::dds_::Name_`` types, CDR) and the real drive
 names: realsense2_camera's colour, aligned depth and camera_info; ``/joint_states``; the
 forque on ``/wireless_ft/ftSensor3`` (best effort) with its tare service
 ``/wireless_ft/set_bias`` (std_srvs/SetBool, rmw_cyclonedds request/reply layout); the
-ros2_control trajectory topic; ``/clock``; ground truth under ``/sim/``.
+ros2_control trajectory topic and the controller's ``follow_joint_trajectory`` action
+(control_msgs/action/FollowJointTrajectory, rmw_cyclonedds layout: three services with the
+request header, feedback and status topics); ``/clock``; ground truth under ``/sim/``.
 
 Where ``rclpy`` can be imported, ``transport_rclpy.RclpyTransport`` offers the same
 methods over a ROS 2 installation; CI has no ROS 2, so this module is the one tested.
@@ -25,6 +27,7 @@ class Topics:
     wrench: str = "/wireless_ft/ftSensor3"
     tare_service: str = "/wireless_ft/set_bias"
     trajectory: str = "/jaco_arm_controller/joint_trajectory"
+    trajectory_action: str = "/jaco_arm_controller/follow_joint_trajectory"
     clock: str = "/clock"
     ground_truth: str = "/sim/ground_truth"
     attempts: str = "/sim/skewer_attempts"
@@ -61,6 +64,23 @@ class Transport:
         rq, rr = rt.service_topics(self.t.tare_service)
         self.r_tare = DataReader(self.dp, Topic(self.dp, rq, rt.SetBoolRequest), qos=rt.qos(depth=10))
         self.w_tare = DataWriter(self.dp, Topic(self.dp, rr, rt.SetBoolResponse), qos=rt.qos(depth=10))
+        # FollowJointTrajectory: <action>/_action/{send_goal,get_result,cancel_goal} services,
+        # <action>/_action/{feedback,status} topics (status transient-local, as ROS 2's).
+        act = self.t.trajectory_action.rstrip("/") + "/_action/"
+
+        def service(name, req_type, resp_type):
+            rq, rr = rt.service_topics(act + name)
+            return (DataReader(self.dp, Topic(self.dp, rq, req_type), qos=rt.qos(depth=50)),
+                    DataWriter(self.dp, Topic(self.dp, rr, resp_type), qos=rt.qos(depth=50)))
+
+        self.r_fjt_goal, self.w_fjt_goal = service("send_goal", rt.FjtSendGoalRequest, rt.FjtSendGoalResponse)
+        self.r_fjt_result, self.w_fjt_result = service("get_result", rt.FjtGetResultRequest,
+                                                       rt.FjtGetResultResponse)
+        self.r_fjt_cancel, self.w_fjt_cancel = service("cancel_goal", rt.CancelGoalRequest, rt.CancelGoalResponse)
+        self.w_fjt_feedback = DataWriter(self.dp, Topic(self.dp, rt.dds_topic(act + "feedback"),
+                                                        rt.FjtFeedbackMessage), qos=rt.qos(depth=10))
+        self.w_fjt_status = DataWriter(self.dp, Topic(self.dp, rt.dds_topic(act + "status"), rt.GoalStatusArray),
+                                       qos=rt.qos(transient_local=True, depth=1))
 
     def publish_camera(self, t_ns: int, rgb, depth_mm, intr, frame_id="camera_color_optical_frame"):
         h, w = depth_mm.shape
@@ -103,6 +123,46 @@ class Transport:
 
     def tare_requests(self) -> list:
         return rt.take_all(self.r_tare)
+
+    # --- FollowJointTrajectory (see trajectory_action.py) ---
+
+    def fjt_goal_requests(self) -> list:
+        return rt.take_all(self.r_fjt_goal)
+
+    def fjt_result_requests(self) -> list:
+        return rt.take_all(self.r_fjt_result)
+
+    def fjt_cancel_requests(self) -> list:
+        return rt.take_all(self.r_fjt_cancel)
+
+    def fjt_reply_goal(self, req, accepted: bool, t_ns: int):
+        self.w_fjt_goal.write(rt.FjtSendGoalResponse(client_guid=req.client_guid,
+                                                     sequence_number=req.sequence_number,
+                                                     accepted=accepted, stamp=stamp(t_ns)))
+
+    def fjt_reply_result(self, req, status: int, code: int, text: str):
+        self.w_fjt_result.write(rt.FjtGetResultResponse(
+            client_guid=req.client_guid, sequence_number=req.sequence_number, status=status,
+            result=rt.FollowJointTrajectoryResult(error_code=code, error_string=text)))
+
+    def fjt_reply_cancel(self, req, code: int, goals: list):
+        """``goals``: [(goal id bytes, accepted-at ns)]."""
+        self.w_fjt_cancel.write(rt.CancelGoalResponse(
+            client_guid=req.client_guid, sequence_number=req.sequence_number, return_code=code,
+            goals_canceling=[rt.GoalInfo(goal_id=rt.UUID(uuid=list(g)), stamp=stamp(t)) for g, t in goals]))
+
+    def fjt_feedback(self, goal_id: bytes, t_ns: int, names, desired, actual):
+        pt = rt.JointTrajectoryPoint
+        fb = rt.FollowJointTrajectoryFeedback(
+            header=rt.Header(stamp=stamp(t_ns)), joint_names=list(names), desired=pt(positions=list(desired)),
+            actual=pt(positions=list(actual)), error=pt(positions=[d - a for d, a in zip(desired, actual)]))
+        self.w_fjt_feedback.write(rt.FjtFeedbackMessage(goal_id=rt.UUID(uuid=list(goal_id)), feedback=fb))
+
+    def fjt_status(self, goals: list):
+        """``goals``: [(goal id bytes, accepted-at ns, action_msgs/GoalStatus status)]."""
+        self.w_fjt_status.write(rt.GoalStatusArray(status_list=[
+            rt.GoalStatus(goal_info=rt.GoalInfo(goal_id=rt.UUID(uuid=list(g)), stamp=stamp(t)), status=s)
+            for g, t, s in goals]))
 
     def reply_tare(self, req, success: bool, message: str):
         self.w_tare.write(rt.SetBoolResponse(client_guid=req.client_guid, sequence_number=req.sequence_number,

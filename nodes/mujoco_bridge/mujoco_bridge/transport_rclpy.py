@@ -124,5 +124,22 @@ class RclpyTransport:
         response.message = "F/T sensor tared" if request.data else "bias kept"
         return response
 
+    # The FollowJointTrajectory server is offered on the Cyclone DDS transport only (with
+    # ROS 2 installed, run ros2_controllers' own controller instead): no requests here.
+    def fjt_goal_requests(self):
+        return []
+
+    def fjt_result_requests(self):
+        return []
+
+    def fjt_cancel_requests(self):
+        return []
+
+    def fjt_feedback(self, *a):
+        pass
+
+    def fjt_status(self, goals):
+        pass
+
     def reply_tare(self, req, success, message):
         pass  # answered in _on_tare

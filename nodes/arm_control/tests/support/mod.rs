@@ -353,7 +353,8 @@ impl Sim {
         }
     }
 
-    fn send(&mut self, traj: JointTrajectory, from_wrench: bool) {
+    /// Sends `traj` to the fake arm now (`from_wrench`: sent on a wrench sample).
+    pub fn send(&mut self, traj: JointTrajectory, from_wrench: bool) {
         let q_arm = self.arm.position(self.now_ns);
         self.arm.command(self.now_ns, &traj);
         self.sent.push(Sent {
