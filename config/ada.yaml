@@ -5,3 +5,10 @@ camera:
   ros__parameters:
     color_transport: compressed
     depth_transport: compressedDepth
+# ADA's arm runs ros2_control's joint_trajectory_controller on rmw_cyclonedds: send the
+# commands as FollowJointTrajectory goals, so that a goal the controller refuses or aborts
+# stops the attempt at once.
+arm_control:
+  ros__parameters:
+    trajectory_output: action
+    controller_rmw: rmw_cyclonedds_cpp

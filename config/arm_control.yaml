@@ -1,7 +1,9 @@
 # Parameters of feeding-arm-control (ROS 2 parameter file: node name, then ros__parameters).
 # Hosts /feeding/acquire_food (feeding_msgs/action/AcquireFood); calls /feeding/select_target;
 # subscribes /joint_states, /wireless_ft/ftSensor3 (best effort), /feeding/food_items/scored;
-# publishes /jaco_arm_controller/joint_trajectory, /feeding/acquisition/trials, /diagnostics.
+# publishes /jaco_arm_controller/joint_trajectory (or, with trajectory_output: action, sends
+# goals to /jaco_arm_controller/follow_joint_trajectory), /feeding/acquisition/trials,
+# /diagnostics.
 arm_control:
   ros__parameters:
     urdf_path: urdf/jaco_forque.urdf
@@ -29,3 +31,10 @@ arm_control:
     selector_timeout_s: 3.0
     # Software tare: the mean of this many wrench samples while the arm is still.
     tare_samples: 25
+    # Where commands go: the controller's topic, or its FollowJointTrajectory action
+    # (ros2_controllers' joint_trajectory_controller offers both). With the action, a goal
+    # the controller rejects, aborts or leaves unanswered for controller_timeout_s stops
+    # the attempt (MOTION_FAILED); controller_rmw is the controller's RMW.
+    trajectory_output: topic
+    controller_rmw: rmw_cyclonedds_cpp
+    controller_timeout_s: 1.0
