@@ -29,7 +29,7 @@ from mujoco_bridge import ros2_types as rt  # noqa: E402
 
 DOMAIN = 88
 SAMPLES = Path("/tmp/soak_samples.jsonl")
-NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "arm_control", "debug_image"]
+NODES = ["camera", "detection", "env_classifier", "spanet", "action_selector", "arm_control", "debug_image", "web_ui"]
 
 
 def proc_stats(pid):

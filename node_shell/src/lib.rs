@@ -8,6 +8,8 @@
 //! - [`node`]: the DDS context (`ROS_DOMAIN_ID`, localhost-only discovery), the node,
 //!   remapped topic names, typed publishers and subscriptions;
 //! - [`logging`]: log lines to stderr and `/rosout`, and a rate limiter for repeated errors;
+//! - [`memory`]: the allocator policy of a long-running node (large buffers mapped on
+//!   their own, freed memory handed back);
 //! - [`shutdown`]: SIGINT/SIGTERM to a flag, so mains drop their participant and peers see
 //!   the node leave;
 //! - [`raw`]: topics as raw CDR bytes (recording and replay);
@@ -17,6 +19,7 @@
 pub mod args;
 pub mod clock;
 pub mod logging;
+pub mod memory;
 pub mod node;
 pub mod param_services;
 pub mod params;

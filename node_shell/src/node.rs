@@ -304,6 +304,9 @@ impl NodeShell {
             &config.name,
             config.ros_args.log_level.unwrap_or(log::LevelFilter::Info),
         );
+        if !crate::memory::start() {
+            log::debug!(target: "feeding", "allocator policy not set (not glibc)");
+        }
         Self::with_config(config, &Env::from_process())
     }
 
