@@ -31,6 +31,9 @@ fn main() -> anyhow::Result<()> {
         let secs = t.elapsed().as_secs_f64();
         let bytes: usize = messages.iter().map(|m| m.data.len()).sum();
         read_mb_s.push(bytes as f64 / secs / 1e6);
+        if std::env::var_os("BAG_IO_READ_ONLY").is_some() {
+            continue;
+        }
 
         let out = PathBuf::from(output);
         let _ = std::fs::remove_file(&out);

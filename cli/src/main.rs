@@ -838,7 +838,11 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
             } else {
                 sched.due(m.log_time)
             };
-            if player.tx.send((due, RawCdr(m.data), m.sequence)).is_err() {
+            if player
+                .tx
+                .send((due, RawCdr(m.data.to_vec()), m.sequence))
+                .is_err()
+            {
                 bail!("the replay thread of {} stopped", m.channel.topic);
             }
             queued += 1;

@@ -49,7 +49,7 @@ fn read_all(path: &Path) -> (Vec<Vec<u8>>, Option<EndStatus>, Option<ReadError>)
     let mut err = None;
     while let Some(m) = r.next_message() {
         match m {
-            Ok(m) => out.push(m.data),
+            Ok(m) => out.push(m.data.to_vec()),
             Err(e) => {
                 err = Some(e);
                 break;

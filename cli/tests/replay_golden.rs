@@ -36,7 +36,7 @@ fn messages(path: &Path) -> Vec<(String, u64, Vec<u8>)> {
     let mut out = Vec::new();
     while let Some(m) = r.next_message() {
         let m = m.unwrap();
-        out.push((m.channel.topic.clone(), m.log_time, m.data));
+        out.push((m.channel.topic.clone(), m.log_time, m.data.to_vec()));
     }
     out
 }

@@ -1,7 +1,11 @@
-//! Streams the messages of an MCAP file without trusting its lengths: read sizes are
-//! capped, records are bounded by [`RECORD_LIMIT`], and a file that ends early (a
-//! recorder that was killed) yields every complete message and then reports how many
-//! bytes at its end could not be read.
+//! Streams the messages of an MCAP file without trusting its lengths: every length is
+//! checked against the file (and records against [`RECORD_LIMIT`]) before anything is
+//! allocated or read, and a file that ends early (a recorder that was killed) yields every
+//! complete message and then reports how many bytes at its end could not be read.
+//!
+//! Each top-level record is read once, straight from the file into its own buffer, and a
+//! message's data is a slice of its (uncompressed) chunk: one copy from the page cache per
+//! byte, none per message. The `mcap` crate parses the Schema and Channel records.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -9,15 +13,13 @@ use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use bytes::Bytes;
 use mcap::records::Record;
-use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use super::QOS_METADATA_KEY;
 
 /// No record (or decompressed chunk) larger than this is accepted: 1 GiB.
 pub const RECORD_LIMIT: usize = 1 << 30;
-/// Bytes read from the file at a time, whatever the reader asks for.
-const READ_CAP: usize = 1 << 20;
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
 /// Why a bag could not be read (past the messages already returned).
@@ -77,8 +79,8 @@ pub struct BagMessage {
     pub log_time: u64,
     /// When it was published (ns since the epoch).
     pub publish_time: u64,
-    /// CDR bytes with the encapsulation header.
-    pub data: Vec<u8>,
+    /// CDR bytes with the encapsulation header (a slice of the chunk it came in).
+    pub data: Bytes,
 }
 
 /// How the file ended.
@@ -99,19 +101,25 @@ pub enum EndStatus {
 pub struct BagReader {
     path: PathBuf,
     file: File,
-    reader: LinearReader,
+    file_len: u64,
+    /// Whether the file ends with the closing magic (else a record that runs past the end
+    /// is the file being cut short, not damage).
+    closed: bool,
+    /// Where the next top-level record starts.
+    offset: u64,
+    /// The records of the chunk being read, and where the next one starts in it.
+    chunk: Option<(Bytes, usize)>,
     schemas: BTreeMap<u16, (String, String)>,
     channels: BTreeMap<u16, Arc<ChannelInfo>>,
-    sent_eof: bool,
     end: Option<EndStatus>,
     messages: u64,
     failed: bool,
-    /// Bytes given to the reader so far.
-    fed: u64,
-    /// For a file without its closing magic: the end of its last complete record and its
-    /// length. Only that prefix is read, so the incomplete record at the end is never parsed.
-    truncated_at: Option<(u64, u64)>,
 }
+
+const OP_FOOTER_RECORD: u8 = 0x02;
+const OP_CHUNK: u8 = 0x06;
+/// Message record header: channel id u16, sequence u32, log time u64, publish time u64.
+const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
 
 impl BagReader {
     /// Opens `path` and checks the magic.
@@ -134,26 +142,19 @@ impl BagReader {
             .map_err(io)?;
         let closed =
             file_len >= 16 && read_full(&mut file, &mut tail).map_err(io)? == 8 && &tail == MAGIC;
-        let truncated_at = if closed {
-            None
-        } else {
-            let (complete, len) = complete_prefix_len(path).map_err(io)?;
-            Some((complete, len))
-        };
-        file.seek(SeekFrom::Start(0)).map_err(io)?;
-        let options = LinearReaderOptions::default().with_record_length_limit(RECORD_LIMIT);
+        file.seek(SeekFrom::Start(8)).map_err(io)?;
         Ok(Self {
             path: path.to_owned(),
             file,
-            reader: LinearReader::new_with_options(options),
+            file_len,
+            closed,
+            offset: 8,
+            chunk: None,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
-            sent_eof: false,
             end: None,
             messages: 0,
             failed: false,
-            fed: 0,
-            truncated_at,
         })
     }
 
@@ -172,118 +173,237 @@ impl BagReader {
         if self.failed || self.end.is_some() {
             return None;
         }
-        loop {
-            let event = match self.reader.next_event() {
-                None => {
-                    self.end = Some(EndStatus::Complete);
-                    return None;
-                }
-                Some(Ok(e)) => e,
-                Some(Err(e)) => {
-                    if self.sent_eof {
-                        if let Some((complete, file_len)) = self.truncated_at {
-                            self.end = Some(EndStatus::Truncated {
-                                unreadable_bytes: file_len - complete,
-                                file_len,
-                            });
-                            return None;
-                        }
-                    }
-                    self.failed = true;
-                    return Some(Err(self.corrupt(e.to_string())));
-                }
-            };
-            match event {
-                LinearReadEvent::ReadRequest(n) => {
-                    let mut want = n.clamp(1, READ_CAP) as u64;
-                    if let Some((complete, _)) = self.truncated_at {
-                        want = want.min(complete.saturating_sub(self.fed));
-                    }
-                    let buf = self.reader.insert(want as usize);
-                    let read = if want == 0 {
-                        Ok(0)
-                    } else {
-                        read_full(&mut self.file, buf)
-                    };
-                    match read {
-                        Ok(read) => {
-                            if read == 0 {
-                                self.sent_eof = true;
-                            }
-                            self.fed += read as u64;
-                            self.reader.notify_read(read);
-                        }
-                        Err(source) => {
-                            self.failed = true;
-                            return Some(Err(ReadError::Io {
-                                path: self.path.clone(),
-                                source,
-                            }));
-                        }
-                    }
-                }
-                LinearReadEvent::Record { data, opcode } => {
-                    // Only the records used below are parsed (the summary and index records
-                    // are not needed to stream the messages), and only when their strings fit.
-                    if !matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                        continue;
-                    }
-                    if !strings_fit(opcode, data) {
-                        let reason = format!(
-                            "record with opcode 0x{opcode:02x}: a string is longer than the record"
-                        );
-                        self.failed = true;
-                        return Some(Err(self.corrupt(reason)));
-                    }
-                    let record = match mcap::parse_record(opcode, data) {
-                        Ok(r) => r,
-                        Err(e) => {
-                            let reason = format!("record with opcode 0x{opcode:02x}: {e}");
-                            self.failed = true;
-                            return Some(Err(self.corrupt(reason)));
-                        }
-                    };
-                    match record {
-                        Record::Schema { header, data: _ } => {
-                            self.schemas
-                                .insert(header.id, (header.name.clone(), header.encoding.clone()));
-                        }
-                        Record::Channel(c) => {
-                            let (type_name, schema_encoding) =
-                                self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                            let info = ChannelInfo {
-                                id: c.id,
-                                topic: c.topic.clone(),
-                                type_name,
-                                schema_encoding,
-                                message_encoding: c.message_encoding.clone(),
-                                qos_yaml: c.metadata.get(QOS_METADATA_KEY).cloned(),
-                            };
-                            self.channels.insert(c.id, Arc::new(info));
-                        }
-                        Record::Message { header, data } => {
-                            let Some(channel) = self.channels.get(&header.channel_id).cloned()
-                            else {
-                                let reason = format!(
-                                    "message on channel {} which was never declared",
-                                    header.channel_id
-                                );
-                                self.failed = true;
-                                return Some(Err(self.corrupt(reason)));
-                            };
-                            self.messages += 1;
-                            return Some(Ok(BagMessage {
-                                channel,
-                                sequence: header.sequence,
-                                log_time: header.log_time,
-                                publish_time: header.publish_time,
-                                data: data.into_owned(),
-                            }));
-                        }
-                        _ => {}
-                    }
-                }
+        match self.next_inner() {
+            Ok(Some(m)) => {
+                self.messages += 1;
+                Some(Ok(m))
             }
+            Ok(None) => None,
+            Err(e) => {
+                self.failed = true;
+                Some(Err(e))
+            }
+        }
+    }
+
+    fn next_inner(&mut self) -> Result<Option<BagMessage>, ReadError> {
+        loop {
+            // The records of the current chunk first.
+            if let Some((records, at)) = self.chunk.take() {
+                if at < records.len() {
+                    let (opcode, start, end) = frame(&records, at).ok_or_else(|| {
+                        self.corrupt("a record inside a chunk runs past the chunk".into())
+                    })?;
+                    self.chunk = Some((records.clone(), end));
+                    if let Some(m) = self.record(opcode, &records, start, end)? {
+                        return Ok(Some(m));
+                    }
+                }
+                continue;
+            }
+            // Then the next top-level record.
+            let remaining = self.file_len.saturating_sub(self.offset);
+            let mut head = [0u8; 9];
+            if remaining < 9 {
+                return Ok(self.ended(remaining));
+            }
+            read_exact_at(&mut self.file, self.offset, &mut head).map_err(|e| self.io(e))?;
+            let opcode = head[0];
+            let len = u64::from_le_bytes([
+                head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8],
+            ]);
+            if len > remaining - 9 {
+                if self.closed {
+                    return Err(self.corrupt(format!(
+                        "record with opcode 0x{opcode:02x} at byte {} claims {len} bytes; {} remain",
+                        self.offset,
+                        remaining - 9
+                    )));
+                }
+                return Ok(self.ended(remaining));
+            }
+            let body_at = self.offset + 9;
+            self.offset = body_at + len;
+            if opcode == OP_FOOTER_RECORD {
+                // Without the closing magic after it, the file was still cut short.
+                self.end = Some(if self.closed {
+                    EndStatus::Complete
+                } else {
+                    EndStatus::Truncated {
+                        unreadable_bytes: self.file_len - self.offset,
+                        file_len: self.file_len,
+                    }
+                });
+                return Ok(None);
+            }
+            if !matches!(opcode, OP_CHUNK | OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
+                continue; // indexes, statistics, attachments, metadata: not needed to stream
+            }
+            if len as usize > RECORD_LIMIT {
+                return Err(self.corrupt(format!(
+                    "record with opcode 0x{opcode:02x} of {len} bytes is over the {RECORD_LIMIT}-byte limit"
+                )));
+            }
+            // The body, straight into its own buffer (zeroed pages from the system, then
+            // one copy from the page cache).
+            let mut body = vec![0u8; len as usize];
+            read_exact_at(&mut self.file, body_at, &mut body).map_err(|e| self.io(e))?;
+            let body = Bytes::from(body);
+            if opcode == OP_CHUNK {
+                self.chunk = Some((self.chunk_records(&body)?, 0));
+                continue;
+            }
+            if let Some(m) = self.record(opcode, &body, 0, body.len())? {
+                return Ok(Some(m));
+            }
+        }
+    }
+
+    /// The end of the file `remaining` bytes before its end: complete after the footer
+    /// (handled by the caller), else cut short.
+    fn ended(&mut self, remaining: u64) -> Option<BagMessage> {
+        self.end = Some(if self.closed && remaining == 8 {
+            // Closing magic without a footer record before it: every record was read.
+            EndStatus::Complete
+        } else {
+            EndStatus::Truncated {
+                unreadable_bytes: remaining,
+                file_len: self.file_len,
+            }
+        });
+        None
+    }
+
+    /// The records of a chunk record's body: a slice of it when uncompressed, else the
+    /// decompressed records (their size checked against the limit before decompressing).
+    fn chunk_records(&self, body: &Bytes) -> Result<Bytes, ReadError> {
+        // message_start_time u64, message_end_time u64, uncompressed_size u64,
+        // uncompressed_crc u32, compression (u32 length + text), records length u64.
+        let bad = |what: &str| self.corrupt(format!("chunk record: {what}"));
+        let u64_at = |at: usize| -> Option<u64> {
+            Some(u64::from_le_bytes(body.get(at..at + 8)?.try_into().ok()?))
+        };
+        let uncompressed = u64_at(16).ok_or_else(|| bad("shorter than its header"))?;
+        let name_len = body
+            .get(28..32)
+            .and_then(|b| b.try_into().ok())
+            .map(u32::from_le_bytes)
+            .ok_or_else(|| bad("shorter than its header"))? as usize;
+        let name_end = 32usize
+            .checked_add(name_len)
+            .filter(|e| *e <= body.len())
+            .ok_or_else(|| bad("the compression name runs past the record"))?;
+        let compression = std::str::from_utf8(&body[32..name_end])
+            .map_err(|_| bad("the compression name is not UTF-8"))?;
+        let records_len = u64_at(name_end).ok_or_else(|| bad("shorter than its header"))? as usize;
+        let records_at = name_end + 8;
+        let records_end = records_at
+            .checked_add(records_len)
+            .filter(|e| *e <= body.len())
+            .ok_or_else(|| bad("its records run past the record"))?;
+        let records = body.slice(records_at..records_end);
+        if compression.is_empty() {
+            return Ok(records);
+        }
+        if uncompressed as usize > RECORD_LIMIT {
+            return Err(bad(&format!(
+                "{uncompressed} bytes uncompressed is over the {RECORD_LIMIT}-byte limit"
+            )));
+        }
+        let out = match compression {
+            "zstd" => zstd::bulk::decompress(&records, uncompressed as usize)
+                .map_err(|e| bad(&format!("zstd: {e}")))?,
+            "lz4" => {
+                let mut out = Vec::with_capacity(uncompressed as usize);
+                let dec = lz4::Decoder::new(&records[..]).map_err(|e| bad(&format!("lz4: {e}")))?;
+                dec.take(uncompressed + 1)
+                    .read_to_end(&mut out)
+                    .map_err(|e| bad(&format!("lz4: {e}")))?;
+                out
+            }
+            other => return Err(bad(&format!("unknown compression {other:?}"))),
+        };
+        if out.len() as u64 != uncompressed {
+            return Err(bad(&format!(
+                "{} bytes decompressed, {uncompressed} announced",
+                out.len()
+            )));
+        }
+        Ok(Bytes::from(out))
+    }
+
+    /// One record `buf[start..end]` (its body) with `opcode`: a message, or a schema or
+    /// channel taken note of (`None`), or skipped.
+    fn record(
+        &mut self,
+        opcode: u8,
+        buf: &Bytes,
+        start: usize,
+        end: usize,
+    ) -> Result<Option<BagMessage>, ReadError> {
+        let body = &buf[start..end];
+        match opcode {
+            OP_MESSAGE => {
+                if body.len() < MESSAGE_HEADER {
+                    return Err(self.corrupt("message record shorter than its header".into()));
+                }
+                let channel_id = u16::from_le_bytes([body[0], body[1]]);
+                let u64_at = |at: usize| {
+                    let mut b = [0u8; 8];
+                    b.copy_from_slice(&body[at..at + 8]);
+                    u64::from_le_bytes(b)
+                };
+                let Some(channel) = self.channels.get(&channel_id).cloned() else {
+                    return Err(self.corrupt(format!(
+                        "message on channel {channel_id} which was never declared"
+                    )));
+                };
+                Ok(Some(BagMessage {
+                    channel,
+                    sequence: u32::from_le_bytes([body[2], body[3], body[4], body[5]]),
+                    log_time: u64_at(6),
+                    publish_time: u64_at(14),
+                    data: buf.slice(start + MESSAGE_HEADER..end),
+                }))
+            }
+            OP_SCHEMA | OP_CHANNEL => {
+                if !strings_fit(opcode, body) {
+                    return Err(self.corrupt(format!(
+                        "record with opcode 0x{opcode:02x}: a string is longer than the record"
+                    )));
+                }
+                let record = mcap::parse_record(opcode, body)
+                    .map_err(|e| self.corrupt(format!("record with opcode 0x{opcode:02x}: {e}")))?;
+                match record {
+                    Record::Schema { header, data: _ } => {
+                        self.schemas
+                            .insert(header.id, (header.name.clone(), header.encoding.clone()));
+                    }
+                    Record::Channel(c) => {
+                        let (type_name, schema_encoding) =
+                            self.schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                        let info = ChannelInfo {
+                            id: c.id,
+                            topic: c.topic.clone(),
+                            type_name,
+                            schema_encoding,
+                            message_encoding: c.message_encoding.clone(),
+                            qos_yaml: c.metadata.get(QOS_METADATA_KEY).cloned(),
+                        };
+                        self.channels.insert(c.id, Arc::new(info));
+                    }
+                    _ => {}
+                }
+                Ok(None)
+            }
+            _ => Ok(None),
+        }
+    }
+
+    fn io(&self, source: std::io::Error) -> ReadError {
+        ReadError::Io {
+            path: self.path.clone(),
+            source,
         }
     }
 
@@ -500,6 +620,29 @@ fn strings_fit(opcode: u8, body: &[u8]) -> bool {
         }
     }
     true
+}
+
+/// The record framed at `at` in `buf` (opcode, u64 length, body): (opcode, body start,
+/// body end), or `None` when it runs past the buffer.
+fn frame(buf: &[u8], at: usize) -> Option<(u8, usize, usize)> {
+    let head = buf.get(at..at.checked_add(9)?)?;
+    let len = usize::try_from(u64::from_le_bytes(head[1..9].try_into().ok()?)).ok()?;
+    let start = at + 9;
+    let end = start.checked_add(len).filter(|e| *e <= buf.len())?;
+    Some((head[0], start, end))
+}
+
+/// Fills `buf` from `file` at `offset` (the caller checked it lies inside the file; a file
+/// that shrank meanwhile is an error).
+fn read_exact_at(file: &mut File, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+    file.seek(SeekFrom::Start(offset))?;
+    if read_full(file, buf)? < buf.len() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::UnexpectedEof,
+            "the file became shorter while it was read",
+        ));
+    }
+    Ok(())
 }
 
 fn read_full(file: &mut File, buf: &mut [u8]) -> std::io::Result<usize> {
