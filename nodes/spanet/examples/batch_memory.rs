@@ -3,7 +3,8 @@
 //! inferences, so growth in ONNX Runtime or the allocator shows apart from DDS.
 //!
 //! `cargo run --release -p feeding-spanet --example batch_memory -- [--iterations N]
-//! [--every N] [--model FILE]`
+//! [--every N] [--model FILE] [--threads N] [--node-allocator]` (`--node-allocator`: the
+//! allocator policy every node sets, `node_shell::memory`).
 
 use std::path::PathBuf;
 
@@ -25,6 +26,7 @@ fn main() -> anyhow::Result<()> {
     let mut iterations = 5000usize;
     let mut every = 500usize;
     let mut model = PathBuf::from("models/spanet.onnx");
+    let mut threads = 1usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().with_context(|| format!("{a} needs a value"));
@@ -32,6 +34,11 @@ fn main() -> anyhow::Result<()> {
             "--iterations" => iterations = value()?.parse()?,
             "--every" => every = value()?.parse::<usize>()?.max(1),
             "--model" => model = value()?.into(),
+            "--threads" => threads = value()?.parse()?,
+            "--node-allocator" => {
+                // As every node sets it (node_shell::memory).
+                feeding_node_shell::memory::start();
+            }
             other => anyhow::bail!("unexpected argument {other:?}"),
         }
     }
@@ -39,7 +46,7 @@ fn main() -> anyhow::Result<()> {
         model_path: model,
         card_path: None,
         runtime_path: None,
-        threads: 1,
+        threads,
         unknown_environment: 1,
         max_batch: 16,
     })?;
