@@ -310,19 +310,19 @@ impl BagReader {
                 "{uncompressed} bytes uncompressed is over the {RECORD_LIMIT}-byte limit"
             )));
         }
-        let out = match compression {
-            "zstd" => zstd::bulk::decompress(&records, uncompressed as usize)
-                .map_err(|e| bad(&format!("zstd: {e}")))?,
+        // Streamed, so that memory follows what the data really holds, not what the
+        // header claims (a fuzzed 80-byte chunk announced 754 MB).
+        let mut out = Vec::with_capacity((uncompressed as usize).min(records.len() * 4 + 4096));
+        let limit = uncompressed + 1;
+        let read = match compression {
+            "zstd" => zstd::stream::read::Decoder::new(&records[..])
+                .and_then(|d| d.take(limit).read_to_end(&mut out)),
             "lz4" => {
-                let mut out = Vec::with_capacity(uncompressed as usize);
-                let dec = lz4::Decoder::new(&records[..]).map_err(|e| bad(&format!("lz4: {e}")))?;
-                dec.take(uncompressed + 1)
-                    .read_to_end(&mut out)
-                    .map_err(|e| bad(&format!("lz4: {e}")))?;
-                out
+                lz4::Decoder::new(&records[..]).and_then(|d| d.take(limit).read_to_end(&mut out))
             }
             other => return Err(bad(&format!("unknown compression {other:?}"))),
         };
+        read.map_err(|e| bad(&format!("{compression}: {e}")))?;
         if out.len() as u64 != uncompressed {
             return Err(bad(&format!(
                 "{} bytes decompressed, {uncompressed} announced",
@@ -751,5 +751,84 @@ mod tests {
             other => panic!("expected a corrupt-file error, got {other:?}"),
         }
         assert!(reader.next_message().is_none());
+    }
+
+    /// A file of `records` (opcode, body), closed (footer and magic) or not.
+    fn bag(records: &[(u8, Vec<u8>)], closed: bool) -> Vec<u8> {
+        let mut file = MAGIC.to_vec();
+        for (op, body) in records {
+            file.push(*op);
+            file.extend((body.len() as u64).to_le_bytes());
+            file.extend(body);
+        }
+        if closed {
+            file.push(OP_FOOTER_RECORD);
+            file.extend(20u64.to_le_bytes());
+            file.extend([0u8; 20]);
+            file.extend(MAGIC);
+        }
+        file
+    }
+
+    fn chunk(compression: &str, uncompressed: u64, records: &[u8]) -> Vec<u8> {
+        let mut body = vec![0u8; 16];
+        body.extend(uncompressed.to_le_bytes());
+        body.extend(0u32.to_le_bytes());
+        body.extend(string(compression.len() as u32, compression.as_bytes()));
+        body.extend((records.len() as u64).to_le_bytes());
+        body.extend_from_slice(records);
+        body
+    }
+
+    fn first(file: &[u8]) -> Option<Result<BagMessage, ReadError>> {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("b.mcap");
+        std::fs::write(&path, file).unwrap();
+        BagReader::open(&path).unwrap().next_message()
+    }
+
+    #[test]
+    fn a_chunk_that_claims_more_than_it_holds_is_corrupt_without_the_allocation() {
+        // Found by fuzzing: a small zstd chunk announcing 754 MB made the reader reserve
+        // it all. Now memory follows the data, and the mismatch is the error.
+        let packed = zstd::bulk::compress(&[0u8; 64], 3).unwrap();
+        let file = bag(&[(OP_CHUNK, chunk("zstd", 754_976_289, &packed))], true);
+        match first(&file) {
+            Some(Err(ReadError::Corrupt { reason, .. })) => assert!(
+                reason.contains("64 bytes decompressed, 754976289 announced"),
+                "{reason}"
+            ),
+            other => panic!("expected a corrupt-file error, got {other:?}"),
+        }
+        let over = bag(&[(OP_CHUNK, chunk("zstd", 2 << 30, &packed))], true);
+        assert!(matches!(first(&over), Some(Err(ReadError::Corrupt { .. }))));
+        let unknown = bag(&[(OP_CHUNK, chunk("brotli", 64, &packed))], true);
+        match first(&unknown) {
+            Some(Err(ReadError::Corrupt { reason, .. })) => {
+                assert!(
+                    reason.contains("unknown compression \"brotli\""),
+                    "{reason}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_record_longer_than_the_file_is_damage_when_closed_and_a_cut_when_not() {
+        let mut file = bag(&[], true);
+        // A record claiming a terabyte, before the footer.
+        let at = 8;
+        let mut rec = vec![OP_SCHEMA];
+        rec.extend((1u64 << 40).to_le_bytes());
+        file.splice(at..at, rec);
+        assert!(matches!(first(&file), Some(Err(ReadError::Corrupt { .. }))));
+        let cut = &file[..file.len() - 8];
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cut.mcap");
+        std::fs::write(&path, cut).unwrap();
+        let mut r = BagReader::open(&path).unwrap();
+        assert!(r.next_message().is_none());
+        assert!(matches!(r.end_status(), Some(EndStatus::Truncated { .. })));
     }
 }

@@ -3,7 +3,7 @@
 //! inferences, so growth in ONNX Runtime or the allocator shows apart from DDS.
 //!
 //! `cargo run --release -p feeding-spanet --example batch_memory -- [--iterations N]
-//! [--every N] [--model FILE] [--threads N] [--node-allocator]` (`--node-allocator`: the
+//! [--every N] [--model FILE] [--threads N] [--node-allocator] [--rare-max N]` (`--node-allocator`: the
 //! allocator policy every node sets, `node_shell::memory`).
 
 use std::path::PathBuf;
@@ -27,6 +27,7 @@ fn main() -> anyhow::Result<()> {
     let mut every = 500usize;
     let mut model = PathBuf::from("models/spanet.onnx");
     let mut threads = 1usize;
+    let mut rare_max = 0usize;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         let mut value = || args.next().with_context(|| format!("{a} needs a value"));
@@ -35,6 +36,7 @@ fn main() -> anyhow::Result<()> {
             "--every" => every = value()?.parse::<usize>()?.max(1),
             "--model" => model = value()?.into(),
             "--threads" => threads = value()?.parse()?,
+            "--rare-max" => rare_max = value()?.parse()?,
             "--node-allocator" => {
                 // As every node sets it (node_shell::memory).
                 feeding_node_shell::memory::start();
@@ -52,7 +54,13 @@ fn main() -> anyhow::Result<()> {
     })?;
     let size = spanet.card().input.size as usize;
     for k in 0..iterations {
-        let m = 5 - k % 5;
+        // Now and then a larger plate (false detections, a fuller plate): every 200th
+        // inference has 6, 7, ... up to `--rare-max` items, one size more each time.
+        let m = if rare_max > 5 && k % 200 == 199 {
+            6 + (k / 200) % (rare_max - 5)
+        } else {
+            5 - k % 5
+        };
         let image: Vec<f32> = (0..m * 3 * size * size)
             .map(|i| ((i * 7919 + k) % 256) as f32 / 255.0)
             .collect();

@@ -183,8 +183,12 @@ impl Spanet {
             .clone()
             .unwrap_or_else(|| default_card_path(&cfg.model_path));
         let card = SpanetCard::load(&card_path)?;
-        let loaded =
-            feeding_onnx::load_model(&cfg.model_path, cfg.runtime_path.as_deref(), cfg.threads)?;
+        let loaded = feeding_onnx::load_model_with(
+            &cfg.model_path,
+            cfg.runtime_path.as_deref(),
+            cfg.threads,
+            true,
+        )?;
         check_against_card(&loaded.session, &card).map_err(|why| SpanetError::CardMismatch {
             path: cfg.model_path.clone(),
             card: card_path.clone(),
