@@ -128,11 +128,8 @@ pub fn load_model_with(
     if dynamic_batch {
         builder = builder
             .with_memory_pattern(false)
-            .and_then(|b| {
-                b.with_execution_providers([ort::ep::CPU::default()
-                    .with_arena_allocator(false)
-                    .build()])
-            })
+            .map_err(|e| model_err(e.to_string()))?
+            .with_execution_providers([ort::ep::CPU::default().with_arena_allocator(false).build()])
             .map_err(|e| model_err(e.to_string()))?;
     }
     let session = builder
