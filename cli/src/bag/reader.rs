@@ -191,9 +191,22 @@ impl BagReader {
             // The records of the current chunk first.
             if let Some((records, at)) = self.chunk.take() {
                 if at < records.len() {
-                    let (opcode, start, end) = frame(&records, at).ok_or_else(|| {
-                        self.corrupt("a record inside a chunk runs past the chunk".into())
-                    })?;
+                    let Some((opcode, start, end)) = frame(&records, at) else {
+                        if self.closed {
+                            return Err(
+                                self.corrupt("a record inside a chunk runs past the chunk".into())
+                            );
+                        }
+                        // A recorder stopped mid-write (disk full) closes its last chunk
+                        // over what it wrote: the record cut there is the file's end.
+                        let unreadable =
+                            (records.len() - at) as u64 + self.file_len.saturating_sub(self.offset);
+                        self.end = Some(EndStatus::Truncated {
+                            unreadable_bytes: unreadable,
+                            file_len: self.file_len,
+                        });
+                        return Ok(None);
+                    };
                     self.chunk = Some((records.clone(), end));
                     if let Some(m) = self.record(opcode, &records, start, end)? {
                         return Ok(Some(m));
