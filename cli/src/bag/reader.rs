@@ -107,8 +107,9 @@ pub struct BagReader {
     closed: bool,
     /// Where the next top-level record starts.
     offset: u64,
-    /// The records of the chunk being read, and where the next one starts in it.
-    chunk: Option<(Bytes, usize)>,
+    /// The records of the chunk being read, where the next one starts in them, and where
+    /// the chunk record starts in the file.
+    chunk: Option<(Bytes, usize, u64)>,
     schemas: BTreeMap<u16, (String, String)>,
     channels: BTreeMap<u16, Arc<ChannelInfo>>,
     end: Option<EndStatus>,
@@ -189,7 +190,7 @@ impl BagReader {
     fn next_inner(&mut self) -> Result<Option<BagMessage>, ReadError> {
         loop {
             // The records of the current chunk first.
-            if let Some((records, at)) = self.chunk.take() {
+            if let Some((records, at, chunk_at)) = self.chunk.take() {
                 if at < records.len() {
                     let Some((opcode, start, end)) = frame(&records, at) else {
                         if self.closed {
@@ -199,15 +200,15 @@ impl BagReader {
                         }
                         // A recorder stopped mid-write (disk full) closes its last chunk
                         // over what it wrote: the record cut there is the file's end.
-                        let unreadable =
-                            (records.len() - at) as u64 + self.file_len.saturating_sub(self.offset);
+                        // Counted in file bytes from the chunk record (its records may be
+                        // decompressed, so longer than the file).
                         self.end = Some(EndStatus::Truncated {
-                            unreadable_bytes: unreadable,
+                            unreadable_bytes: self.file_len.saturating_sub(chunk_at),
                             file_len: self.file_len,
                         });
                         return Ok(None);
                     };
-                    self.chunk = Some((records.clone(), end));
+                    self.chunk = Some((records.clone(), end, chunk_at));
                     if let Some(m) = self.record(opcode, &records, start, end)? {
                         return Ok(Some(m));
                     }
@@ -263,7 +264,7 @@ impl BagReader {
             read_exact_at(&mut self.file, body_at, &mut body).map_err(|e| self.io(e))?;
             let body = Bytes::from(body);
             if opcode == OP_CHUNK {
-                self.chunk = Some((self.chunk_records(&body)?, 0));
+                self.chunk = Some((self.chunk_records(&body)?, 0, body_at - 9));
                 continue;
             }
             if let Some(m) = self.record(opcode, &body, 0, body.len())? {
