@@ -71,19 +71,20 @@ class ServiceClient:
         return self.reply(self.send(**fields), timeout)
 
 
-class AcquireFoodClient:
-    """An rclcpp-style action client of ``feeding_msgs/action/AcquireFood`` on ``name``."""
+class ActionClient:
+    """An rclcpp-style action client on ``name``: its three services in rmw_cyclonedds'
+    layout (``types``: send-goal request and reply, get-result request and reply, the
+    feedback message) and its feedback and status topics."""
 
-    def __init__(self, participant, name: str = "/feeding/acquire_food"):
+    def __init__(self, participant, name: str, types):
+        send_req, send_resp, result_req, result_resp, feedback_msg = types
         base = name.rstrip("/") + "/_action/"
-        self.send_goal = ServiceClient(participant, base + "send_goal", rt.AcquireFoodSendGoalRequest,
-                                       rt.AcquireFoodSendGoalResponse)
-        self.get_result = ServiceClient(participant, base + "get_result", rt.AcquireFoodGetResultRequest,
-                                        rt.AcquireFoodGetResultResponse)
+        self.send_goal = ServiceClient(participant, base + "send_goal", send_req, send_resp)
+        self.get_result = ServiceClient(participant, base + "get_result", result_req, result_resp)
         self.cancel_goal = ServiceClient(participant, base + "cancel_goal", rt.CancelGoalRequest,
                                          rt.CancelGoalResponse)
-        self.feedback = DataReader(participant, Topic(participant, rt.dds_topic(base + "feedback"),
-                                                      rt.AcquireFoodFeedbackMessage), qos=rt.qos(depth=10000))
+        self.feedback = DataReader(participant, Topic(participant, rt.dds_topic(base + "feedback"), feedback_msg),
+                                   qos=rt.qos(depth=10000))
         self.status = DataReader(participant, Topic(participant, rt.dds_topic(base + "status"), rt.GoalStatusArray),
                                  qos=rt.qos(depth=10, transient_local=True))
 
@@ -95,5 +96,18 @@ class AcquireFoodClient:
     def new_goal_id() -> rt.UUID:
         return rt.UUID(uuid=list(random.randbytes(16)))
 
-    def feedback_of(self, goal_id: rt.UUID) -> list[rt.AcquireFoodFeedback]:
+    def feedback_of(self, goal_id: rt.UUID) -> list:
         return [m.feedback for m in rt.take_all(self.feedback) if bytes(m.goal_id.uuid) == bytes(goal_id.uuid)]
+
+
+ACQUIRE_FOOD_TYPES = (rt.AcquireFoodSendGoalRequest, rt.AcquireFoodSendGoalResponse, rt.AcquireFoodGetResultRequest,
+                      rt.AcquireFoodGetResultResponse, rt.AcquireFoodFeedbackMessage)
+FOLLOW_JOINT_TRAJECTORY_TYPES = (rt.FjtSendGoalRequest, rt.FjtSendGoalResponse, rt.FjtGetResultRequest,
+                                 rt.FjtGetResultResponse, rt.FjtFeedbackMessage)
+
+
+class AcquireFoodClient(ActionClient):
+    """An rclcpp-style action client of ``feeding_msgs/action/AcquireFood`` on ``name``."""
+
+    def __init__(self, participant, name: str = "/feeding/acquire_food"):
+        super().__init__(participant, name, ACQUIRE_FOOD_TYPES)

@@ -27,7 +27,7 @@ pytest.importorskip("mujoco")
 from conftest import REPO_ROOT, start_sim_graph, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 from mujoco_bridge import trajectory_action as ta  # noqa: E402
-from rmw_cyclone import AcquireFoodClient, ServiceClient  # noqa: E402
+from rmw_cyclone import FOLLOW_JOINT_TRAJECTORY_TYPES, AcquireFoodClient, ActionClient  # noqa: E402
 from mujoco_bridge.sim import ARM_JOINTS  # noqa: E402
 from test_sim import make_sim  # noqa: E402
 from test_sim import table  # noqa: E402,F401  (the fixture)
@@ -154,33 +154,16 @@ def test_tolerances_abort_the_goal(table):  # noqa: F811
 # --- over DDS: an rmw_cyclonedds-layout client against the simulator's server ----------------
 
 
-class FjtClient:
-    def __init__(self, participant, name=ACTION):
-        base = name.rstrip("/") + "/_action/"
-        self.send_goal = ServiceClient(participant, base + "send_goal", rt.FjtSendGoalRequest,
-                                       rt.FjtSendGoalResponse)
-        self.get_result = ServiceClient(participant, base + "get_result", rt.FjtGetResultRequest,
-                                        rt.FjtGetResultResponse)
-        self.cancel_goal = ServiceClient(participant, base + "cancel_goal", rt.CancelGoalRequest,
-                                         rt.CancelGoalResponse)
-        from cyclonedds.sub import DataReader
-        from cyclonedds.topic import Topic
-        self.feedback = DataReader(participant, Topic(participant, rt.dds_topic(base + "feedback"),
-                                                      rt.FjtFeedbackMessage), qos=rt.qos(depth=1000))
-        self.status = DataReader(participant, Topic(participant, rt.dds_topic(base + "status"), rt.GoalStatusArray),
-                                 qos=rt.qos(depth=10, transient_local=True))
-
-    def wait(self):
-        for c in (self.send_goal, self.get_result, self.cancel_goal):
-            c.wait_for_service(60)
+def fjt_client(participant):
+    return ActionClient(participant, ACTION, FOLLOW_JOINT_TRAJECTORY_TYPES)
 
 
 def test_the_simulator_serves_rmw_cyclonedds_clients(participant, launch):
     bridge = launch([os.sys.executable, "-m", "mujoco_bridge", "--seed", "1", "--camera-rate", "0"],
                     env=BRIDGE_ENV, tag="bridge")
     js = rt.reader(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(depth=50))
-    client = FjtClient(participant)
-    client.wait()
+    client = fjt_client(participant)
+    client.wait_for_server(60)
     got = []
     wait_until(lambda: got.extend(rt.take_all(js)) or got, timeout=60, what="/joint_states")
     q0 = np.array(got[-1].position)
@@ -197,9 +180,9 @@ def test_the_simulator_serves_rmw_cyclonedds_clients(participant, launch):
     assert r.accepted, r
     res = client.get_result.call(goal_id=gid, timeout=30)
     assert (res.status, res.result.error_code) == (ta.SUCCEEDED, 0), res
-    fbs = [m for m in rt.take_all(client.feedback) if bytes(m.goal_id.uuid) == bytes(gid.uuid)]
+    fbs = client.feedback_of(gid)
     assert len(fbs) >= 5, f"{len(fbs)} feedback messages"
-    assert list(fbs[-1].feedback.joint_names) == ARM_JOINTS
+    assert list(fbs[-1].joint_names) == ARM_JOINTS
     # The servo lags the trajectory by a few tens of ms: the arm settles on the target.
     wait_until(lambda: got.extend(rt.take_all(js)) or np.abs(np.array(got[-1].position) - target).max() < 0.01,
                timeout=5, what="the arm on the goal's target")
@@ -237,7 +220,7 @@ def test_arm_control_drives_the_controller_through_the_action(participant, launc
     bin_path("feeding-arm-control")
     topic = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
                       rt.qos(depth=100))
-    fjt = FjtClient(participant)  # reads the server's status and feedback only
+    fjt = fjt_client(participant)  # reads the server's status and feedback only
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 3", ros_args=("--params-file", FJT_PARAMS))
     assert "commands: action /jaco_arm_controller/follow_joint_trajectory" in graph.stderr()
     client = AcquireFoodClient(participant)
