@@ -1,20 +1,26 @@
 //! The allocator policy of a long-running node (glibc's malloc, the only libc the project
-//! builds for): large buffers are mapped and unmapped on their own, and freed heap memory is
-//! given back to the system every 30 s.
+//! builds for): at most two heaps per core, and freed heap memory handed back to the system
+//! every 30 s.
 //!
 //! Why: a node handles a 1.5 MB RGB-D frame 10-30 times a second on several threads. With
 //! glibc's defaults, the first free of such a buffer raises the mmap threshold to its size,
-//! so later frames come from the per-thread heaps instead; those heaps keep what was freed,
-//! and a node's resident memory crept up over hours (bench/SOAK.md: +8 % in spanet, +11 %
-//! in arm_control over 50 plates). A fixed 256 KiB threshold keeps frames out of the heaps
-//! (a frame costs an mmap and its page faults, about 0.3 ms), at most two heaps per core
-//! bound the fragmentation across threads, and `malloc_trim` hands back free pages.
+//! so later frames come from the per-thread heaps; a frame made on one thread and freed on
+//! another leaves free pages in a heap that glibc keeps resident, and every new thread may
+//! get a heap of its own (up to eight per core). Bounding the heaps bounds that
+//! fragmentation, and `malloc_trim` (which also returns free pages inside a heap, not only
+//! at its top) gives them back.
 //!
-//! This is the only `unsafe` in the workspace's own code: three calls into glibc with
-//! constant arguments, which change allocator tunables and cannot break memory safety.
+//! What was tried and dropped: a fixed 256 KiB mmap threshold (every frame its own
+//! mapping). It kept resident memory 10-20 % lower but did not change its growth over a
+//! soak, and the page faults of mapping every frame afresh doubled the perception graph's
+//! latency on 2 cores (frame -> scored items p50 55 -> 110 ms, `bench/perception.py
+//! --graph-only`). glibc's dynamic threshold is therefore left alone: setting
+//! M_MMAP_THRESHOLD, M_TRIM_THRESHOLD, M_TOP_PAD or M_MMAP_MAX would turn it off.
+//!
+//! This is the only `unsafe` in the workspace's own code: two calls into glibc with
+//! constant arguments, which change an allocator tunable and trim free pages, and cannot
+//! break memory safety.
 
-/// Above this, an allocation is its own mapping (bytes).
-pub const MMAP_THRESHOLD: i32 = 256 * 1024;
 /// How often freed heap memory is handed back.
 pub const TRIM_PERIOD: std::time::Duration = std::time::Duration::from_secs(30);
 
@@ -22,8 +28,6 @@ pub const TRIM_PERIOD: std::time::Duration = std::time::Duration::from_secs(30);
 #[allow(unsafe_code)]
 mod glibc {
     // From <malloc.h>.
-    const M_TRIM_THRESHOLD: i32 = -1;
-    const M_MMAP_THRESHOLD: i32 = -3;
     const M_ARENA_MAX: i32 = -8;
 
     extern "C" {
@@ -31,15 +35,11 @@ mod glibc {
         fn malloc_trim(pad: usize) -> i32;
     }
 
-    pub fn configure(mmap_threshold: i32, arenas: i32) -> bool {
-        // SAFETY: mallopt only sets allocator tunables; any value is accepted or refused
-        // (0 returned), never undefined behaviour. Setting M_MMAP_THRESHOLD also turns off
-        // glibc's dynamic threshold, which is the point.
-        unsafe {
-            mallopt(M_MMAP_THRESHOLD, mmap_threshold) == 1
-                && mallopt(M_TRIM_THRESHOLD, 2 * mmap_threshold) == 1
-                && mallopt(M_ARENA_MAX, arenas) == 1
-        }
+    pub fn configure(arenas: i32) -> bool {
+        // SAFETY: mallopt only sets an allocator tunable; any value is accepted or refused
+        // (0 returned), never undefined behaviour. M_ARENA_MAX leaves the dynamic mmap
+        // threshold on.
+        unsafe { mallopt(M_ARENA_MAX, arenas) == 1 }
     }
 
     pub fn trim() {
@@ -55,7 +55,7 @@ pub fn configure() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-        glibc::configure(MMAP_THRESHOLD, (2 * cores).min(16) as i32)
+        glibc::configure((2 * cores).min(16) as i32)
     }
     #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
     {
@@ -89,39 +89,14 @@ pub fn start() -> bool {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-
-    fn rss_kb() -> u64 {
-        std::fs::read_to_string("/proc/self/status")
-            .ok()
-            .and_then(|s| {
-                s.lines()
-                    .find(|l| l.starts_with("VmRSS:"))
-                    .and_then(|l| l.split_whitespace().nth(1)?.parse().ok())
-            })
-            .unwrap_or(0)
-    }
-
     #[test]
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn frames_freed_on_other_threads_do_not_stay_resident() {
-        assert!(configure(), "glibc refused the tunables");
-        // Frames of 1.5 MB made on one thread and dropped on another, as a subscription
-        // hands them to the node's loop: with the policy, freeing them gives the memory back.
-        let before = rss_kb();
-        for _ in 0..20 {
-            let frames: Vec<Vec<u8>> = (0..16).map(|k| vec![k as u8; 1_536_000]).collect();
-            std::thread::Builder::new()
-                .name("drop".into())
-                .spawn(move || drop(frames))
-                .map(|h| h.join())
-                .ok();
-        }
-        trim();
-        let after = rss_kb();
-        assert!(
-            after < before + 8 * 1024,
-            "RSS grew from {before} kB to {after} kB after the frames were freed"
-        );
+    fn glibc_takes_the_policy() {
+        // Frames made and freed on ever new threads stay flat with glibc's defaults as well
+        // (tried: 40 rounds of 16 frames of 1.5 MB, with and without the policy), so there is
+        // no resident-memory test here that could tell the two apart; the soak (bench/soak.py)
+        // is where the policy is judged.
+        assert!(super::configure(), "glibc refused M_ARENA_MAX");
+        super::trim();
     }
 }
