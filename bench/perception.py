@@ -63,7 +63,9 @@ def record_plate(tmp: Path, rate: float, seconds: float) -> Path:
 
 
 def stages(bag: Path) -> dict:
-    out = subprocess.run([BIN / "examples" / "perception_stages", bag, "--reps", "10", "--batch", str(BATCH)],
+    out = subprocess.run([BIN / "examples" / "perception_stages", bag, "--reps", "10", "--batch", str(BATCH),
+                          # One thread, as the Python onnxruntime and PyTorch peers get.
+                          "-p", "spanet:threads:=1"],
                          cwd=ROOT, capture_output=True, text=True, check=True, env=ENV)
     return json.loads(out.stdout)
 
@@ -324,7 +326,7 @@ def main():
         f"Run {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC on {os.cpu_count()} cores ({cpu}), "
         f"Linux {platform.release()}. Frames: the simulated demo plate (config/scenes/demo_plate.yaml, "
         f"{st[0]['items_per_frame']:.1f} items detected per frame on average), 640x480 rgb8 + 16UC1 depth. "
-        f"Models: models/detector.onnx and models/spanet.onnx ({size}x{size} crops), one ONNX Runtime thread per node. "
+        f"Models: models/detector.onnx and models/spanet.onnx ({size}x{size} crops), ONNX Runtime threads as in config/ (the graph: detector 1, SPANet 2; in process: 1). "
         f"Median (min-max) over {REPEATS} runs. Rerun: `scripts/bench.sh`.",
         "",
         "## Per stage, in process (as `feeding replay` runs them)",

@@ -47,7 +47,8 @@ def record(tmp: Path, name: str, sim_args: list, seconds: float = 4.0, rate: flo
 
 
 def stages(bag: Path, reps: int) -> dict:
-    out = subprocess.run([BIN / "examples" / "perception_stages", bag, "--reps", str(reps)], cwd=ROOT,
+    out = subprocess.run([BIN / "examples" / "perception_stages", bag, "--reps", str(reps),
+                          "-p", "spanet:threads:=1"], cwd=ROOT,
                          capture_output=True, text=True, check=True, env=ENV)
     return json.loads(out.stdout)
 

@@ -84,9 +84,19 @@ env_classifier:
     pending_detections: 5
     # Decode the newest frame and find its plate (about two thirds of the classifier's
     # work, none of it needing the items) while the detector works on that frame, so only
-    # the per-item work waits for the detections. Costs that work on frames the detector
-    # then skips.
+    # the per-item work waits for the detections.
     prepare_ahead: true
+    # ...but only while fewer than max_in_flight classified frames wait for SPANet's scores
+    # (/feeding/food_items/scored), the rule by which the detector takes frames (its own
+    # max_in_flight): a frame that comes while the chain is busy is one the detector drops,
+    # and preparing it would only take a core from the stages that are working. 0: prepare
+    # every frame. A classified frame not scored within in_flight_timeout_s stops counting.
+    max_in_flight: 1
+    in_flight_timeout_s: 0.25
+    # OpenCV's worker threads (0: one per core). 1: on 2 cores, the other core belongs to
+    # the detector or SPANet working at the same time, and splitting a 640x480 frame across
+    # threads costs more than it gains there (bench/PERCEPTION.md).
+    opencv_threads: 1
     # QoS of the detections: default (reliable, as the publishers of the graph) or
     # sensor_data.
     input_qos: default

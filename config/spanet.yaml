@@ -11,7 +11,11 @@ spanet:
     # ONNX Runtime library (file or directory). Empty: ORT_DYLIB_PATH, else the onnxruntime
     # wheel in the repo's .venv.
     model_runtime: ""
-    threads: 1
+    # ONNX Runtime intra-op threads (0: one per core). 2: with the detector's max_in_flight
+    # at 1 the chain works on one frame at a time, so while SPANet scores it the detector
+    # and the classifier wait and both cores are SPANet's (6 items: 14 -> 7 ms in the
+    # graph, bench/PERCEPTION.md). The threads sleep when idle (no spinning).
+    threads: 2
     # Environment assumed for items the classifier left UNKNOWN (the lab code: ISOLATED).
     # Such items keep environment UNKNOWN in the output.
     unknown_environment: ISOLATED

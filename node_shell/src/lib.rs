@@ -18,6 +18,7 @@
 
 pub mod args;
 pub mod clock;
+pub mod flow;
 pub mod logging;
 pub mod memory;
 pub mod node;

@@ -123,6 +123,8 @@ pub fn load_model_with(
     if threads > 0 {
         builder = builder
             .with_intra_threads(threads)
+            .map_err(|e| model_err(e.to_string()))?
+            .with_intra_op_spinning(false)
             .map_err(|e| model_err(e.to_string()))?;
     }
     if dynamic_batch {

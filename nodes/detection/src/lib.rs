@@ -6,7 +6,6 @@
 //! nearest-box tracker ([`tracker`]).
 
 pub mod card;
-pub mod flow;
 pub mod params;
 pub mod postprocess;
 pub mod preprocess;

@@ -2,15 +2,15 @@
 //! `/feeding/rgbd` (RgbdFrame), always works on the newest frame (older ones waiting are
 //! dropped and counted), publishes `FoodItemArray` on `/feeding/food_items/detected`.
 //! With `max_in_flight` > 0 it also reads `/feeding/food_items/scored` and takes a frame
-//! only when the chain below has room ([`feeding_detection::flow`]).
+//! only when the chain below has room ([`feeding_node_shell::flow`]).
 //! Parameters: `config/detection.yaml`; topics are renamed with `-r FROM:=TO`.
 
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
-use feeding_detection::flow::InFlight;
 use feeding_detection::{params, Detector};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};

@@ -5,7 +5,10 @@
 //! and `plate` on `/feeding/food_items/classified`. While it waits for the detections of
 //! the newest frame it already decodes that frame and finds its plate, so only the
 //! per-item work is left when they come; it always classifies the newest matched
-//! detections (older ones waiting are stale: dropped and counted). Frames come best
+//! detections (older ones waiting are stale: dropped and counted). It prepares a frame
+//! ahead only while the chain below has room (`max_in_flight`, counted by
+//! `/feeding/food_items/scored`, [`feeding_node_shell::flow`]), the rule the detector takes
+//! frames by, so it does not spend a core on frames the detector drops. Frames come best
 //! effort by default (`frames_qos`): one that lost a fragment is skipped rather than
 //! holding back the newer ones while it is repaired.
 //! Parameters: `config/env_classifier.yaml`; topics are renamed with `-r FROM:=TO`.
@@ -16,6 +19,7 @@ use anyhow::Context as _;
 use feeding_env_classifier::queue::{FrameQueue, Ready};
 use feeding_env_classifier::{all_unknown, params, EnvClassifier};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -25,6 +29,7 @@ use rustdds::mio1::{Events, Interest, Poll, Token};
 
 const FRAMES: Token = Token(0);
 const DETECTIONS: Token = Token(1);
+const SCORED: Token = Token(2);
 
 fn main() {
     let shell =
@@ -57,7 +62,9 @@ impl Node {
         self.limiter.warn(key, msg);
     }
 
-    fn handle(&mut self, (prepared, dets): Ready<'_>) {
+    /// Classifies and publishes; returns the stamp published, if it was.
+    fn handle(&mut self, (prepared, dets): Ready<'_>) -> Option<(i32, u32)> {
+        let stamp = (dets.header.stamp.sec, dets.header.stamp.nanosec);
         let result = match prepared {
             Ok(p) => {
                 let c = self.classifier.classify_prepared(p, &dets);
@@ -89,10 +96,14 @@ impl Node {
             }
         };
         match self.out.publish(result) {
-            Ok(()) => self.stats.classified += 1,
+            Ok(()) => {
+                self.stats.classified += 1;
+                Some(stamp)
+            }
             Err(err) => {
                 self.stats.publish_failed += 1;
                 self.log_limited("publish", format_args!("cannot publish: {err:?}"));
+                None
             }
         }
     }
@@ -104,6 +115,15 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let frames_kept = p.i64("frame_queue")?.max(1) as usize;
     let pending = p.i64("pending_detections")?.max(1) as usize;
     let prepare_ahead = p.bool("prepare_ahead")?;
+    let max_in_flight = usize::try_from(p.i64("max_in_flight")?).unwrap_or(0);
+    let in_flight_timeout = Duration::from_secs_f64(p.f64("in_flight_timeout_s")?);
+    let opencv_threads = i32::try_from(p.i64("opencv_threads")?).unwrap_or(1);
+    // 0 keeps OpenCV's default; a refusal only costs speed.
+    if opencv_threads > 0 {
+        if let Err(e) = opencv::core::set_num_threads(opencv_threads) {
+            log::warn!(target: "feeding", "OpenCV keeps its default threads: {e}");
+        }
+    }
     let qos_name = p.string("input_qos")?;
     let input_qos = qos::by_name(&qos_name)
         .with_context(|| format!("parameter 'input_qos': unknown QoS {qos_name:?}"))?;
@@ -119,6 +139,11 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         .register(&mut frames, FRAMES, Interest::READABLE)?;
     poll.registry()
         .register(&mut detections, DETECTIONS, Interest::READABLE)?;
+    let mut scored: Subscription<FoodItemArray> =
+        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+    poll.registry()
+        .register(&mut scored, SCORED, Interest::READABLE)?;
+    let mut flow = InFlight::new(max_in_flight, in_flight_timeout);
     let mut events = Events::with_capacity(16);
     let mut queue = FrameQueue::new(frames_kept, pending);
     let out =
@@ -138,9 +163,24 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         let timeout = if busy {
             Duration::ZERO
         } else {
-            Duration::from_millis(100)
+            flow.next_expiry().map_or(Duration::from_millis(100), |t| {
+                t.saturating_duration_since(Instant::now())
+                    .min(Duration::from_millis(100))
+            })
         };
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, timeout)?;
+        for _ in 0..1000 {
+            match scored.take() {
+                Ok(Some((items, _))) => {
+                    flow.scored((items.header.stamp.sec, items.header.stamp.nanosec));
+                }
+                Ok(None) => break,
+                Err(e) => node.log_limited(
+                    "scored",
+                    format_args!("scored FoodItemArray does not decode, ignored: {e:?}"),
+                ),
+            }
+        }
         // Frames first, so detections of a frame that came in the same wake-up match.
         for _ in 0..1000 {
             match frames.take() {
@@ -188,9 +228,11 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             queue.take_newest(|f| feeding_env_classifier::prepare_frame(&cfg, f))
         {
             node.stats.stale_dropped += stale as u64;
-            node.handle(ready);
+            if let Some(stamp) = node.handle(ready) {
+                flow.started(stamp, Instant::now());
+            }
             true
-        } else if prepare_ahead {
+        } else if prepare_ahead && flow.has_room(Instant::now()) {
             // Nothing to classify: get the newest frame ready for its detections.
             queue.prepare_newest(|f| feeding_env_classifier::prepare_frame(&cfg, f))
         } else {

@@ -33,6 +33,9 @@ pub const NODE_PARAMS: &[&str] = &[
     "input_qos",
     "frames_qos",
     "prepare_ahead",
+    "max_in_flight",
+    "in_flight_timeout_s",
+    "opencv_threads",
 ];
 
 /// Every parameter of the node, with the reference defaults.
@@ -100,6 +103,9 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::Bool(true),
             "decode the newest frame and find its plate while waiting for its detections",
         ),
+        i("max_in_flight", 1, "prepare ahead only while fewer classified frames than this await SPANet's scores (0: always)", 0.0, 100.0),
+        d("in_flight_timeout_s", 0.25, "a classified frame not scored within this no longer counts (s)", 0.001, 60.0),
+        i("opencv_threads", 1, "OpenCV worker threads (0: OpenCV's default, one per core)", 0.0, 64.0),
         ParamDecl::new(
             "input_qos",
             ParamValue::String("default".into()),

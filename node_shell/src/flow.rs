@@ -1,5 +1,6 @@
-//! Flow control through the perception chain: at most `limit` frames between the
-//! detector's output and SPANet's scored items at once.
+//! Flow control through the perception chain: at most `limit` frames between a stage's
+//! output and SPANet's scored items at once (the detector takes frames by it, the
+//! environment classifier decides by it which frames to prepare ahead).
 //!
 //! On a machine without a core per stage, stages working on different frames at the same
 //! time slow each other down and every frame waits (on 2 cores: 148 ms from the camera to
