@@ -16,3 +16,6 @@ camera:
     # PNG). The ADA robot sends both compressed between its computers.
     color_transport: raw
     depth_transport: raw
+    # An input (colour, depth, camera_info) that had been flowing and is quiet this long is
+    # logged as stopped (once, and again when it resumes); 0: not watched.
+    input_timeout_s: 2.0

@@ -85,3 +85,54 @@ def test_compressed_colour_and_depth(participant, launch, bin_path):
     wait_until(lambda: "does not decode" in node.stderr() and "shorter than its 12-byte header" in node.stderr(),
                timeout=5, what="the reasons on stderr")
     assert "panicked" not in node.stderr()
+
+
+def test_an_input_that_stops_is_logged_and_so_is_its_return(participant, launch, bin_path):
+    """The camera says which input went quiet (a driver that died, a peer lost), once, and
+    when it flows again; an input that never came (the node started first) is not reported."""
+    node = launch([bin_path("feeding-camera"), "--ros-args", "-p", "input_timeout_s:=1.0",
+                   "-p", "input_qos:=default"], tag="camera")
+    q = rt.qos(depth=10)
+    w_color = rt.writer(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw", q)
+    w_depth = rt.writer(participant, "sensor_msgs/msg/Image", "/camera/aligned_depth_to_color/image_raw", q)
+    w_info = rt.writer(participant, "sensor_msgs/msg/CameraInfo", "/camera/color/camera_info", q)
+    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=50))
+    wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20, what="camera")
+    time.sleep(2.5)
+    assert "no colour image" not in node.stderr(), "reported an input that never came"
+    color = np.zeros((H, W, 3), np.uint8).tobytes()
+    depth = np.full((H, W), 500, np.uint16).tobytes()
+    sec = [100]
+
+    def send(with_color=True):
+        h = rt.Header(stamp=rt.Time(sec=sec[0], nanosec=0), frame_id="camera_color_optical_frame")
+        sec[0] += 1
+        w_info.write(rt.CameraInfo(header=h, height=H, width=W, distortion_model="plumb_bob", d=[0.0] * 5, k=K,
+                                   r=[0.0] * 9, p=[0.0] * 12))
+        if with_color:
+            w_color.write(rt.Image(header=h, height=H, width=W, encoding="rgb8", is_bigendian=0, step=3 * W,
+                                   data=color))
+        w_depth.write(rt.Image(header=h, height=H, width=W, encoding="16UC1", is_bigendian=0, step=2 * W,
+                               data=depth))
+
+    n = []
+
+    def stream(seconds, with_color):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            send(with_color)
+            n.extend(rt.take_all(frames))
+            assert node.running(), node.describe()
+            time.sleep(0.1)
+
+    stream(1.5, True)
+    assert n, "no RgbdFrame while everything flowed"
+    stream(2.5, False)  # the colour driver died; depth and camera_info go on
+    err = node.stderr()
+    assert "no colour image (/camera/color/image_raw) for" in err, err[-3000:]
+    assert err.count("no colour image (/camera/color/image_raw) for") == 1, "reported more than once"
+    assert "no depth image (" not in err and "no camera_info (" not in err
+    stream(1.0, True)
+    wait_until(lambda: "colour image (/camera/color/image_raw) flows again after" in node.stderr(), timeout=5,
+               what="the colour image's return in the log")
+    assert "panicked" not in node.stderr()

@@ -19,6 +19,7 @@
 pub mod args;
 pub mod clock;
 pub mod flow;
+pub mod input_watch;
 pub mod logging;
 pub mod memory;
 pub mod node;

@@ -3,7 +3,8 @@
 //! publishes `feeding_msgs/RgbdFrame` on `/feeding/rgbd`. With `color_transport:=compressed`
 //! / `depth_transport:=compressedDepth` it takes image_transport's `<topic>/compressed` and
 //! `<topic>/compressedDepth` instead (decoded by [`feeding_camera::transport`]). Topics are renamed with
-//! `--ros-args -r FROM:=TO`.
+//! `--ros-args -r FROM:=TO`. An input that stops flowing for `input_timeout_s` is logged
+//! ([`feeding_node_shell::input_watch`]).
 
 use std::time::{Duration, Instant};
 
@@ -11,6 +12,7 @@ use anyhow::Context as _;
 use feeding_camera::{params, transport, Event, FramePairer};
 use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use feeding_node_shell::input_watch::InputWatch;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -103,6 +105,17 @@ fn run(
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let mut stats = Stats::default();
     let mut last_report = Instant::now();
+    let input_timeout = shell.config.params.f64("input_timeout_s")?;
+    let mut watch = (input_timeout > 0.0).then(|| {
+        InputWatch::new(
+            &[
+                &format!("colour image ({color_base})"),
+                &format!("depth image ({depth_base})"),
+                "camera_info (/camera/color/camera_info)",
+            ],
+            Duration::from_secs_f64(input_timeout),
+        )
+    });
     while !shutdown.requested() {
         feeding_node_shell::shutdown::poll_events(
             &mut poll,
@@ -119,38 +132,50 @@ fn run(
             }
         }
         for ev in events.iter() {
-            let produced =
-                match ev.token() {
-                    COLOR => color.as_ref().map_or_else(Vec::new, |s| {
-                        drain(s, &mut limiter, "colour", |img| pairer.push_color(img))
-                    }),
-                    DEPTH => depth.as_ref().map_or_else(Vec::new, |s| {
-                        drain(s, &mut limiter, "depth", |img| pairer.push_depth(img))
-                    }),
-                    COLOR_COMPRESSED => color_c.as_ref().map_or_else(Vec::new, |s| {
-                        drain(s, &mut limiter, "compressed colour", |c| {
-                            match transport::decode_color(&c) {
-                                Ok(img) => pairer.push_color(img),
-                                Err(e) => vec![Event::Dropped(e.into())],
-                            }
-                        })
-                    }),
-                    DEPTH_COMPRESSED => {
-                        depth_c.as_ref().map_or_else(Vec::new, |s| {
-                            drain(s, &mut limiter, "compressed depth", |c| {
-                                match transport::decode_depth(&c) {
-                                    Ok(img) => pairer.push_depth(img),
-                                    Err(e) => vec![Event::Dropped(e.into())],
-                                }
-                            })
-                        })
-                    }
-                    INFO => drain(&info, &mut limiter, "camera_info", |ci| {
-                        pairer.push_info(ci);
-                        Vec::new()
-                    }),
-                    _ => Vec::new(),
-                };
+            let input = match ev.token() {
+                COLOR | COLOR_COMPRESSED => 0,
+                DEPTH | DEPTH_COMPRESSED => 1,
+                _ => 2,
+            };
+            let mut taken = 0usize;
+            let produced = match ev.token() {
+                COLOR => color.as_ref().map_or_else(Vec::new, |s| {
+                    drain(s, &mut limiter, &mut taken, "colour", |img| {
+                        pairer.push_color(img)
+                    })
+                }),
+                DEPTH => depth.as_ref().map_or_else(Vec::new, |s| {
+                    drain(s, &mut limiter, &mut taken, "depth", |img| {
+                        pairer.push_depth(img)
+                    })
+                }),
+                COLOR_COMPRESSED => color_c.as_ref().map_or_else(Vec::new, |s| {
+                    drain(s, &mut limiter, &mut taken, "compressed colour", |c| {
+                        match transport::decode_color(&c) {
+                            Ok(img) => pairer.push_color(img),
+                            Err(e) => vec![Event::Dropped(e.into())],
+                        }
+                    })
+                }),
+                DEPTH_COMPRESSED => depth_c.as_ref().map_or_else(Vec::new, |s| {
+                    drain(s, &mut limiter, &mut taken, "compressed depth", |c| {
+                        match transport::decode_depth(&c) {
+                            Ok(img) => pairer.push_depth(img),
+                            Err(e) => vec![Event::Dropped(e.into())],
+                        }
+                    })
+                }),
+                INFO => drain(&info, &mut limiter, &mut taken, "camera_info", |ci| {
+                    pairer.push_info(ci);
+                    Vec::new()
+                }),
+                _ => Vec::new(),
+            };
+            if taken > 0 {
+                if let Some(change) = watch.as_mut().and_then(|w| w.seen(input, Instant::now())) {
+                    log::info!(target: "feeding", "{change}");
+                }
+            }
             for e in produced {
                 match e {
                     Event::Frame(f) => match out.publish(*f) {
@@ -177,6 +202,13 @@ fn run(
                 }
             }
         }
+        for change in watch
+            .as_mut()
+            .map(|w| w.check(Instant::now()))
+            .unwrap_or_default()
+        {
+            log::warn!(target: "feeding", "{change}; frames published so far {}", stats.published);
+        }
         if last_report.elapsed() >= Duration::from_secs(10) {
             log::info!(target: "feeding", "frames published {}, inputs dropped {}, skipped by rate limit {}, publish failures {}",
                 stats.published, stats.dropped, stats.rate_limited, stats.publish_failed);
@@ -199,13 +231,17 @@ struct Stats {
 fn drain<T: serde::de::DeserializeOwned + 'static>(
     sub: &Subscription<T>,
     limiter: &mut RateLimiter,
+    taken: &mut usize,
     what: &str,
     mut f: impl FnMut(T) -> Vec<Event>,
 ) -> Vec<Event> {
     let mut out = Vec::new();
     for _ in 0..1000 {
         match sub.take() {
-            Ok(Some((msg, _info))) => out.extend(f(msg)),
+            Ok(Some((msg, _info))) => {
+                *taken += 1;
+                out.extend(f(msg));
+            }
             Ok(None) => break,
             Err(e) => {
                 if let Some(held) = limiter.allow(what, Instant::now()) {

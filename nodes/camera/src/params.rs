@@ -42,6 +42,12 @@ pub fn decls() -> Vec<ParamDecl> {
             ParamValue::String("raw".into()),
             "depth image_transport: raw, or compressedDepth (<topic>/compressedDepth, 16-bit PNG)",
         ),
+        ParamDecl::new(
+            "input_timeout_s",
+            ParamValue::Double(2.0),
+            "an input quiet this long after it flowed is logged as stopped (0: not watched)",
+        )
+        .range(0.0, 3600.0),
     ]
 }
 
