@@ -155,7 +155,8 @@ _PARAMS = {
     # The node's own parameters (queues, QoS): accepted, not used here.
     "frame_queue": (int, 1, 100), "pending_detections": (int, 1, 100),
     "prepare_ahead": (bool, None, None), "input_qos": (str, None, None),
-    "frames_qos": (str, None, None),
+    "frames_qos": (str, None, None), "max_in_flight": (int, 0, 100),
+    "in_flight_timeout_s": (float, 0.001, 60.0), "opencv_threads": (int, 0, 64),
 }
 _NODE = "env_classifier"
 
