@@ -171,7 +171,34 @@ def plot(samples, path):
     img.save(path)
 
 
-def report(samples, outcomes, wall):
+HEAP = re.compile(r"^\[(\w+)\] .*heap: in use ([\d.]+) MB \(of which mapped ([\d.]+) MB\), freed but kept ([\d.]+) MB")
+
+
+def heap_rows(log: Path):
+    """Each node's heap figures (node_shell::memory, logged every 5 min): the first and the
+    last, so a growth shows as memory in use (kept by the program) or freed but kept (the
+    allocator's fragmentation)."""
+    per = {}
+    try:
+        text = log.read_text(errors="replace")
+    except OSError:
+        return []
+    for ln in text.splitlines():
+        m = HEAP.match(ln)
+        if m:
+            per.setdefault(m.group(1), []).append(tuple(float(x) for x in m.groups()[1:]))
+    rows = []
+    for node in NODES:
+        v = per.get(node)
+        if not v or len(v) < 2:
+            continue
+        (u0, m0, f0), (u1, m1, f1) = v[0], v[-1]
+        rows.append(f"| {node} | {len(v)} | {u0:.2f} -> {u1:.2f} ({u1 - u0:+.2f}) | {m0:.2f} -> {m1:.2f} | "
+                    f"{f0:.2f} -> {f1:.2f} ({f1 - f0:+.2f}) |")
+    return rows
+
+
+def report(samples, outcomes, wall, log=Path("/tmp/soak_graph.log")):
     cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True,
                          text=True).stdout.strip()
     rows, worst, worst_med = growth_rows(samples)
@@ -201,6 +228,20 @@ def report(samples, outcomes, wall):
         "",
         "![RSS per plate](soak.png)",
     ]
+    heap = heap_rows(log)
+    if heap:
+        lines += [
+            "",
+            "## The heap, as glibc counts it",
+            "",
+            "Logged by every node every 5 minutes (`node_shell::memory`, mallinfo2 over every heap), first reading "
+            "against the last. Memory in use that grows is kept by the program (a leak, or a cache); memory freed "
+            "but kept that grows is the allocator's fragmentation.",
+            "",
+            "| node | readings | in use MB | of which mapped MB | freed but kept MB |",
+            "|---|---|---|---|---|",
+            *heap,
+        ]
     (ROOT / "bench" / "SOAK.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

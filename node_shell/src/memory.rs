@@ -23,6 +23,34 @@
 
 /// How often freed heap memory is handed back.
 pub const TRIM_PERIOD: std::time::Duration = std::time::Duration::from_secs(30);
+/// Every this many trims, the heap's figures are logged ([`HeapStats`]), so a soak can
+/// tell memory in use (a leak) from memory freed but kept (fragmentation).
+pub const STATS_EVERY: u32 = 10;
+
+/// The allocator's own account of the heap (glibc's `mallinfo2`, over every heap).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeapStats {
+    /// Bytes handed out and not yet freed, heaps and mappings together.
+    pub in_use: usize,
+    /// Bytes freed but kept by the heaps (what `malloc_trim` can give back, or the
+    /// fragments it cannot).
+    pub free: usize,
+    /// Bytes in allocations that are their own mapping (part of `in_use`).
+    pub mapped: usize,
+}
+
+impl std::fmt::Display for HeapStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mb = |b: usize| b as f64 / 1e6;
+        write!(
+            f,
+            "heap: in use {:.2} MB (of which mapped {:.2} MB), freed but kept {:.2} MB",
+            mb(self.in_use),
+            mb(self.mapped),
+            mb(self.free)
+        )
+    }
+}
 
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 #[allow(unsafe_code)]
@@ -30,9 +58,37 @@ mod glibc {
     // From <malloc.h>.
     const M_ARENA_MAX: i32 = -8;
 
+    /// `struct mallinfo2` of <malloc.h> (glibc 2.33 and later).
+    #[repr(C)]
+    #[allow(dead_code)] // read by glibc's layout, only three fields used here
+    struct MallInfo2 {
+        arena: usize,
+        ordblks: usize,
+        smblks: usize,
+        hblks: usize,
+        hblkhd: usize,
+        usmblks: usize,
+        fsmblks: usize,
+        uordblks: usize,
+        fordblks: usize,
+        keepcost: usize,
+    }
+
     extern "C" {
         fn mallopt(param: i32, value: i32) -> i32;
         fn malloc_trim(pad: usize) -> i32;
+        fn mallinfo2() -> MallInfo2;
+    }
+
+    pub fn stats() -> super::HeapStats {
+        // SAFETY: mallinfo2 returns a struct by value, summed over the arenas under their
+        // locks; the layout above is glibc's.
+        let m = unsafe { mallinfo2() };
+        super::HeapStats {
+            in_use: m.uordblks + m.hblkhd,
+            free: m.fordblks,
+            mapped: m.hblkhd,
+        }
     }
 
     pub fn configure(arenas: i32) -> bool {
@@ -63,6 +119,18 @@ pub fn configure() -> bool {
     }
 }
 
+/// The heap's figures now (`None` where the allocator is not glibc's).
+pub fn heap_stats() -> Option<HeapStats> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        Some(glibc::stats())
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        None
+    }
+}
+
 /// Hands freed heap pages back to the system (cheap: call it every [`TRIM_PERIOD`]).
 pub fn trim() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
@@ -70,15 +138,23 @@ pub fn trim() {
 }
 
 /// [`configure`], then a thread `malloc-trim` that calls [`trim`] every [`TRIM_PERIOD`]
-/// for the life of the process. Returns whether glibc took the policy.
+/// for the life of the process and logs [`HeapStats`] every [`STATS_EVERY`] trims.
+/// Returns whether glibc took the policy.
 pub fn start() -> bool {
     let configured = configure();
     if configured {
         let spawned = std::thread::Builder::new()
             .name("malloc-trim".into())
-            .spawn(|| loop {
-                std::thread::sleep(TRIM_PERIOD);
-                trim();
+            .spawn(|| {
+                for n in 1u32.. {
+                    std::thread::sleep(TRIM_PERIOD);
+                    trim();
+                    if n % STATS_EVERY == 0 {
+                        if let Some(s) = heap_stats() {
+                            log::info!(target: "feeding", "{s}");
+                        }
+                    }
+                }
             });
         if let Err(e) = spawned {
             log::warn!(target: "feeding", "cannot start the malloc-trim thread: {e}");
@@ -98,5 +174,30 @@ mod tests {
         // is where the policy is judged.
         assert!(super::configure(), "glibc refused M_ARENA_MAX");
         super::trim();
+    }
+
+    #[test]
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    fn the_heap_figures_follow_what_is_allocated_and_freed() {
+        let before = super::heap_stats().expect("glibc");
+        // 200 blocks of 100 kB (20 MB): below the mmap threshold, so they come from a
+        // heap; the margins leave room for other tests allocating meanwhile.
+        let blocks: Vec<Vec<u8>> = (0..200).map(|k| vec![k as u8; 100_000]).collect();
+        let held = super::heap_stats().expect("glibc");
+        assert!(
+            held.in_use >= before.in_use + 15_000_000,
+            "20 MB allocated, in use {} -> {}",
+            before.in_use,
+            held.in_use
+        );
+        drop(blocks);
+        let after = super::heap_stats().expect("glibc");
+        assert!(
+            after.in_use + 15_000_000 <= held.in_use,
+            "20 MB freed, in use {} -> {}",
+            held.in_use,
+            after.in_use
+        );
+        assert!(held.to_string().starts_with("heap: in use "));
     }
 }
