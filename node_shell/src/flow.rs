@@ -75,6 +75,13 @@ impl InFlight {
         self.pending.front().map(|(_, t)| *t + self.timeout)
     }
 
+    /// How long a node may wait for input at `now`: `longest`, or less if the oldest frame
+    /// in flight is given up sooner (so the node wakes up for it).
+    pub fn wait(&self, now: Instant, longest: Duration) -> Duration {
+        self.next_expiry()
+            .map_or(longest, |t| t.saturating_duration_since(now).min(longest))
+    }
+
     /// Frames given up after the timeout so far.
     pub fn timed_out(&self) -> u64 {
         self.timed_out

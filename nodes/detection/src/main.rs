@@ -81,10 +81,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut stats = Stats::default();
     let mut last_report = Instant::now();
     while !shutdown.requested() {
-        let wait = flow.next_expiry().map_or(Duration::from_millis(100), |t| {
-            t.saturating_duration_since(Instant::now())
-                .min(Duration::from_millis(100))
-        });
+        let wait = flow.wait(Instant::now(), Duration::from_millis(100));
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
         for _ in 0..1000 {
             match scored.take() {

@@ -163,10 +163,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         let timeout = if busy {
             Duration::ZERO
         } else {
-            flow.next_expiry().map_or(Duration::from_millis(100), |t| {
-                t.saturating_duration_since(Instant::now())
-                    .min(Duration::from_millis(100))
-            })
+            flow.wait(Instant::now(), Duration::from_millis(100))
         };
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, timeout)?;
         for _ in 0..1000 {
