@@ -1,6 +1,6 @@
 //! The allocator policy of a long-running node (glibc's malloc, the only libc the project
-//! builds for): at most two heaps per core, and freed heap memory handed back to the system
-//! every 30 s.
+//! builds for): at most two heaps per core (unless `MALLOC_ARENA_MAX` says otherwise), and
+//! freed heap memory handed back to the system every 30 s.
 //!
 //! Why: a node handles a 1.5 MB RGB-D frame 10-30 times a second on several threads. With
 //! glibc's defaults, the first free of such a buffer raises the mmap threshold to its size,
@@ -106,10 +106,20 @@ mod glibc {
     }
 }
 
-/// Sets the policy (call once, early in `main`). Returns whether glibc took it.
+/// Whether the environment sets the heap count (`MALLOC_ARENA_MAX`, glibc's own variable,
+/// which glibc has applied): an operator's explicit choice wins over the policy's.
+fn arenas_set_by_env() -> bool {
+    std::env::var_os("MALLOC_ARENA_MAX").is_some()
+}
+
+/// Sets the policy (call once, early in `main`). Returns whether glibc took it (or the
+/// environment set the heap count itself, `MALLOC_ARENA_MAX`, which glibc has applied).
 pub fn configure() -> bool {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
+        if arenas_set_by_env() {
+            return true;
+        }
         let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
         glibc::configure((2 * cores).min(16) as i32)
     }
