@@ -19,7 +19,11 @@ spanet:
     # Environment assumed for items the classifier left UNKNOWN (the lab code: ISOLATED).
     # Such items keep environment UNKNOWN in the output.
     unknown_environment: ISOLATED
-    max_batch: 32
+    # At most this many items in one inference (more are run in several). Each batch is
+    # padded to the next power of two (1, 2, 4, 8, 16), and every one of those shapes is
+    # run once at start, so ONNX Runtime's memory is set up front and stays steady while
+    # plates are cleared (bench/SOAK.md) instead of growing with each new item count.
+    max_batch: 16
     # Run the model on the detections (/feeding/food_items/detected) with each item's
     # environment from the last classified frame while the classifier works on the frame;
     # the result is used only when the classified items have the same ids, boxes and

@@ -1,14 +1,20 @@
 //! The allocator policy of a long-running node (glibc's malloc, the only libc the project
-//! builds for): at most two heaps per core (unless `MALLOC_ARENA_MAX` says otherwise), and
-//! freed heap memory handed back to the system every 30 s.
+//! builds for): one heap for the whole process (unless `MALLOC_ARENA_MAX` says otherwise),
+//! and freed heap memory handed back to the system every 30 s.
 //!
 //! Why: a node handles a 1.5 MB RGB-D frame 10-30 times a second on several threads. With
 //! glibc's defaults, the first free of such a buffer raises the mmap threshold to its size,
-//! so later frames come from the per-thread heaps; a frame made on one thread and freed on
-//! another leaves free pages in a heap that glibc keeps resident, and every new thread may
-//! get a heap of its own (up to eight per core). Bounding the heaps bounds that
-//! fragmentation, and `malloc_trim` (which also returns free pages inside a heap, not only
-//! at its top) gives them back.
+//! so later frames come from the heaps; a buffer made on one thread (RustDDS's receiver)
+//! and freed on another leaves free pages in a heap that glibc keeps resident, and every
+//! new thread may get a heap of its own (up to eight per core). With one heap, every free
+//! block is there for the next allocation of any thread, and `malloc_trim` (which also
+//! returns free pages inside a heap, not only at its top) gives back the rest.
+//!
+//! Measured (bench/SOAK.md): with two heaps per core, arm_control's memory freed but kept
+//! grew from 3.3 to 5.2 MB over 50 plates, in one of its thread heaps (RSS +9.9 %); with
+//! one heap it stayed under 1 MB (RSS +1.4 % over 15 plates), and every node started
+//! 1-11 MB lower. The nodes' threads mostly wait on sockets, so the one heap's lock is
+//! not contended (frame -> scored latency: bench/PERCEPTION.md).
 //!
 //! What was tried and dropped: a fixed 256 KiB mmap threshold (every frame its own
 //! mapping). It kept resident memory 10-20 % lower but did not change its growth over a
@@ -21,6 +27,8 @@
 //! constant arguments, which change an allocator tunable and trim free pages, and cannot
 //! break memory safety.
 
+/// The number of heaps (glibc arenas) a node uses, unless `MALLOC_ARENA_MAX` is set.
+pub const ARENAS: i32 = 1;
 /// How often freed heap memory is handed back.
 pub const TRIM_PERIOD: std::time::Duration = std::time::Duration::from_secs(30);
 /// Every this many trims, the heap's figures are logged ([`HeapStats`]), so a soak can
@@ -120,8 +128,7 @@ pub fn configure() -> bool {
         if arenas_set_by_env() {
             return true;
         }
-        let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-        glibc::configure((2 * cores).min(16) as i32)
+        glibc::configure(ARENAS)
     }
     #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
     {

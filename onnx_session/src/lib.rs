@@ -88,20 +88,6 @@ pub fn load_model(
     runtime_override: Option<&Path>,
     threads: usize,
 ) -> Result<LoadedModel, LoadError> {
-    load_model_with(model, runtime_override, threads, false)
-}
-
-/// [`load_model`] for a model whose batch size changes from run to run (SPANet: one
-/// crop per item on the plate). ONNX Runtime's CPU arena and memory patterns then keep
-/// what each new largest batch needed, so a node's memory rose in steps for tens of
-/// minutes (bench/SOAK.md); without them, each run's tensors come from the allocator and
-/// go back to it.
-pub fn load_model_with(
-    model: &Path,
-    runtime_override: Option<&Path>,
-    threads: usize,
-    dynamic_batch: bool,
-) -> Result<LoadedModel, LoadError> {
     if !model.is_file() {
         return Err(LoadError::ModelMissing(model.to_owned()));
     }
@@ -125,13 +111,6 @@ pub fn load_model_with(
             .with_intra_threads(threads)
             .map_err(|e| model_err(e.to_string()))?
             .with_intra_op_spinning(false)
-            .map_err(|e| model_err(e.to_string()))?;
-    }
-    if dynamic_batch {
-        builder = builder
-            .with_memory_pattern(false)
-            .map_err(|e| model_err(e.to_string()))?
-            .with_execution_providers([ort::ep::CPU::default().with_arena_allocator(false).build()])
             .map_err(|e| model_err(e.to_string()))?;
     }
     let session = builder

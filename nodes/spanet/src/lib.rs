@@ -183,24 +183,22 @@ impl Spanet {
             .clone()
             .unwrap_or_else(|| default_card_path(&cfg.model_path));
         let card = SpanetCard::load(&card_path)?;
-        let loaded = feeding_onnx::load_model_with(
-            &cfg.model_path,
-            cfg.runtime_path.as_deref(),
-            cfg.threads,
-            true,
-        )?;
+        let loaded =
+            feeding_onnx::load_model(&cfg.model_path, cfg.runtime_path.as_deref(), cfg.threads)?;
         check_against_card(&loaded.session, &card).map_err(|why| SpanetError::CardMismatch {
             path: cfg.model_path.clone(),
             card: card_path.clone(),
             why,
         })?;
-        Ok(Self {
+        let mut spanet = Self {
             session: loaded.session,
             card,
             unknown_environment: cfg.unknown_environment,
             max_batch: cfg.max_batch.max(1),
             runtime_path: loaded.runtime_path,
-        })
+        };
+        spanet.warm_up()?;
+        Ok(spanet)
     }
 
     /// The card in use.
@@ -434,8 +432,12 @@ impl Spanet {
         let plane = s * s;
         let m = batch.len();
         let bgr = inp.color_order == "BGR";
-        let mut image = vec![0f32; m * 3 * plane];
-        let mut env = vec![0f32; m * 3];
+        // Room for the padding run_batch adds, so that the tensor is allocated once.
+        let b = batch_bucket(m, self.max_batch);
+        let mut image = Vec::with_capacity(b * 3 * plane);
+        image.resize(m * 3 * plane, 0f32);
+        let mut env = Vec::with_capacity(b * 3);
+        env.resize(m * 3, 0f32);
         // The normalisation of each byte value per channel, as a table: the same
         // expression, worked out 256 times instead of once per pixel.
         let mut lut = [[0f32; 256]; 3];
@@ -461,25 +463,79 @@ impl Spanet {
         self.run_batch(image, env, m)
     }
 
+    /// The batch sizes the model is run with ([`batch_bucket`] of 1..=`max_batch`).
+    pub fn batch_sizes(&self) -> Vec<usize> {
+        let mut sizes: Vec<usize> = (1..=self.max_batch)
+            .map(|m| batch_bucket(m, self.max_batch))
+            .collect();
+        sizes.dedup();
+        sizes
+    }
+
+    /// One inference of every batch size the node will use, on blank crops: ONNX Runtime's
+    /// arena and its memory plan for each input shape are made here, at start, instead of
+    /// on the first plate that needs them.
+    fn warm_up(&mut self) -> Result<(), SpanetError> {
+        let s = self.card.input.size as usize;
+        for b in self.batch_sizes() {
+            let mut env = vec![0f32; b * 3];
+            for row in env.chunks_exact_mut(3) {
+                row[0] = 1.0;
+            }
+            self.run_batch(vec![0f32; b * 3 * s * s], env, b)
+                .map_err(|e| SpanetError::Inference(format!("warm-up, batch of {b}: {e}")))?;
+        }
+        Ok(())
+    }
+
     /// One inference on ready tensors: `image` [m, 3, S, S] normalised as the card says and
-    /// `env` [m, 3] one-hot; the 10-vectors (row-major) and the features per item.
+    /// `env` [m, 3] one-hot; the 10-vectors (row-major) and the features per item (m of
+    /// each). The batch is padded with blank crops to [`batch_bucket`]`(m, max_batch)`
+    /// items, so the model only ever sees the few shapes [`Spanet::batch_sizes`] lists
+    /// (each item's outputs do not depend on the others in the batch).
     #[allow(clippy::type_complexity)]
     pub fn run_batch(
         &mut self,
-        image: Vec<f32>,
-        env: Vec<f32>,
+        mut image: Vec<f32>,
+        mut env: Vec<f32>,
         m: usize,
     ) -> Result<(Vec<f32>, Option<Vec<Vec<f32>>>), SpanetError> {
         let s = self.card.input.size as usize;
-        if image.len() != m * 3 * s * s || env.len() != m * 3 {
+        if m == 0 || m > self.max_batch || image.len() != m * 3 * s * s || env.len() != m * 3 {
             return Err(SpanetError::Inference(format!(
-                "batch of {m}: {} image values and {} env values, {} and {} expected",
+                "batch of {m} (at most {}): {} image values and {} env values, {} and {} expected",
+                self.max_batch,
                 image.len(),
                 env.len(),
                 m * 3 * s * s,
                 m * 3
             )));
         }
+        let b = batch_bucket(m, self.max_batch);
+        image.resize(b * 3 * s * s, 0.0);
+        for _ in m..b {
+            env.extend_from_slice(&[1.0, 0.0, 0.0]);
+        }
+        let (mut rates, feats) = self.run_exact(image, env, b)?;
+        rates.truncate(m * 10);
+        Ok((
+            rates,
+            feats.map(|mut f| {
+                f.truncate(m);
+                f
+            }),
+        ))
+    }
+
+    /// One inference of exactly `m` items (no padding).
+    #[allow(clippy::type_complexity)]
+    fn run_exact(
+        &mut self,
+        image: Vec<f32>,
+        env: Vec<f32>,
+        m: usize,
+    ) -> Result<(Vec<f32>, Option<Vec<Vec<f32>>>), SpanetError> {
+        let s = self.card.input.size as usize;
         let inf = |e: ort::Error| SpanetError::Inference(e.to_string());
         let image =
             Tensor::from_array((vec![m as i64, 3, s as i64, s as i64], image)).map_err(inf)?;
@@ -531,6 +587,14 @@ impl Spanet {
         };
         Ok((rates, feats))
     }
+}
+
+/// The batch size `m` items are run with: the next power of two, at most `max_batch`
+/// (`m` is at most `max_batch`). A handful of shapes, each seen at start ([`Spanet::new`]
+/// warms them up), keeps ONNX Runtime's memory steady however the item count changes
+/// while a plate is cleared; padding costs at most twice the compute of the items.
+pub fn batch_bucket(m: usize, max_batch: usize) -> usize {
+    m.max(1).next_power_of_two().min(max_batch.max(1))
 }
 
 /// Median depth (m) of the valid readings in the middle half of the box.

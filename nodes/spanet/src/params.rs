@@ -16,7 +16,7 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new("model_runtime", ParamValue::String(String::new()), "ONNX Runtime library file or directory (empty: ORT_DYLIB_PATH, then the onnxruntime wheel in .venv)"),
         ParamDecl::new("threads", ParamValue::Integer(1), "ONNX Runtime intra-op threads (0: its default)").range(0.0, 64.0),
         ParamDecl::new("unknown_environment", ParamValue::String("ISOLATED".into()), "environment assumed for UNKNOWN items: ISOLATED, WALL or STACK").choices(&["ISOLATED", "WALL", "STACK"]).dynamic(),
-        ParamDecl::new("max_batch", ParamValue::Integer(32), "at most this many items in one inference").range(1.0, 1024.0),
+        ParamDecl::new("max_batch", ParamValue::Integer(16), "at most this many items in one inference (each power of two up to it is warmed up at start)").range(1.0, 64.0),
         ParamDecl::new("frame_queue", ParamValue::Integer(4), "RGB-D frames kept for matching by stamp").range(1.0, 64.0),
         ParamDecl::new("pending_items", ParamValue::Integer(8), "classified item arrays waiting for their frame").range(1.0, 256.0),
         ParamDecl::new("speculate", ParamValue::Bool(true), "run the model on the detections with each item's last environment while the classifier works; used when the classified items agree"),

@@ -436,3 +436,60 @@ fn an_inference_run_ahead_is_used_only_for_the_same_inputs() {
         "out of range = the default"
     );
 }
+
+#[test]
+fn batches_are_padded_to_a_few_warmed_up_sizes() {
+    use feeding_spanet::batch_bucket;
+    assert_eq!(
+        (1..=16).map(|m| batch_bucket(m, 16)).collect::<Vec<_>>(),
+        [1, 2, 4, 4, 8, 8, 8, 8, 16, 16, 16, 16, 16, 16, 16, 16]
+    );
+    assert_eq!(batch_bucket(5, 6), 6);
+    assert_eq!(batch_bucket(0, 8), 1);
+    let mut c = cfg();
+    c.max_batch = 6;
+    let mut s = Spanet::new(&c).unwrap();
+    assert_eq!(s.batch_sizes(), [1, 2, 4, 6]);
+    // Padding does not change an item's outputs: three items in one (padded) batch of 4
+    // against each alone.
+    let size = s.card().input.size as usize;
+    let plane = 3 * size * size;
+    let image: Vec<f32> = (0..3 * plane)
+        .map(|i| ((i * 7919) % 256) as f32 / 255.0)
+        .collect();
+    let env: Vec<f32> = (0..3)
+        .flat_map(|k| {
+            let mut e = [0f32; 3];
+            e[k] = 1.0;
+            e
+        })
+        .collect();
+    let (rates, _) = s.run_batch(image.clone(), env.clone(), 3).unwrap();
+    assert_eq!(
+        rates.len(),
+        30,
+        "rates for the three items only, not the padding"
+    );
+    for k in 0..3 {
+        let (alone, _) = s
+            .run_batch(
+                image[k * plane..(k + 1) * plane].to_vec(),
+                env[k * 3..k * 3 + 3].to_vec(),
+                1,
+            )
+            .unwrap();
+        for (p, q) in alone.iter().zip(&rates[k * 10..k * 10 + 10]) {
+            assert!(
+                (p - q).abs() < 1e-5,
+                "item {k}: {alone:?} alone, {:?} in the batch",
+                &rates[k * 10..k * 10 + 10]
+            );
+        }
+    }
+    // More items than max_batch in one call: a clear error, not a larger shape.
+    let err = s
+        .run_batch(vec![0.0; 7 * plane], vec![0.0; 21], 7)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("batch of 7 (at most 6)"), "{err}");
+}
