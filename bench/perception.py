@@ -39,7 +39,9 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT / "nodes" / "mujoco_bridge"), "MUJOC
        "ROS_DOMAIN_ID": os.environ.get("ROS_DOMAIN_ID", "17")}
 REPEATS = int(os.environ.get("BENCH_REPEATS", "3"))
 SPANET = ROOT / "models" / "spanet.onnx"
-BATCH = 6
+# SPANet alone, the same batch for ort (Rust), Python onnxruntime and PyTorch: 8, a size
+# the node runs as it is (it pads a batch to the next power of two, so 6 items run as 8).
+BATCH = 8
 
 
 def pct(v, p):
