@@ -10,11 +10,14 @@
 //! block is there for the next allocation of any thread, and `malloc_trim` (which also
 //! returns free pages inside a heap, not only at its top) gives back the rest.
 //!
-//! Measured (bench/SOAK.md): with two heaps per core, arm_control's memory freed but kept
-//! grew from 3.3 to 5.2 MB over 50 plates, in one of its thread heaps (RSS +9.9 %); with
-//! one heap it stayed under 1 MB (RSS +1.4 % over 15 plates), and every node started
-//! 1-11 MB lower. The nodes' threads mostly wait on sockets, so the one heap's lock is
-//! not contended (frame -> scored latency: bench/PERCEPTION.md).
+//! Measured (bench/SOAK.md, 50 plates each way, medians of plates 2-6 against the last
+//! five): with one heap the nodes start lower (detection 83 against 86 MB, arm_control
+//! 16.7 against 17.8, spanet 89 against 97 with its old batching), and the graph's latency is no
+//! worse (frame -> scored p50 29-31 ms against 32-47 ms with two heaps per core, three
+//! runs each, `bench/perception.py --graph-only`). Growth over the soak is about the same
+//! either way: arm_control +8.7 % (two heaps per core: +9.9 %), debug_image +2.7 % (+1.2 %),
+//! the others under 2 %. The nodes' threads mostly wait on sockets, so the one heap's lock
+//! is not contended.
 //!
 //! What was tried and dropped: a fixed 256 KiB mmap threshold (every frame its own
 //! mapping). It kept resident memory 10-20 % lower but did not change its growth over a
