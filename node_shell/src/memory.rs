@@ -12,7 +12,8 @@
 //!
 //! Measured (bench/SOAK.md, 50 plates each way, medians of plates 2-6 against the last
 //! five): with one heap the nodes start lower (detection 83 against 86 MB, arm_control
-//! 16.7 against 17.8, spanet 89 against 97 with its old batching), and the graph's latency is no
+//! 16.7 against 17.8; spanet 89 against 97 with its old batching, in a 15-plate run), and
+//! the graph's latency is no
 //! worse (frame -> scored p50 29-31 ms against 32-47 ms with two heaps per core, three
 //! runs each, `bench/perception.py --graph-only`). Growth over the soak is about the same
 //! either way: arm_control +8.7 % (two heaps per core: +9.9 %), debug_image +2.7 % (+1.2 %),

@@ -516,24 +516,17 @@ impl Spanet {
         for _ in m..b {
             env.extend_from_slice(&[1.0, 0.0, 0.0]);
         }
-        let (mut rates, feats) = self.run_exact(image, env, b)?;
-        rates.truncate(m * 10);
-        Ok((
-            rates,
-            feats.map(|mut f| {
-                f.truncate(m);
-                f
-            }),
-        ))
+        self.run_exact(image, env, b, m)
     }
 
-    /// One inference of exactly `m` items (no padding).
+    /// One inference of exactly `m` items (no padding), the outputs of the first `keep`.
     #[allow(clippy::type_complexity)]
     fn run_exact(
         &mut self,
         image: Vec<f32>,
         env: Vec<f32>,
         m: usize,
+        keep: usize,
     ) -> Result<(Vec<f32>, Option<Vec<Vec<f32>>>), SpanetError> {
         let s = self.card.input.size as usize;
         let inf = |e: ort::Error| SpanetError::Inference(e.to_string());
@@ -554,8 +547,7 @@ impl Spanet {
             .ok_or_else(|| SpanetError::Inference(format!("model gave no output {name:?}")))?
             .try_extract_tensor::<f32>()
             .map_err(inf)?
-            .1
-            .to_vec();
+            .1;
         if rates.len() != m * 10 {
             return Err(SpanetError::Inference(format!(
                 "output {name:?} has {} values for {m} items, {} expected",
@@ -581,11 +573,11 @@ impl Spanet {
                         m * f.size
                     )));
                 }
-                Some(v.chunks(f.size).map(<[f32]>::to_vec).collect())
+                Some(v.chunks(f.size).take(keep).map(<[f32]>::to_vec).collect())
             }
             None => None,
         };
-        Ok((rates, feats))
+        Ok((rates[..keep * 10].to_vec(), feats))
     }
 }
 
