@@ -23,7 +23,7 @@ use feeding_node_shell::node::{Wire, WireActionClient};
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
 use feeding_web_ui::server::{Hub, Server};
-use feeding_web_ui::session::{describe_target, refusal_json, Action, Session};
+use feeding_web_ui::session::{describe_target, refusal_json, Action, ClientId, Session};
 use ros2_client::action::GoalId;
 use ros2_client::action_msgs::GoalStatusEnum;
 use ros2_client::service::request_id::RmwRequestId;
@@ -198,7 +198,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 ),
             }
         }
-        // Screens' commands.
+        // Screens' commands. A refusal is told after the view is published below, so a
+        // screen always shows the goal that caused it before it shows the refusal.
+        let mut refusals: Vec<(ClientId, String)> = Vec::new();
         while let Ok((screen, cmd)) = rx.try_recv() {
             log::info!(target: "feeding", "web: screen {screen}: {cmd:?}");
             match session.command(screen, cmd) {
@@ -238,7 +240,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 },
                 Err(why) => {
                     log::info!(target: "feeding", "web: screen {screen} refused: {why}");
-                    hub.tell(screen, refusal_json(&why));
+                    refusals.push((screen, refusal_json(&why)));
                 }
             }
         }
@@ -387,6 +389,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         if session.version() != shown_version {
             shown_version = session.version();
             hub.set_view(session.view_json());
+        }
+        for (screen, json) in refusals {
+            hub.tell(screen, json);
         }
         if last_report.elapsed() >= Duration::from_secs(10) {
             log::info!(target: "feeding", "web: {} screens, {images_sent} images sent, {goals_sent} goals, {} unauthorized requests refused",

@@ -352,11 +352,13 @@ fn serve_socket(
             };
             (view, image, direct)
         };
-        let mut out: Vec<Message> = direct.into_iter().map(Message::text).collect();
+        // The view first: a refusal told with it refers to the state it shows.
+        let mut out: Vec<Message> = Vec::with_capacity(direct.len() + 3);
         if let Some((seq, v)) = view {
             sent_view = seq;
             out.push(Message::text(v.as_str()));
         }
+        out.extend(direct.into_iter().map(Message::text));
         if let Some((seq, img)) = image {
             sent_image = seq;
             // Bytes: every screen shares the one encoded image, no copy per screen.
