@@ -118,6 +118,11 @@ def test_acquire_food_goal_feedback_result_and_cancel_from_rmw_cyclonedds(partic
     print(f"goal 2: status {result2.status}, result {result2.result}")
     assert result2.status == CANCELED and result2.result.status == 3, result2  # AcquireFood CANCELED
 
+    # A result request for a goal the server never had: answered at once with
+    # STATUS_UNKNOWN (as rclcpp's servers answer), not kept waiting for ever.
+    unknown = client.get_result.call(goal_id=client.new_goal_id(), timeout=10)
+    assert unknown.status == 0, unknown  # action_msgs/GoalStatus STATUS_UNKNOWN
+
     # A goal for an item that does not exist: accepted, then aborted with a reason-bearing status.
     goal3 = client.new_goal_id()
     sent3 = client.send_goal.call(goal_id=goal3, goal=rt.AcquireFoodGoal(item_id="no_such_item"))

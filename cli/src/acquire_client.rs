@@ -18,6 +18,7 @@ use feeding_node_shell::node::{Env, NodeConfig, WireActionClient};
 use feeding_node_shell::qos;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::NodeShell;
+use ros2_client::action_msgs::GoalStatusEnum;
 
 type Client = WireActionClient<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>;
 
@@ -30,9 +31,15 @@ enum GoalError {
     Rejected,
     /// Accepted, but no result came (after a cancel at the deadline).
     NoResult,
+    /// The server answered the result request with STATUS_UNKNOWN: it does not have the
+    /// goal (it restarted since it accepted it). The result it sent is a default, not one.
+    Lost,
     /// DDS or decoding.
     Other(String),
 }
+
+/// Why a goal the server answered with STATUS_UNKNOWN has no result.
+const LOST: &str = "/feeding/acquire_food does not know the goal any more (arm control restarted?); the arm may have stopped mid-attempt: check the robot";
 
 /// What a running goal reports.
 enum Event<'a> {
@@ -101,6 +108,7 @@ fn run_goal(
             }
         }
         match client.receive_result(result_req) {
+            Ok(Some((GoalStatusEnum::Unknown, _))) => return Err(GoalError::Lost),
             Ok(Some((status, Wire(r)))) => return Ok((format!("{status:?}"), r)),
             Ok(None) => {}
             Err(e) => return Err(GoalError::Other(format!("result does not decode: {e:?}"))),
@@ -205,6 +213,10 @@ pub fn acquire(
         }
         Err(GoalError::NoResult) => {
             eprintln!("feeding acquire: no result within {timeout_s} s");
+            3
+        }
+        Err(GoalError::Lost) => {
+            eprintln!("feeding acquire: no result: {LOST}");
             3
         }
         Err(GoalError::Other(e)) => {
@@ -416,6 +428,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             Err(GoalError::NoResult) => {
                 break (3, format!("no result within {} s", o.goal_timeout_s))
             }
+            Err(GoalError::Lost) => break (3, format!("no result: {LOST}")),
             Err(GoalError::Other(e)) => break (1, e),
         };
         let chosen = items.items.iter().find(|i| i.id == r.target.item_id);

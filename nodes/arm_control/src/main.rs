@@ -568,13 +568,25 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             }
         }
         let results = &goals.results;
+        let current = match &state {
+            GoalState::Selecting { goal, .. } | GoalState::Executing { goal } => Some(*goal),
+            GoalState::Idle => None,
+        };
         goals.waiting.retain(|(goal, rid)| {
-            let Some((_, status, result)) = results.iter().find(|(g, _, _)| g == goal) else {
-                return true;
-            };
-            let resp = ros2_client::action::GetResultResponse {
-                status: *status,
-                result: Wire(result.clone()),
+            let resp = match results.iter().find(|(g, _, _)| g == goal) {
+                Some((_, status, result)) => ros2_client::action::GetResultResponse {
+                    status: *status,
+                    result: Wire(result.clone()),
+                },
+                // Still running: answered when it is done.
+                None if current == Some(*goal) => return true,
+                // A goal this server does not have (never had, or its result is no
+                // longer kept): STATUS_UNKNOWN at once, as rclcpp's servers answer, so a
+                // client does not wait forever and the request is not kept.
+                None => ros2_client::action::GetResultResponse {
+                    status: GoalStatusEnum::Unknown,
+                    result: Wire(AcquireFoodResult::default()),
+                },
             };
             if let Err(e) = server.send_result(*rid, resp) {
                 log::warn!(target: "feeding", "cannot send a result: {e:?}");

@@ -351,6 +351,16 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                     }
                 }
                 match client.receive_result(result_req) {
+                    // The server does not have the goal (it restarted): the result it sent
+                    // is a default, not this goal's.
+                    Ok(Some((GoalStatusEnum::Unknown, _))) => {
+                        log::error!(target: "feeding", "web: arm control does not know the goal any more (it restarted?)");
+                        session.on_failed(
+                            "failed",
+                            "the robot lost this attempt (its arm control restarted): check the robot before trying again".into(),
+                        );
+                        Goal::Idle
+                    }
                     Ok(Some((status, Wire(r)))) => {
                         let was_canceled = status == GoalStatusEnum::Canceled;
                         log::info!(target: "feeding", "web: goal ended {status:?}: {}", describe_target(&r.target));
