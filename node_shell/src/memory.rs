@@ -26,24 +26,16 @@
 //! latency on 2 cores (frame -> scored items p50 55 -> 110 ms, `bench/perception.py
 //! --graph-only`). glibc's dynamic threshold is therefore left alone: setting
 //! M_MMAP_THRESHOLD, M_TRIM_THRESHOLD, M_TOP_PAD or M_MMAP_MAX would turn it off.
+//! Tried again in arm control alone (no frames there), at 128 KiB, so that RustDDS's
+//! 256 KiB receive buffers would be mappings and leave no holes in the heap: over 50
+//! plates its memory freed but kept grew as before (0.40 -> 1.60 MB, against 0.65 -> 1.69
+//! without), and the receive buffers still referenced, now visible as mappings, grew
+//! 1.16 -> 2.22 MB; RSS +6.2 % on the medians. No gain, so dropped too.
 //!
-//! A node that handles no frames (arm control) takes one more step,
-//! [`map_large_buffers`]: every allocation of [`MMAP_THRESHOLD`] or more is its own
-//! mapping, returned to the system when freed. Its large allocations are RustDDS's 256 KiB
-//! receive buffers, one every few seconds, which live until the samples cut from them are
-//! taken or copied out (5 s); with the dynamic threshold they came from the one heap, and
-//! the small long-lived allocations made meanwhile (cache entries, the samples' copies)
-//! settled between them, so the holes they left were never whole again: arm_control's
-//! "freed but kept" went 0.65 -> 1.69 MB over the 50-plate soak. A few mappings a second
-//! cost nothing there; in the perception nodes they would (above).
-//!
-//! This is the only `unsafe` in the workspace's own code: calls into glibc with
+//! This is the only `unsafe` in the workspace's own code: two calls into glibc with
 //! constant arguments, which change an allocator tunable and trim free pages, and cannot
 //! break memory safety.
 
-/// With [`map_large_buffers`], allocations of this size or more are their own mapping
-/// (glibc's initial dynamic threshold, fixed).
-pub const MMAP_THRESHOLD: i32 = 128 * 1024;
 /// The number of heaps (glibc arenas) a node uses, unless `MALLOC_ARENA_MAX` is set.
 pub const ARENAS: i32 = 1;
 /// How often freed heap memory is handed back.
@@ -82,7 +74,6 @@ impl std::fmt::Display for HeapStats {
 mod glibc {
     // From <malloc.h>.
     const M_ARENA_MAX: i32 = -8;
-    const M_MMAP_THRESHOLD: i32 = -3;
 
     /// `struct mallinfo2` of <malloc.h> (glibc 2.33 and later).
     #[repr(C)]
@@ -124,12 +115,6 @@ mod glibc {
         unsafe { mallopt(M_ARENA_MAX, arenas) == 1 }
     }
 
-    pub fn fix_mmap_threshold(bytes: i32) -> bool {
-        // SAFETY: as above; glibc refuses (0) a threshold over its maximum. This turns the
-        // dynamic threshold off for the process.
-        unsafe { mallopt(M_MMAP_THRESHOLD, bytes) == 1 }
-    }
-
     pub fn trim() {
         // SAFETY: malloc_trim walks the allocator's own free lists under its locks.
         unsafe {
@@ -153,23 +138,6 @@ pub fn configure() -> bool {
             return true;
         }
         glibc::configure(ARENAS)
-    }
-    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-    {
-        false
-    }
-}
-
-/// For a node that handles no frames: allocations of [`MMAP_THRESHOLD`] or more become
-/// their own mappings (see the module doc), unless `MALLOC_MMAP_THRESHOLD_` (glibc's own
-/// variable) is set. Returns whether glibc took it (or the environment set it).
-pub fn map_large_buffers() -> bool {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        if std::env::var_os("MALLOC_MMAP_THRESHOLD_").is_some() {
-            return true;
-        }
-        glibc::fix_mmap_threshold(MMAP_THRESHOLD)
     }
     #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
     {
@@ -232,35 +200,6 @@ mod tests {
         // is where the policy is judged.
         assert!(super::configure(), "glibc refused M_ARENA_MAX");
         super::trim();
-    }
-
-    #[test]
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    fn after_map_large_buffers_receive_buffer_sized_blocks_are_mappings() {
-        if std::env::var_os("MALLOC_MMAP_THRESHOLD_").is_some() {
-            return; // the environment decides, and glibc has applied it
-        }
-        assert!(super::map_large_buffers(), "glibc refused M_MMAP_THRESHOLD");
-        // With the dynamic threshold, freeing this 4 MB mapping would raise the threshold
-        // to 4 MB, and the blocks below would come from the heap.
-        drop(std::hint::black_box(vec![1u8; 4_000_000]));
-        let before = super::heap_stats().expect("glibc");
-        let blocks: Vec<Vec<u8>> = (0..20).map(|k| vec![k as u8 + 1; 256 * 1024]).collect();
-        let held = super::heap_stats().expect("glibc");
-        assert!(
-            held.mapped >= before.mapped + 20 * 256 * 1024,
-            "20 blocks of 256 KiB, mapped {} -> {}",
-            before.mapped,
-            held.mapped
-        );
-        drop(blocks);
-        let after = super::heap_stats().expect("glibc");
-        assert!(
-            after.mapped + 20 * 256 * 1024 <= held.mapped,
-            "freed, mapped {} -> {}",
-            held.mapped,
-            after.mapped
-        );
     }
 
     #[test]

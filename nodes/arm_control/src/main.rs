@@ -46,10 +46,6 @@ use rustdds::mio1::{Events, Interest, Poll, Token};
 
 fn main() {
     let shell = NodeShell::start_or_exit("feeding-arm-control", "arm_control", &params::decls());
-    // No frames here: large buffers (DDS receive buffers) are mappings, not heap holes.
-    if !feeding_node_shell::memory::map_large_buffers() {
-        log::debug!(target: "feeding", "mmap threshold not set (not glibc)");
-    }
     let cfg = match params::config(&shell.config.params) {
         Ok(c) => c,
         Err(e) => {
