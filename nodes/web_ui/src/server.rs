@@ -353,7 +353,7 @@ fn serve_socket(
             (view, image, direct)
         };
         // The view first: a refusal told with it refers to the state it shows.
-        let mut out: Vec<Message> = Vec::with_capacity(direct.len() + 3);
+        let mut out: Vec<Message> = Vec::new();
         if let Some((seq, v)) = view {
             sent_view = seq;
             out.push(Message::text(v.as_str()));
