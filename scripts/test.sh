@@ -12,6 +12,10 @@ echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test"
 cargo test --workspace --release --quiet 2>&1 | tee target/cargo-test.log
+echo "== RustDDS's own unit tests, with the feeding patches (third_party/rustdds, in a loopback-only network namespace)"
+cargo fetch --quiet --locked --manifest-path third_party/rustdds/Cargo.toml
+launch_scripts/netns_run.sh cargo test --offline --locked --quiet --manifest-path third_party/rustdds/Cargo.toml \
+  --lib --features security --target-dir target/rustdds-tests
 echo "== the discovery probe node in Humble's wire format (tests/test_discovery_info.py)"
 cargo build --release --quiet -p feeding-node-shell --example discovery_node --no-default-features --features humble
 cp target/release/examples/discovery_node target/release/examples/discovery_node_humble
