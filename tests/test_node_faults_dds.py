@@ -1,6 +1,7 @@
 """Process faults during simulated acquisitions (issue 8), the whole graph over DDS with
 the MuJoCo bridge in simulated time, supervised by launch_scripts/run_graph.py:
 
+- each node stopped for 1 s (SIGSTOP/SIGCONT) and resumed: its DDS still works, the next goal runs;
 - kill -9 of each node in the middle of an attempt (while the arm approaches the food):
   the others keep running, the goal ends with a status (or, when arm control itself died,
   the client gives up with a clear message instead of hanging), the supervisor restarts
@@ -106,3 +107,24 @@ def test_killing_each_node_mid_attempt_and_pausing_the_simulator(participant, la
     assert result["status"] == SUCCESS and "returning" in phases, (result, phases)
     print(f"camera dropping 70 % of frames: {result}")
     assert rig.graph.running()
+
+
+def test_each_node_paused_and_resumed_keeps_its_dds(participant, launch, bin_path, domain_id):
+    """A node stopped for a moment (SIGSTOP/SIGCONT: the OS freezing it, a debugger or a
+    profiler attaching) comes back with its DDS participant working. A wait in epoll that
+    such a stop interrupts returns EINTR; RustDDS's event loops used to end on it, and the
+    node went on running deaf and mute."""
+    rig = Rig(participant, launch, bin_path, domain_id)
+    for name in NODES:
+        pid = pid_of(rig, name)
+        os.kill(pid, signal.SIGSTOP)
+        time.sleep(1.0)
+        os.kill(pid, signal.SIGCONT)
+        rig.reset()  # scored items again: camera, detection, env classifier and SPANet talk
+        result, phases = rig.acquire("--cancel-in-phase", "approaching")
+        assert result["status"] == CANCELED and "moving_above" in phases, (name, result, phases)
+        log = rig.graph.stderr()
+        for lost in ("poll failed", "Failed in waiting of poll"):
+            assert lost not in log, (name, [ln for ln in log.splitlines() if lost in ln])
+        assert pid_of(rig, name) == pid and rig.graph.running(), (name, rig.graph.describe())
+        print(f"{name} paused 1 s and resumed: its DDS still works, the next goal ran ({phases})")
