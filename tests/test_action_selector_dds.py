@@ -55,7 +55,12 @@ def test_select_target_over_dds(participant, launch, bin_path, domain_id):
 
     try:
         wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
-        time.sleep(1.0)
+        # The target topic is volatile, as in ROS: a target published before discovery has
+        # matched this reader is not delivered to it (CI once lost the first one 2 s after
+        # the node started). Wait for the match on this side, then a moment for the node's.
+        wait_until(lambda: targets.get_matched_publications() and scored.get_matched_subscriptions(),
+                   timeout=20, what="the selector's target writer and scored reader to match")
+        time.sleep(0.5)
         code, resp, r = select()
         assert code == 0, (r, node.describe())
         assert (resp["item_id"], resp["action"]) == ("b", 4), resp
