@@ -180,6 +180,18 @@ def wait_until(predicate, timeout: float, interval: float = 0.05, what: str = "c
         time.sleep(interval)
 
 
+def wait_matched(*endpoints, timeout: float = 20.0, settle: float = 0.5):
+    """Wait until each Cyclone DataWriter has a matched subscription and each DataReader a
+    matched publication, then ``settle`` s more for the remote side to match back (fails
+    after ``timeout`` s). ROS topics here are volatile: a sample written before discovery
+    matched both ends is not delivered, which a fixed sleep only makes unlikely."""
+    def matched(e):
+        return e.get_matched_subscriptions() if hasattr(e, "write") else e.get_matched_publications()
+    for e in endpoints:
+        wait_until(lambda: matched(e), timeout=timeout, what=f"{e.topic.name} to match")
+    time.sleep(settle)
+
+
 def wait_probe_catalogue(proc: Proc, timeout: float = 15.0) -> dict[str, dict]:
     """The JSON lines ``feeding-msg-probe publish`` prints on start, keyed by type name,
     once every type the contract requires is listed (fails after ``timeout`` s)."""

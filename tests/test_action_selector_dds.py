@@ -11,7 +11,7 @@ import subprocess
 import threading
 import time
 
-from conftest import REPO_ROOT, ros_time_now, scored_item, wait_until
+from conftest import REPO_ROOT, ros_time_now, scored_item, wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
@@ -58,9 +58,7 @@ def test_select_target_over_dds(participant, launch, bin_path, domain_id):
         # The target topic is volatile, as in ROS: a target published before discovery has
         # matched this reader is not delivered to it (CI once lost the first one 2 s after
         # the node started). Wait for the match on this side, then a moment for the node's.
-        wait_until(lambda: targets.get_matched_publications() and scored.get_matched_subscriptions(),
-                   timeout=20, what="the selector's target writer and scored reader to match")
-        time.sleep(0.5)
+        wait_matched(targets, scored)
         code, resp, r = select()
         assert code == 0, (r, node.describe())
         assert (resp["item_id"], resp["action"]) == ("b", 4), resp

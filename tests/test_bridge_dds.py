@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from conftest import REPO_ROOT, wait_until  # noqa: E402
+from conftest import REPO_ROOT, wait_matched, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 
 ARM = [f"j2n6s200_joint_{i}" for i in range(1, 7)]
@@ -68,7 +68,7 @@ def test_trajectories_over_dds_and_bad_ones_refused(participant, launch):
                   rt.qos(depth=10))
     store = {}
     wait_until(lambda: latest_joints(js, store) is not None, timeout=60, what="/joint_states from the bridge")
-    time.sleep(1.0)  # let the trajectory writer match the bridge's reader
+    wait_matched(w)  # the trajectory writer and the bridge's reader
     q0 = latest_joints(js, store)
     bad = [
         trajectory(["x1", "x2", "x3", "x4", "x5", "x6"], [(1.0, q0)]),

@@ -11,7 +11,7 @@ import time
 import numpy as np
 from PIL import Image as PILImage
 
-from conftest import wait_until
+from conftest import wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 W, H = 320, 240
@@ -43,7 +43,7 @@ def test_compressed_colour_and_depth(participant, launch, bin_path):
     depth = (rng.integers(300, 1200, (H, W))).astype(np.uint16)
     depth[::7, ::5] = 0
     wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20, what="camera")
-    time.sleep(1.0)
+    wait_matched(w_color, w_depth, w_info, frames)
     sent = {}
 
     def send(sec, codec, color_bytes=None, depth_bytes=None):

@@ -7,7 +7,7 @@ logged reason, and the node keeps running."""
 import subprocess
 import time
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 W, H = 640, 480
@@ -83,7 +83,7 @@ def test_spanet_node_keeps_running_on_bad_frames_and_items(participant, launch, 
 
     wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20,
                what="spanet start")
-    time.sleep(1.0)  # discovery
+    wait_matched(frames, items, scored)
     # 1. An empty frame (no pixels) with an item: published without rates, reason logged.
     send(1, frame(1, pixels=False), [item("a", 10, 10, 20, 20)])
     wait_until(lambda: got(1), timeout=15, what="the empty frame's items")
@@ -114,7 +114,7 @@ def test_detection_node_keeps_running_on_an_empty_frame(participant, launch, bin
                          rt.qos(depth=20))
     wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20,
                what="detection start")
-    time.sleep(1.0)
+    wait_matched(frames, detected)
     frames.write(frame(1, pixels=False))
     wait_until(lambda: "frame skipped" in node.stderr() or not node.running(), timeout=15,
                what="'frame skipped' on stderr")
