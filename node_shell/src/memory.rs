@@ -31,6 +31,12 @@
 //! plates its memory freed but kept grew as before (0.40 -> 1.60 MB, against 0.65 -> 1.69
 //! without), and the receive buffers still referenced, now visible as mappings, grew
 //! 1.16 -> 2.22 MB; RSS +6.2 % on the medians. No gain, so dropped too.
+//! Also tried, without a code change: mimalloc 2.0.9 (Debian's `libmimalloc2.0`)
+//! preloaded into every node for 25 plates (the first 20 beside a CI rehearsal). Every
+//! node started 5-15 MB higher (arm_control 20.0 against 15.8 MB), and arm_control grew
+//! about as much as with glibc by plate 21 (+0.7 against +0.65 MB), though its peaks also
+//! came back down (+1.3 % on the medians at plate 25; glibc +4.1 % at plate 24). Not a
+//! clear gain for the memory it costs, so not adopted.
 //!
 //! This is the only `unsafe` in the workspace's own code: two calls into glibc with
 //! constant arguments, which change an allocator tunable and trim free pages, and cannot
