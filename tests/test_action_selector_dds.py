@@ -55,10 +55,7 @@ def test_select_target_over_dds(participant, launch, bin_path, domain_id):
 
     try:
         wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
-        # The target topic is volatile, as in ROS: a target published before discovery has
-        # matched this reader is not delivered to it (CI once lost the first one 2 s after
-        # the node started). Wait for the match on this side, then a moment for the node's.
-        wait_matched(targets, scored)
+        wait_matched(targets, scored)  # the target topic is volatile (CI once lost the first)
         code, resp, r = select()
         assert code == 0, (r, node.describe())
         assert (resp["item_id"], resp["action"]) == ("b", 4), resp
