@@ -78,13 +78,17 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
         "no_security": {},
     }
     recorders = {name: launch([feeding, "bag", "record", "-o", tmp_path / f"{name}.mcap", "--topics", *topics,
-                               "--duration", "14"], env=env, tag=f"record-{name}")
+                               "--duration", "24"], env=env, tag=f"record-{name}")
                  for name, env in readers.items()}
     cyclone = [rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd",
                          rt.qos(reliable=False, depth=50)),
                rt.reader(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw",
                          rt.qos(reliable=False, depth=50))]
-    time.sleep(2.0)
+    # The camera's topics are volatile: frames written before the certified recorder has
+    # authenticated and matched are not for it. Under load that took 6 s in a CI rehearsal
+    # (a fixed 2 s wait lost the first frames), so wait for the match itself.
+    wait_until(lambda: "recording /feeding/rgbd" in recorders["certified"].stderr(), timeout=20,
+               what="the certified recorder to match the camera's /feeding/rgbd")
     player = launch([feeding, "bag", "play", CAMERA_BAG, "--loop", "--start-delay", "3"],
                     env=secure(good, "/feeding/driver"), tag="player")
     got_cyclone = [0, 0]
@@ -95,7 +99,7 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
         time.sleep(0.1)
     player.interrupt()
     for name, rec in recorders.items():
-        rec.popen.wait(timeout=20)
+        rec.popen.wait(timeout=30)
         if name == "viewer":
             # Its permissions do not grant these topics: its own participant refuses to
             # make them, and the recorder stops with the reason.
