@@ -78,7 +78,7 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
         "no_security": {},
     }
     recorders = {name: launch([feeding, "bag", "record", "-o", tmp_path / f"{name}.mcap", "--topics", *topics,
-                               "--duration", "24"], env=env, tag=f"record-{name}")
+                               "--duration", "32"], env=env, tag=f"record-{name}")
                  for name, env in readers.items()}
     cyclone = [rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd",
                          rt.qos(reliable=False, depth=50)),
@@ -86,13 +86,15 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
                          rt.qos(reliable=False, depth=50))]
     # The camera's topics are volatile: frames written before the certified recorder has
     # authenticated and matched are not for it. Under load that took 6 s in a CI rehearsal
-    # (a fixed 2 s wait lost the first frames), so wait for the match itself.
+    # (a fixed 2 s wait lost the first frames), so wait for the matches themselves.
     wait_until(lambda: "recording /feeding/rgbd" in recorders["certified"].stderr(), timeout=20,
                what="the certified recorder to match the camera's /feeding/rgbd")
     player = launch([feeding, "bag", "play", CAMERA_BAG, "--loop", "--start-delay", "3"],
                     env=secure(good, "/feeding/driver"), tag="player")
+    wait_until(lambda: "recording /camera/color/image_raw" in recorders["certified"].stderr(),
+               timeout=20, what="the certified recorder to match the player's colour image")
     got_cyclone = [0, 0]
-    deadline = time.monotonic() + 9.0
+    deadline = time.monotonic() + 7.0
     while time.monotonic() < deadline:
         for i, rd in enumerate(cyclone):
             got_cyclone[i] += len(rt.take_all(rd))
