@@ -24,23 +24,34 @@ class ServiceClient:
     """One rmw_cyclonedds-style client of ``service`` (``rq/<service>Request``,
     ``rr/<service>Reply``)."""
 
-    def __init__(self, participant, service: str, request_cls, reply_cls, client_guid: int | None = None):
+    def __init__(self, participant, service: str, request_cls, reply_cls, client_guid: int | None = None,
+                 with_reader: bool = True):
         rq, rr = rt.service_topics(service)
         self.service = service
+        self.participant = participant
+        self.reply_topic = Topic(participant, rr, reply_cls)
         self.writer = DataWriter(participant, Topic(participant, rq, request_cls), qos=rt.qos(depth=10))
-        self.reader = DataReader(participant, Topic(participant, rr, reply_cls), qos=rt.qos(depth=10))
+        # ``with_reader=False``: the reply reader comes only with ``open_reader()``, as when a
+        # server matches a client's request writer before its reply reader.
+        self.reader = None
+        if with_reader:
+            self.open_reader()
         self.request_cls = request_cls
         self.client_guid = client_guid if client_guid is not None else random.getrandbits(64)
         self.sequence_number = 0
         self.foreign_replies = 0
         self._replies = {}  # sequence number -> reply, taken but not yet asked for
 
+    def open_reader(self) -> None:
+        self.reader = DataReader(self.participant, self.reply_topic, qos=rt.qos(depth=10))
+
     def wait_for_service(self, timeout: float = 20.0) -> None:
         """As rclcpp's ``wait_for_service``: both the request reader and the reply writer
-        of a server are matched."""
+        of a server are matched (only the request reader while there is no reply reader)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            if self.writer.get_matched_subscriptions() and self.reader.get_matched_publications():
+            if self.writer.get_matched_subscriptions() and (
+                    self.reader is None or self.reader.get_matched_publications()):
                 return
             time.sleep(0.05)
         raise TimeoutError(f"service {self.service} did not appear within {timeout} s")
@@ -55,6 +66,8 @@ class ServiceClient:
     def reply(self, sequence_number: int, timeout: float = 20.0):
         """The reply to request ``sequence_number``; replies for other clients are counted
         and dropped, as rmw_cyclonedds drops them."""
+        if self.reader is None:
+            raise RuntimeError(f"client of {self.service} has no reply reader (open_reader)")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             for r in rt.take_all(self.reader):

@@ -79,6 +79,46 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
         th.join(2)
 
 
+def test_a_reply_waits_for_the_clients_reply_reader(launch, bin_path, domain_id):
+    """A client whose reply reader the server matches only after its request (discovery
+    announces a client's two endpoints separately) still gets its reply: the server holds
+    the reply until the reader matches, as rmw_cyclonedds' servers wait for it. Without
+    that, the volatile reply topic gives the late reader nothing. A client that never
+    brings a reply reader gets its reply written after 2 s, with a warning, and does not
+    stop the server answering others."""
+    from cyclonedds.domain import DomainParticipant
+
+    node = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file",
+                   REPO_ROOT / "config/action_selector.yaml"], tag="selector")
+    wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
+    late_dp, mute_dp = DomainParticipant(domain_id), DomainParticipant(domain_id)
+    late = ServiceClient(late_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+                         client_guid=0x1111, with_reader=False)
+    late.wait_for_service()
+    s1 = late.send(item_id="late_reader")
+    # The selector has taken the request and answered it (no scored items: a refusal)
+    # while this client had no reply reader.
+    wait_until(lambda: '"late_reader"' in node.stderr(), timeout=20, what="the selector answering")
+    late.open_reader()
+    r1 = late.reply(s1, timeout=15)
+    assert (r1.client_guid, r1.sequence_number) == (0x1111, s1)
+    assert not r1.success and "no scored items" in r1.message, r1
+
+    mute = ServiceClient(mute_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+                         client_guid=0x2222, with_reader=False)
+    mute.wait_for_service()
+    mute.send(item_id="never_read")
+    wait_until(lambda: '"never_read"' in node.stderr(), timeout=20, what="the selector taking the mute request")
+    # Others are answered while the mute client's reply is held.
+    r2 = late.call(item_id="meanwhile", timeout=15)
+    assert (r2.client_guid, r2.sequence_number) == (0x1111, s1 + 1) and not r2.success, r2
+    wait_until(lambda: "has not matched in 2s; writing it anyway" in node.stderr(), timeout=20,
+               what="the selector giving up on the mute client")
+    r3 = late.call(item_id="after", timeout=15)
+    assert r3.sequence_number == s1 + 2, r3
+    assert node.running(), node.describe()
+
+
 def test_acquire_food_goal_feedback_result_and_cancel_from_rmw_cyclonedds(participant, launch, bin_path):
     bin_path("feeding-arm-control")
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 3")
