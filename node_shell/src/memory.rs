@@ -40,8 +40,8 @@
 //! The growth was not the allocator's: every reader that matched one of arm control's
 //! long-running volatile writers got a set of every sequence number the writer had written
 //! (RustDDS's pending GAP, `third_party/rustdds/FEEDING_PATCH.md`), so the heap's peak rose
-//! with the node's uptime. With that set a range, arm_control grew +1.8 % on the medians
-//! over 50 plates (bench/SOAK.md, 2026-12-20, with a writer-history trim since reverted).
+//! with the node's uptime. With that set a range, arm_control grew +1.3 % on the medians
+//! over 50 plates (bench/SOAK.md, 2026-12-21).
 //!
 //! This is the only `unsafe` in the workspace's own code: two calls into glibc with
 //! constant arguments, which change an allocator tunable and trim free pages, and cannot
