@@ -84,7 +84,7 @@ def test_a_reply_waits_for_the_clients_reply_reader(launch, bin_path, domain_id)
     announces a client's two endpoints separately) still gets its reply: the server holds
     the reply until the reader matches, as rmw_cyclonedds' servers wait for it. Without
     that, the volatile reply topic gives the late reader nothing. A client that never
-    brings a reply reader gets its reply written after 2 s, with a warning, and does not
+    brings a reply reader gets its reply written after 2 s, with an error logged, and does not
     stop the server answering others."""
     from cyclonedds.domain import DomainParticipant
 
