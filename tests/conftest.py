@@ -168,6 +168,12 @@ def launch(request, domain_id, tmp_path):
             print(proc.describe())
 
 
+def started_recording(proc: Proc, topics) -> bool:
+    """Whether ``feeding bag record`` has matched a publisher of each topic: its line
+    "recording TOPIC (TYPE, QOS)", not the start-up line that lists the wanted topics."""
+    return all(f"recording {t} (" in proc.stderr() for t in topics)
+
+
 def wait_until(predicate, timeout: float, interval: float = 0.05, what: str = "condition"):
     """Poll ``predicate`` until it returns a truthy value (returned) or fail after ``timeout`` s."""
     deadline = time.monotonic() + timeout

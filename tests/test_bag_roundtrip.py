@@ -6,7 +6,7 @@ import statistics
 from collections import defaultdict
 
 import pytest
-from conftest import wait_until
+from conftest import started_recording, wait_until
 from mcap.reader import make_reader
 
 CAMERA_TOPICS = [
@@ -23,10 +23,6 @@ def read_bag(path):
         for _schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
             out[channel.topic].append((message.log_time, message.publish_time, bytes(message.data)))
     return out
-
-
-def started_recording(proc, topics):
-    return all(f"recording {t} (" in proc.stderr() for t in topics)
 
 
 def test_record_then_play_reproduces_every_message(bin_path, launch, tmp_path):

@@ -28,7 +28,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import REPO_ROOT, wait_until
+from conftest import REPO_ROOT, started_recording, wait_until
 from mujoco_bridge import ros2_types as rt
 
 MAKE_KEYSTORE = REPO_ROOT / "scripts" / "make_keystore.sh"
@@ -85,17 +85,18 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
                rt.reader(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw",
                          rt.qos(reliable=False, depth=50))]
     # The camera's topics are volatile: frames written before the certified recorder has
-    # authenticated and matched are not for it. Under load that took 6 s in a CI rehearsal
-    # (a fixed 2 s wait lost the first frames), so wait for the matches themselves.
-    wait_until(lambda: "recording /feeding/rgbd" in recorders["certified"].stderr(), timeout=20,
+    # authenticated and matched are not for it, and under load authenticating and discovering
+    # a new participant has taken 6 s. So the player starts once the recorder has matched the
+    # camera, and it plays until the recorders stop (their --duration), however long that took.
+    wait_until(lambda: started_recording(recorders["certified"], ["/feeding/rgbd"]), timeout=20,
                what="the certified recorder to match the camera's /feeding/rgbd")
     player = launch([feeding, "bag", "play", CAMERA_BAG, "--loop", "--start-delay", "3"],
                     env=secure(good, "/feeding/driver"), tag="player")
-    wait_until(lambda: "recording /camera/color/image_raw" in recorders["certified"].stderr(),
+    wait_until(lambda: started_recording(recorders["certified"], ["/camera/color/image_raw"]),
                timeout=20, what="the certified recorder to match the player's colour image")
     got_cyclone = [0, 0]
-    deadline = time.monotonic() + 7.0
-    while time.monotonic() < deadline:
+    deadline = time.monotonic() + 40.0
+    while recorders["certified"].running() and time.monotonic() < deadline:
         for i, rd in enumerate(cyclone):
             got_cyclone[i] += len(rt.take_all(rd))
         time.sleep(0.1)
@@ -123,6 +124,10 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
     # The camera says why it would not talk to the rogue enclave.
     assert "Certificate signature verification failure" in camera.stderr(), camera.describe()
     assert camera.running()
+    # The player and the recorders have shut down: every request to remove one of their
+    # endpoints reached its event loop (RustDDS dropped some when more than 4 were queued).
+    for proc in [player, *recorders.values()]:
+        assert "Cannot remove" not in proc.stderr(), proc.describe()
 
 
 def trajectory_bag(launch, bin_path, participant, path: Path, who: str) -> None:
@@ -131,7 +136,8 @@ def trajectory_bag(launch, bin_path, participant, path: Path, who: str) -> None:
     rec = launch([bin_path("feeding"), "bag", "record", "-o", path, "--topics", f"/make_bag/{who}",
                   "--duration", "5"], tag=f"make-{who}")
     w = rt.writer(participant, "trajectory_msgs/msg/JointTrajectory", f"/make_bag/{who}", rt.qos(depth=50))
-    wait_until(lambda: "recording /make_bag" in rec.stderr(), 10, what="the bag-making recorder to match")
+    wait_until(lambda: started_recording(rec, [f"/make_bag/{who}"]), 10,
+               what="the bag-making recorder to match")
     for _ in range(20):
         w.write(trajectory(who))
         time.sleep(0.05)
@@ -168,8 +174,10 @@ def test_only_certified_enclaves_command_the_arm(keystores, launch, bin_path, pa
     time.sleep(1.5)
     running = {name: launch(args, env=env, tag=f"play-{name}") for name, (args, env) in players.items()}
     w = rt.writer(participant, "trajectory_msgs/msg/JointTrajectory", TRAJECTORY, rt.qos(depth=10))
-    deadline = time.monotonic() + 10.0
-    while time.monotonic() < deadline:
+    # Everyone publishes until the controller's recording ends: authenticating and discovering
+    # a new participant has taken 6 s under load, so a fixed window can end before it.
+    deadline = time.monotonic() + 30.0
+    while controller.running() and time.monotonic() < deadline:
         w.write(trajectory("cyclone"))
         time.sleep(0.1)
     viewer = running["viewer"]
