@@ -52,12 +52,20 @@ class Managed:
         self.proc = None
         self.restarts = 0
         self.started_at = 0.0
+        self.pump = None
 
     def start(self):
         self.proc = subprocess.Popen(self.argv, cwd=ROOT, env=self.env, stdin=subprocess.DEVNULL,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         self.started_at = time.monotonic()
-        threading.Thread(target=self._pump, args=(self.proc,), name=f"log-{self.name}", daemon=True).start()
+        self.pump = threading.Thread(target=self._pump, args=(self.proc,), name=f"log-{self.name}", daemon=True)
+        self.pump.start()
+
+    def drain(self, timeout: float = 2.0):
+        """Waits until the exited process's last lines are relayed (its pipe closes when it
+        exits), so its reason comes before ours and none is lost when we exit."""
+        if self.pump is not None:
+            self.pump.join(timeout)
 
     def _pump(self, proc):
         for line in iter(proc.stdout.readline, b""):
@@ -139,6 +147,7 @@ def main() -> int:
             rc = p.proc.poll()
             if rc is None:
                 continue
+            p.drain()
             if p.restarts >= a.max_restarts:
                 print(f"run_graph.py: {p.name} exited with code {rc} and was restarted {p.restarts} times "
                       "already: stopping the graph", file=sys.stderr)
@@ -164,6 +173,8 @@ def main() -> int:
             p.proc.kill()
             p.proc.wait(5)
             status = status or 1
+    for p in procs:
+        p.drain()
     print("run_graph.py: stopped " + ", ".join(f"{p.name} ({p.proc.returncode})" for p in procs), file=sys.stderr)
     return status
 
