@@ -20,6 +20,7 @@ incomplete enclave, a misspelt strategy) stop a node with a message naming the p
 """
 
 import os
+import re
 import subprocess
 import time
 from pathlib import Path
@@ -105,9 +106,11 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
         rec.popen.wait(timeout=30)
         if name == "viewer":
             # Its permissions do not grant these topics: its own participant refuses to
-            # make them, and the recorder stops with the reason.
+            # make the first it discovers (the camera's or the player's), and the recorder
+            # stops with the reason.
             assert rec.popen.returncode == 1, rec.describe()
-            assert "Not allowed to create the topic rt/feeding/rgbd" in rec.stderr(), rec.describe()
+            assert re.search(r"Not allowed to create the topic rt/(feeding/rgbd|camera/color/image_raw)\b",
+                             rec.stderr()), rec.describe()
             continue
         assert rec.popen.returncode == 0, f"{name} recorder failed:\n{rec.describe()}"
     bags = {name: recorded(tmp_path / f"{name}.mcap") if (tmp_path / f"{name}.mcap").exists() else {}
@@ -225,7 +228,6 @@ def test_permissive_security_runs_without_and_says_so(bin_path, launch):
 def test_launcher_runs_each_node_in_its_own_enclave(keystores, bin_path, domain_id, tmp_path):
     """run_graph.py --keystore: every node enforced, enclave /feeding/<node>; a node whose
     enclave is missing stops the graph with the files it lacks."""
-    import re
     import signal
     import sys
     good, _ = keystores
