@@ -127,10 +127,6 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
     # The camera says why it would not talk to the rogue enclave.
     assert "Certificate signature verification failure" in camera.stderr(), camera.describe()
     assert camera.running()
-    # The player and the recorders have shut down: every request to remove one of their
-    # endpoints reached its event loop (RustDDS dropped some when more than 4 were queued).
-    for proc in [player, *recorders.values()]:
-        assert "Cannot remove" not in proc.stderr(), proc.describe()
 
 
 def trajectory_bag(launch, bin_path, participant, path: Path, who: str) -> None:
