@@ -5,14 +5,18 @@ does, written on the Cyclone DDS Python binding.
 rmw_cyclonedds puts a 16-byte header in front of every request: the client's 64-bit
 instance id and a sequence number. The server must echo both in front of its reply, and
 the client drops every reply that does not carry its own id and an outstanding sequence
-number. The request and reply structs of ``mujoco_bridge.ros2_types`` carry the header as
+number. Both endpoints of a client announce ``clientid=ID;`` in their USER_DATA
+(rmw_cyclonedds' ``rmw_init_cs``), which tells a server which reply reader belongs to
+which client; ``client_id=False`` leaves it out, as other clients do. The request and reply structs of ``mujoco_bridge.ros2_types`` carry the header as
 their first two fields (``client_guid``, ``sequence_number``), which gives exactly those
 bytes on the wire.
 """
 
+import itertools
 import random
 import time
 
+from cyclonedds.core import Policy, Qos
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
@@ -20,17 +24,33 @@ from cyclonedds.topic import Topic
 from mujoco_bridge import ros2_types as rt
 
 
+_client_counter = itertools.count(1)
+
+
+def cyclone_client_id(participant) -> bytes:
+    """A ``clientid`` in rmw_cyclonedds' form (``csid_to_string``): the participant's
+    GUID prefix and a per-process counter, in hex octets separated by dots."""
+    octets = participant.guid.bytes[:12] + next(_client_counter).to_bytes(4, "big")
+    return ".".join(f"{b:x}" for b in octets).encode()
+
+
+def with_user_data(qos, user_data: bytes | None):
+    return qos if user_data is None else Qos(*qos, Policy.Userdata(data=user_data))
+
+
 class ServiceClient:
     """One rmw_cyclonedds-style client of ``service`` (``rq/<service>Request``,
     ``rr/<service>Reply``)."""
 
     def __init__(self, participant, service: str, request_cls, reply_cls, client_guid: int | None = None,
-                 with_reader: bool = True):
+                 with_reader: bool = True, client_id: bool = True):
         rq, rr = rt.service_topics(service)
         self.service = service
         self.participant = participant
+        self.user_data = b"clientid=" + cyclone_client_id(participant) + b";" if client_id else None
         self.reply_topic = Topic(participant, rr, reply_cls)
-        self.writer = DataWriter(participant, Topic(participant, rq, request_cls), qos=rt.qos(depth=10))
+        self.writer = DataWriter(participant, Topic(participant, rq, request_cls),
+                                 qos=with_user_data(rt.qos(depth=10), self.user_data))
         # ``with_reader=False``: the reply reader comes only with ``open_reader()``, as when a
         # server matches a client's request writer before its reply reader.
         self.reader = None
@@ -43,7 +63,8 @@ class ServiceClient:
         self._replies = {}  # sequence number -> reply, taken but not yet asked for
 
     def open_reader(self) -> None:
-        self.reader = DataReader(self.participant, self.reply_topic, qos=rt.qos(depth=10))
+        self.reader = DataReader(self.participant, self.reply_topic,
+                                 qos=with_user_data(rt.qos(depth=10), self.user_data))
 
     def wait_for_service(self, timeout: float = 20.0) -> None:
         """As rclcpp's ``wait_for_service``: both the request reader and the reply writer

@@ -15,7 +15,7 @@ import time
 
 from conftest import REPO_ROOT, ros_time_now, scored_item, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
-from rmw_cyclone import AcquireFoodClient, ServiceClient
+from rmw_cyclone import AcquireFoodClient, ServiceClient, with_user_data
 
 Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
@@ -77,6 +77,42 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
     finally:
         stop.set()
         th.join(2)
+
+
+def test_a_reply_waits_for_the_reader_of_the_client_that_asked(launch, bin_path, domain_id):
+    """Two rmw_cyclonedds clients in one participant, which the server discovers in the
+    worst order: the other client's reply reader first, then this client's request, and
+    this client's reply reader last. The reply must wait for the reader with this
+    client's ``clientid``: the other client's reader must not make the participant look
+    ready, or the reply goes out before this client can receive it and never arrives
+    (the reply topic is volatile). This is how a CI run lost a reply when two clients
+    shared a participant."""
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+
+    node = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file",
+                   REPO_ROOT / "config/action_selector.yaml"], tag="selector")
+    wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
+    dp = DomainParticipant(domain_id)
+    asking = ServiceClient(dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+                           client_guid=0x3333, with_reader=False)
+    # The other client's reply reader alone: its request writer comes later, if ever.
+    other = DataReader(dp, asking.reply_topic, qos=with_user_data(rt.qos(depth=10), b"clientid=another.client;"))
+    asking.wait_for_service()
+    wait_until(lambda: other.get_matched_publications(), timeout=20, what="the other reader matching the server")
+    time.sleep(1.0)  # the server's side of that match
+    s1 = asking.send(item_id="asked_first")
+    wait_until(lambda: '"asked_first"' in node.stderr(), timeout=20, what="the selector answering")
+    asking.open_reader()
+    r1 = asking.reply(s1, timeout=15)
+    assert (r1.client_guid, r1.sequence_number) == (0x3333, s1)
+    assert not r1.success and "no scored items" in r1.message, r1
+    # The reply waited for this client's reader, not for the 2 s limit.
+    assert "writing it anyway" not in node.stderr(), node.stderr()[-2000:]
+    # The other reader sees the reply too (one reply topic), and drops it as foreign.
+    wait_until(lambda: [r for r in rt.take_all(other) if r.client_guid == 0x3333], timeout=10,
+               what="the reply on the shared reply topic")
+    assert node.running(), node.describe()
 
 
 def test_a_reply_waits_for_the_clients_reply_reader(launch, bin_path, domain_id):
