@@ -79,6 +79,19 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
         th.join(2)
 
 
+def answered_before_the_reader_opens(node, client: ServiceClient, item_id: str) -> int:
+    """Sends a request for ``item_id`` from ``client``, which has no reply reader yet;
+    waits until the selector has answered it (no scored items: a refusal); then opens
+    the reader and checks that the reply arrives. Returns the request's sequence number."""
+    seq = client.send(item_id=item_id)
+    wait_until(lambda: f'"{item_id}"' in node.stderr(), timeout=20, what="the selector answering")
+    client.open_reader()
+    r = client.reply(seq, timeout=15)
+    assert (r.client_guid, r.sequence_number) == (client.client_guid, seq)
+    assert not r.success and "no scored items" in r.message, r
+    return seq
+
+
 def test_a_reply_waits_for_the_reader_of_the_client_that_asked(launch, bin_path, domain_id):
     """Two rmw_cyclonedds clients in one participant, which the server discovers in the
     worst order: the other client's reply reader first, then this client's request, and
@@ -101,12 +114,7 @@ def test_a_reply_waits_for_the_reader_of_the_client_that_asked(launch, bin_path,
     asking.wait_for_service()
     wait_until(lambda: other.get_matched_publications(), timeout=20, what="the other reader matching the server")
     time.sleep(1.0)  # the server's side of that match
-    s1 = asking.send(item_id="asked_first")
-    wait_until(lambda: '"asked_first"' in node.stderr(), timeout=20, what="the selector answering")
-    asking.open_reader()
-    r1 = asking.reply(s1, timeout=15)
-    assert (r1.client_guid, r1.sequence_number) == (0x3333, s1)
-    assert not r1.success and "no scored items" in r1.message, r1
+    answered_before_the_reader_opens(node, asking, "asked_first")
     # The reply waited for this client's reader, not for the 2 s limit.
     assert "writing it anyway" not in node.stderr(), node.stderr()[-2000:]
     # The other reader sees the reply too (one reply topic), and drops it as foreign.
@@ -131,14 +139,7 @@ def test_a_reply_waits_for_the_clients_reply_reader(launch, bin_path, domain_id)
     late = ServiceClient(late_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
                          client_guid=0x1111, with_reader=False)
     late.wait_for_service()
-    s1 = late.send(item_id="late_reader")
-    # The selector has taken the request and answered it (no scored items: a refusal)
-    # while this client had no reply reader.
-    wait_until(lambda: '"late_reader"' in node.stderr(), timeout=20, what="the selector answering")
-    late.open_reader()
-    r1 = late.reply(s1, timeout=15)
-    assert (r1.client_guid, r1.sequence_number) == (0x1111, s1)
-    assert not r1.success and "no scored items" in r1.message, r1
+    s1 = answered_before_the_reader_opens(node, late, "late_reader")
 
     mute = ServiceClient(mute_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
                          client_guid=0x2222, with_reader=False)
