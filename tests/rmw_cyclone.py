@@ -7,9 +7,9 @@ instance id and a sequence number. The server must echo both in front of its rep
 the client drops every reply that does not carry its own id and an outstanding sequence
 number. Both endpoints of a client announce ``clientid=ID;`` in their USER_DATA
 (rmw_cyclonedds' ``rmw_init_cs``), which tells a server which reply reader belongs to
-which client; ``client_id=False`` leaves it out, as other clients do. The request and reply structs of ``mujoco_bridge.ros2_types`` carry the header as
-their first two fields (``client_guid``, ``sequence_number``), which gives exactly those
-bytes on the wire.
+which client. The request and reply structs of ``mujoco_bridge.ros2_types`` carry the
+header as their first two fields (``client_guid``, ``sequence_number``), which gives
+exactly those bytes on the wire.
 """
 
 import itertools
@@ -34,8 +34,9 @@ def cyclone_client_id(participant) -> bytes:
     return ".".join(f"{b:x}" for b in octets).encode()
 
 
-def with_user_data(qos, user_data: bytes | None):
-    return qos if user_data is None else Qos(*qos, Policy.Userdata(data=user_data))
+def with_user_data(qos, user_data: bytes):
+    """``qos`` with a USER_DATA policy of ``user_data`` added."""
+    return Qos(*qos, Policy.Userdata(data=user_data))
 
 
 class ServiceClient:
@@ -43,11 +44,11 @@ class ServiceClient:
     ``rr/<service>Reply``)."""
 
     def __init__(self, participant, service: str, request_cls, reply_cls, client_guid: int | None = None,
-                 with_reader: bool = True, client_id: bool = True):
+                 with_reader: bool = True):
         rq, rr = rt.service_topics(service)
         self.service = service
         self.participant = participant
-        self.user_data = b"clientid=" + cyclone_client_id(participant) + b";" if client_id else None
+        self.user_data = b"clientid=" + cyclone_client_id(participant) + b";"
         self.reply_topic = Topic(participant, rr, reply_cls)
         self.writer = DataWriter(participant, Topic(participant, rq, request_cls),
                                  qos=with_user_data(rt.qos(depth=10), self.user_data))
