@@ -407,3 +407,24 @@ def test_outcome_draws_do_not_depend_on_the_noise_drawn_before(table):
         runs.append(outcomes)
     assert runs[0] == runs[1], runs
     assert None not in runs[0]
+
+
+def test_each_item_is_measured_as_placed_while_the_fork_presses_it(table):
+    """The environment an outcome is drawn from is the one the item was placed in: a piece
+    on lettuce, one at the rim and one alone, after 120 s of simulated time, each while the
+    fork presses it and after attempts on its neighbours (the fork pressing a piece into
+    its bed once made it "isolated", and drew its outcome from the wrong row)."""
+    placed = [("banana", -0.04, 0.03, 0.0, "stack"), ("cantaloupe", 0.083, 0.0, 0.0, "wall"),
+              ("honeydew", -0.01, -0.05, 0.0, "isolated")]
+    sim = make_sim(table, items=placed, bite_delay=None)
+    sim.step(int(120.0 / sim.model.opt.timestep))
+    assert [sim.environment(i) for i in range(3)] == ["stack", "wall", "isolated"]
+    for i, (food, *_, placement) in enumerate(placed):
+        a = attempt(sim, i, "VS0")
+        assert a is not None, f"no attempt decided on the {food}"
+        assert a.environment == placement, (food, a.environment, a.environment_now)
+        assert a.rate == table[food][placement]["VS0"]
+        if a.success:
+            sim.take_bite(i)
+        for j in range(i + 1, 3):
+            assert sim.environment(j) == placed[j][4], (placed[j][0], sim.environment(j))

@@ -7,7 +7,14 @@ that food's skewering force, the attempt is decided: the fork's actual tilt and 
 against the item's axis at contact are mapped to the nearest of the six actions, the
 item's actual environment is measured from the scene geometry, and success is drawn from
 the measured success rate of (food, environment, action). Success welds the item to the
-fork (it lifts with it); failure pushes it aside. Nothing of this is told to the robot
+fork (it lifts with it); failure pushes it aside.
+
+The environment an attempt draws from is the one the item was in just before the fork
+touched it: every item's environment is measured at rest (every ``ENV_PERIOD_S`` while the
+fork does not touch it) and the last measurement before the first touch is the one used.
+Stacking is geometry, not height: an item lies on a stack when its centre is over a
+lettuce bed or it rests on another item, so pressing a piece into its bed does not make it
+isolated. The beds are part of the plate, not food items. Nothing of this is told to the robot
 side: it sees only the camera and the wrench. ``attempts`` records every decision. Each
 draw has its own generator seeded by (outcome seed, item, attempt on that item), so the
 outcomes of a run do not depend on timing or on the sensor noise drawn before.
@@ -24,6 +31,7 @@ by the roll of the tine row against the item's major axis (0 or 90 deg).
 
 import math
 import tempfile
+import time
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -74,6 +82,9 @@ class Intrinsics:
         return math.degrees(2 * math.atan(self.height / 2.0 / self.fx))
 
 
+ENV_PERIOD_S = 0.05  # how often the resting environment of each item is measured (s)
+
+
 @dataclass
 class Attempt:
     """One decided skewering attempt (ground truth for tests and reports)."""
@@ -81,13 +92,17 @@ class Attempt:
     time: float
     item: int
     food: str
-    environment: str
+    environment: str  # measured just before the fork first touched the item
     action: str
     tilt_rad: float
     roll_deg: float
     rate: float
     success: bool
     force_n: float
+    # What the measurement at the moment of the decision would say (the fork pressing the
+    # item): kept to show the difference, never drawn from.
+    environment_now: str = ""
+    wall_time: float = 0.0  # time.time() at the decision, to join with the robot's log
 
 
 @dataclass
@@ -131,6 +146,7 @@ class Sim:
         self.table = success_table
         self.intr = intrinsics or Intrinsics()
         self.ft_noise = ft_noise
+        self.beds: list[tuple] = []  # (x, y, semi-axis a, semi-axis b, yaw rad) in the world
         item_rng = np.random.default_rng(scene.seed * 7919 + 1)
         self.items = [foods.make_item(it.food, item_rng) for it in scene.items]
         self.xml = self._build_xml(Path(urdf), timestep)
@@ -164,6 +180,9 @@ class Sim:
         self.attempts: list[Attempt] = []
         self.press: dict[int, float] = {}  # item -> fork contact normal force this step
         self.contact_since: dict[int, float] = {}  # item -> when the fork first touched it
+        self.rest_env: dict[int, str] = {}  # item -> environment at its last measurement at rest
+        self.touch_env: dict[int, str] = {}  # item -> its resting environment when the fork touched it
+        self._env_due = 0.0
         self.bias = np.zeros(6)
         self._renderer = None
         self._depth_renderer = None
@@ -233,6 +252,7 @@ class Sim:
             if spec.placement == "stack":
                 bed = foods.make_item("lettuce", np.random.default_rng(i + 100))
                 bx, by = max(hx, hy) * 1.6 + 0.01, max(hx, hy) * 1.3 + 0.008
+                self.beds.append((cx + spec.x, cy + spec.y, bx, by, math.radians(spec.yaw_deg + 20)))
                 _sub(plate, "geom", name=f"bed_{i}", type="ellipsoid", size=f"{bx} {by} {BED_HALF}",
                      pos=f"{spec.x} {spec.y} {PLATE_TOP + BED_HALF * 0.6}",
                      euler=f"0 0 {math.radians(spec.yaw_deg + 20):.4f}", rgba=" ".join(f"{c:.3f}" for c in bed.parts[0].rgba))
@@ -376,6 +396,9 @@ class Sim:
             self.cmd = self.cmd + np.clip(want - self.cmd, -step_max, step_max)
             d.ctrl[:6] = self.cmd
             mujoco.mj_step(m, d)
+            if self.time >= self._env_due:
+                self._measure_resting()
+                self._env_due = self.time + ENV_PERIOD_S
             self._check_skewer()
             self._check_bite()
 
@@ -398,10 +421,13 @@ class Sim:
         for item in list(self.contact_since):
             if item not in press:
                 del self.contact_since[item]
+                self.touch_env.pop(item, None)
         for item, force in press.items():
             if item in self.attached:
                 continue
-            self.contact_since.setdefault(item, self.time)
+            if item not in self.contact_since:
+                self.contact_since[item] = self.time
+                self.touch_env[item] = self.rest_env.get(item) or self.measure_environment(item)
             last = self.decided.get(item)
             if last is not None and self.time - last < 1.0:
                 continue
@@ -456,13 +482,41 @@ class Sim:
             roll = math.degrees(math.acos(float(np.clip(cosang, 0, 1))))
         return f"{base}{0 if roll < 45 else 90}", tilt, roll
 
+    def _measure_resting(self) -> None:
+        """The environment of every item the fork is not touching (nor holding)."""
+        for i in range(len(self.items)):
+            if i in self.attached or i in self.contact_since or self.is_eaten(i):
+                continue
+            self.rest_env[i] = self.measure_environment(i)
+
     def environment(self, item: int) -> str:
-        """Where the item actually is: stack (on lettuce or food), wall (rim or touching food), isolated."""
+        """The item's environment as placed: while the fork touches it, the one measured
+        just before the touch; otherwise the last measurement at rest."""
+        if item in self.contact_since and item in self.touch_env:
+            return self.touch_env[item]
+        return self.rest_env.get(item) or self.measure_environment(item)
+
+    def on_bed(self, item: int) -> bool:
+        """Whether the item's centre lies over one of the plate's lettuce beds."""
+        p, _ = self.body_pose(self.item_body[item])
+        for bx, by, a, b, yaw in self.beds:
+            dx, dy = p[0] - bx, p[1] - by
+            u = dx * math.cos(yaw) + dy * math.sin(yaw)
+            v = -dx * math.sin(yaw) + dy * math.cos(yaw)
+            if (u / a) ** 2 + (v / b) ** 2 <= 1.0 and p[2] > PLATE_TOP:
+                return True
+        return False
+
+    def measure_environment(self, item: int) -> str:
+        """Where the item is now, from the geometry: stack (over a lettuce bed, or resting
+        on food), wall (rim or touching food), isolated."""
         hx, hy, hz = self.items[item].half_extents
         p, _ = self.body_pose(self.item_body[item])
         cx, cy = self.scene.plate_center
         bottom = p[2] - hz
-        if bottom > PLATE_TOP + 0.003:
+        if self.on_bed(item):
+            return "stack"
+        if bottom > PLATE_TOP + 0.003 and self._rests_on_food(item):
             return "stack"
         if math.hypot(p[0] - cx, p[1] - cy) + max(hx, hy) >= self.scene.plate_radius - 0.01:
             return "wall"
@@ -475,6 +529,18 @@ class Sim:
                 return "wall"
         return "isolated"
 
+    def _rests_on_food(self, item: int) -> bool:
+        """Whether one of the item's geoms touches a lower item's geom."""
+        d = self.data
+        z = self.body_pose(self.item_body[item])[0][2]
+        for c in range(d.ncon):
+            g1, g2 = d.contact[c].geom1, d.contact[c].geom2
+            a, b = self.geom_item.get(g1), self.geom_item.get(g2)
+            other = b if a == item else a if b == item else None
+            if other is not None and other != item and self.body_pose(self.item_body[other])[0][2] < z:
+                return True
+        return False
+
     def _decide(self, item: int, force: float) -> None:
         action, tilt, roll = self.classify(item)
         env = self.environment(item)
@@ -484,7 +550,8 @@ class Sim:
         draw = np.random.default_rng([self.seed, item, nth])
         success = bool(draw.random() < rate)
         self.decided[item] = self.time
-        self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force))
+        self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force,
+                                     environment_now=self.measure_environment(item), wall_time=time.time()))
         if success:
             self.attach(item)
         else:
@@ -575,6 +642,9 @@ class Sim:
         self.attached.clear()
         self.decided.clear()
         self.contact_since.clear()
+        self.touch_env.clear()
+        self.rest_env.clear()
+        self._env_due = 0.0
         mujoco.mj_forward(m, d)
 
     # --- sensors -------------------------------------------------------------------------
