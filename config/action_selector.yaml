@@ -14,6 +14,9 @@ action_selector:
     linucb_alpha: 0.01
     linucb_lambda: 1000.0
     seed: 1
+    # Foods the person leaves on the plate, by label (the paper's plates: "all food items
+    # on the plate except the lettuce"). What to eat may go by label; how to acquire never does.
+    leave_labels: [lettuce]
     # Items whose rates are older than this are never chosen (s).
     max_age_s: 1.0
     urdf_path: urdf/jaco_forque.urdf

@@ -11,9 +11,15 @@ arm_control:
     tip_frame: forkTip
     control_rate_hz: 100.0
     # The lab code's figures: start 8 cm above the food; 4 N while moving in free space;
-    # 50 N with food on the fork; the food's own skewering force while skewering.
+    # 50 N with food on the fork.
     above_height_m: 0.08
     free_space_force_n: 4.0
+    # Skewering is gated by phase, not by food (the robot cannot know an unseen food's
+    # stiffness): the skewer ends, and the arm lifts, at 25 N (above the lab's 22 N grab
+    # force, the stiffest food's) or at the end of its path; 40 N while skewering is a
+    # fault (SAFETY_STOP), under ada_feeding's 50 N extraction limit.
+    skewer_force_n: 25.0
+    skewer_ceiling_n: 40.0
     food_on_fork_force_n: 50.0
     # Stop when the wrench is silent this long.
     wrench_timeout_ms: 100.0

@@ -1,6 +1,8 @@
 //! The six skewering actions of the SPANet paper (DESIGN.md §1, "The six actions"): for each,
 //! the fork's orientation in the robot base frame, where it starts above the food, the
-//! direction it moves in, and how hard it presses (the per-food skewering force).
+//! direction it moves in. How hard it presses is the arm controller's phase threshold, the
+//! same for every food: the lab code's per-food skewering forces are the simulator's hidden
+//! physics (DESIGN.md), never an input of the robot, which cannot know an unseen food.
 //!
 //! # The fork's frame (`forkTip` in `urdf/jaco_forque.urdf`)
 //!
@@ -79,29 +81,6 @@ pub const GRAB_TORQUE_NM: f64 = 2.0;
 pub const FOOD_ON_FORK_FORCE_N: f64 = 50.0;
 /// Torque limit once the food is on the fork, N m.
 pub const FOOD_ON_FORK_TORQUE_NM: f64 = 2.0;
-/// Skewering force for a food missing from the table, N.
-pub const DEFAULT_SKEWER_FORCE_N: f64 = 10.0;
-
-/// The per-food skewering forces of the lab code (DESIGN.md §1), N, by normalised name.
-pub const SKEWER_FORCES_N: [(&str, f64); 16] = [
-    ("apple", 10.0),
-    ("banana", 10.0),
-    ("bell_pepper", 10.0),
-    ("broccoli", 10.0),
-    ("cantaloupe", 15.0),
-    ("carrot", 22.0),
-    ("cauliflower", 7.0),
-    ("celery", 22.0),
-    ("cherry_tomato", 7.0),
-    ("grape", 10.0),
-    ("honeydew", 7.0),
-    ("kiwi", 7.0),
-    ("strawberry", 15.0),
-    ("lettuce", 7.0),
-    ("spinach", 7.0),
-    ("kale", 7.0),
-];
-
 /// Which way a tilted fork leans.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Lean {
@@ -559,17 +538,6 @@ pub fn classify(fork_rotation: &UnitQuaternion<f64>, axis: &Vector3<f64>) -> For
     }
 }
 
-/// A food's skewering force.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SkewerForce {
-    /// The force, N.
-    pub newtons: f64,
-    /// The food name as looked up (lower case, `_` for spaces and dashes).
-    pub food: String,
-    /// False when the food is not in the table and [`DEFAULT_SKEWER_FORCE_N`] was used.
-    pub known: bool,
-}
-
 /// Normalises a food label: lower case, spaces and dashes to `_`; the dataset's short names
 /// `pepper` and `tomato` become `bell_pepper` and `cherry_tomato`.
 pub fn normalise_food(label: &str) -> String {
@@ -583,23 +551,5 @@ pub fn normalise_food(label: &str) -> String {
         "pepper" => "bell_pepper".to_string(),
         "tomato" => "cherry_tomato".to_string(),
         _ => key,
-    }
-}
-
-/// The skewering force of a food (the lab's table); unknown foods get
-/// [`DEFAULT_SKEWER_FORCE_N`] with `known: false`, for the caller to report.
-pub fn skewer_force(label: &str) -> SkewerForce {
-    let food = normalise_food(label);
-    match SKEWER_FORCES_N.iter().find(|(name, _)| *name == food) {
-        Some(&(_, newtons)) => SkewerForce {
-            newtons,
-            food,
-            known: true,
-        },
-        None => SkewerForce {
-            newtons: DEFAULT_SKEWER_FORCE_N,
-            food,
-            known: false,
-        },
     }
 }

@@ -184,6 +184,11 @@ pub struct SelectorParams {
     pub seed: u64,
     /// How many recent selections are remembered for matching outcomes to contexts.
     pub max_pending: usize,
+    /// Labels of foods the person leaves on the plate (the paper's lettuce base): never
+    /// chosen. This is what to eat, the person's choice, and the one decision a label may
+    /// make; how an item is acquired never depends on it. Compared after
+    /// [`crate::actions::normalise_food`].
+    pub leave_labels: Vec<String>,
 }
 
 impl Default for SelectorParams {
@@ -193,6 +198,7 @@ impl Default for SelectorParams {
             policy: Policy::Greedy,
             seed: 1,
             max_pending: 16,
+            leave_labels: vec!["lettuce".to_string()],
         }
     }
 }
@@ -218,6 +224,8 @@ pub enum SkipReason {
     BadRates(String),
     /// The LinUCB context is unusable.
     BadFeatures(String),
+    /// Its label is one the person leaves on the plate (`leave_labels`).
+    LeftOnPlate(String),
 }
 
 impl fmt::Display for SkipReason {
@@ -232,6 +240,9 @@ impl fmt::Display for SkipReason {
             SkipReason::NoPose(why) => write!(f, "no valid pose: {why}"),
             SkipReason::BadRates(why) => write!(f, "no valid success rates: {why}"),
             SkipReason::BadFeatures(why) => write!(f, "no valid context: {why}"),
+            SkipReason::LeftOnPlate(label) => {
+                write!(f, "{label:?} is left on the plate (leave_labels)")
+            }
         }
     }
 }
@@ -671,6 +682,9 @@ impl Selector {
     }
 
     fn check(&self, item: &ScoredItem, now: Time) -> Result<([f64; 6], Vec<f64>), SkipReason> {
+        if self.leaves(&item.item.label) {
+            return Err(SkipReason::LeftOnPlate(item.item.label.clone()));
+        }
         let age_s = (now.to_nanos() - item.stamp.to_nanos()) as f64 * 1e-9;
         let max = self.params.max_age_s;
         if age_s > max {
@@ -702,6 +716,15 @@ impl Selector {
         let rates = check_rates(&item.item.success_rates)?;
         let context = self.context_from(item, &rates)?;
         Ok((rates, context))
+    }
+
+    /// Whether `label` is one the person leaves on the plate.
+    pub fn leaves(&self, label: &str) -> bool {
+        let food = crate::actions::normalise_food(label);
+        self.params
+            .leave_labels
+            .iter()
+            .any(|l| crate::actions::normalise_food(l) == food)
     }
 
     /// (candidate index, action, score, explored).

@@ -1,14 +1,14 @@
 //! The six actions: indices as `AcquisitionTarget`'s constants, the fork orientation each one
 //! defines (tilt of the tines from vertical and roll of the tine row against the food axis,
 //! measured as the MuJoCo bridge measures them), the approach figures of the lab code, the
-//! skewering forces, the fork frame convention read from the URDF, and that every action is
+//! food label normalisation, the fork frame convention read from the URDF, and that every action is
 //! reachable by the arm over the plate.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use feeding_acquisition::actions::{
     classify, fork_orientation, fork_orientation_variant, normalise_food, plan_action,
-    plan_candidates, skewer_force, table_axis, Action, ActionError, ActionGeometry, Lean, Style,
-    Variant, DEFAULT_SKEWER_FORCE_N, ROW_AXIS, TINE_AXIS,
+    plan_candidates, table_axis, Action, ActionError, ActionGeometry, Lean, Style, Variant,
+    ROW_AXIS, TINE_AXIS,
 };
 use feeding_msgs::feeding::AcquisitionTarget;
 use feeding_robot_model::{CartesianPathOptions, IkOptions, RobotModel};
@@ -257,38 +257,11 @@ fn approach_follows_the_lab_figures() {
 }
 
 #[test]
-fn skewering_forces_come_from_the_lab_table() {
-    let table = [
-        ("apple", 10.0),
-        ("banana", 10.0),
-        ("bell pepper", 10.0),
-        ("broccoli", 10.0),
-        ("cantaloupe", 15.0),
-        ("carrot", 22.0),
-        ("cauliflower", 7.0),
-        ("celery", 22.0),
-        ("cherry tomato", 7.0),
-        ("grape", 10.0),
-        ("honeydew", 7.0),
-        ("kiwi", 7.0),
-        ("strawberry", 15.0),
-        ("lettuce", 7.0),
-        ("spinach", 7.0),
-        ("kale", 7.0),
-    ];
-    for (food, newtons) in table {
-        let f = skewer_force(food);
-        assert!(f.known, "{food}");
-        assert_eq!(f.newtons, newtons, "{food}");
-    }
-    assert_eq!(skewer_force("Cherry-Tomato").newtons, 7.0);
-    assert_eq!(skewer_force("bell_pepper").food, "bell_pepper");
-    assert_eq!(skewer_force("pepper").food, "bell_pepper");
+fn food_labels_are_normalised() {
     assert_eq!(normalise_food(" Bell Pepper "), "bell_pepper");
-    let unknown = skewer_force("pizza");
-    assert!(!unknown.known);
-    assert_eq!(unknown.newtons, DEFAULT_SKEWER_FORCE_N);
-    assert_eq!(unknown.food, "pizza");
+    assert_eq!(normalise_food("Cherry-Tomato"), "cherry_tomato");
+    assert_eq!(normalise_food("pepper"), "bell_pepper");
+    assert_eq!(normalise_food("pizza"), "pizza");
 }
 
 #[test]

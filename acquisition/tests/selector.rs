@@ -524,20 +524,19 @@ fn a_selection_becomes_an_acquisition_target() {
     )];
     let sel = s.select(&items, t(NOW_MS), None).unwrap();
     let food = Isometry3::translation(0.45, 0.01, 0.02);
-    let (target, force) = acquisition_target(&sel, &food, t(NOW_MS - 30), "j2n6s200_link_base");
+    let target = acquisition_target(&sel, &food, t(NOW_MS - 30), "j2n6s200_link_base");
     assert_eq!(target.item_id, "c1");
     assert_eq!(target.action, 5);
     assert!((target.expected_success - 0.65).abs() < 1e-6);
-    assert_eq!(target.skewer_force_n, 22.0);
-    assert!(force.known);
+    // How hard to push is the arm's phase threshold, never the label's.
+    assert_eq!(target.skewer_force_n, 0.0);
     assert_eq!(target.header.frame_id, "j2n6s200_link_base");
     assert_eq!(target.header.stamp, t(NOW_MS - 30));
     assert_eq!(target.food_pose, isometry_to_pose(&food));
     let unknown = vec![item("p", "pizza", [0.5; 6], NOW_MS)];
     let sel = s.select(&unknown, t(NOW_MS), None).unwrap();
-    let (target, force) = acquisition_target(&sel, &food, t(NOW_MS), "base");
-    assert!(!force.known);
-    assert_eq!(target.skewer_force_n, 10.0);
+    let target = acquisition_target(&sel, &food, t(NOW_MS), "base");
+    assert_eq!(target.skewer_force_n, 0.0);
 }
 
 #[test]

@@ -244,6 +244,9 @@ pub struct ClearPlateOptions {
     pub report: Option<PathBuf>,
     /// Image of the plate (the first debug image) with the attempts marked.
     pub image: Option<PathBuf>,
+    /// Labels of foods the person leaves on the plate (not tried, not waited for). The
+    /// action selector's `leave_labels` should say the same.
+    pub leave_labels: Vec<String>,
 }
 
 /// The newest scored items and debug image, with when they arrived.
@@ -258,11 +261,12 @@ impl View {
         &mut self,
         scored: &ros2_client::Subscription<FoodItemArray>,
         debug: &mut Option<ros2_client::Subscription<Image>>,
+        session: &PlateSession,
     ) {
         for _ in 0..1000 {
             match scored.take() {
                 Ok(Some((items, _))) => {
-                    self.empty_run = if items.items.is_empty() {
+                    self.empty_run = if session.to_acquire(&items).items.is_empty() {
                         self.empty_run + 1
                     } else {
                         0
@@ -335,7 +339,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
     };
     let start = Instant::now();
     let end = start + Duration::from_secs_f64(o.timeout_s.max(1.0));
-    let mut session = PlateSession::new(o.max_attempts_per_item, 0.025);
+    let mut session = PlateSession::new(o.max_attempts_per_item, 0.025, &o.leave_labels);
     let mut view = View {
         scored: None,
         empty_run: 0,
@@ -343,9 +347,11 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
     };
     let mut look_after = start;
     let mut perception_bad_since: Option<Instant> = None;
-    let mut wait = |view: &mut View| {
+    let wait = |view: &mut View,
+                session: &PlateSession,
+                debug_sub: &mut Option<ros2_client::Subscription<Image>>| {
         std::thread::sleep(Duration::from_millis(20));
-        view.drain(&scored_sub, &mut debug_sub);
+        view.drain(&scored_sub, debug_sub, session);
     };
     println!(
         "clearing the plate: up to {} tries per item",
@@ -361,7 +367,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
                 format!("the session limit ({} s) was reached", o.timeout_s),
             );
         }
-        wait(&mut view);
+        wait(&mut view, &session, &mut debug_sub);
         let Some(items) = view.fresh(look_after).cloned() else {
             let since = *perception_bad_since.get_or_insert_with(Instant::now);
             if since.elapsed().as_secs_f64() > o.perception_timeout_s {
@@ -397,7 +403,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             // Wait a moment for the first debug image (the plate before any attempt).
             let until = Instant::now() + Duration::from_secs(2);
             while view.first_image.is_none() && Instant::now() < until {
-                wait(&mut view);
+                wait(&mut view, &session, &mut debug_sub);
             }
         }
         let item_id = match &next {
@@ -405,6 +411,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             _ => String::new(),
         };
         let began = Instant::now();
+        let began_unix = unix_now_s();
         let deadline = (began + Duration::from_secs_f64(o.goal_timeout_s)).min(end);
         let res = run_goal(
             &client,
@@ -443,6 +450,9 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             position: chosen.map_or([f64::NAN; 3], item_position),
             pixel: chosen.map_or([f64::NAN; 2], item_pixel),
             duration_s: began.elapsed().as_secs_f64(),
+            wall_span_s: [began_unix, unix_now_s()],
+            peak_force_n: r.peak_force_n,
+            reason: r.reason.clone(),
         };
         let stop = record.stops_the_session();
         if record.is_try() {
@@ -474,7 +484,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
         // frames taken after that.
         let settle = Instant::now() + Duration::from_secs_f64(o.settle_s);
         while Instant::now() < settle && !shutdown.requested() {
-            wait(&mut view);
+            wait(&mut view, &session, &mut debug_sub);
         }
         look_after = Instant::now();
         view.empty_run = 0;
@@ -527,6 +537,13 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
     code
 }
 
+/// Seconds since the Unix epoch (0 when the clock is before it).
+fn unix_now_s() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
+}
+
 fn write_report(
     path: &std::path::Path,
     s: &PlateSession,
@@ -549,6 +566,9 @@ fn write_report(
                 "status": a.status, "food_on_fork": a.food_on_fork, "outcome": a.outcome(),
                 "position": a.position.iter().map(|v| num(*v)).collect::<Vec<_>>(),
                 "duration_s": num(a.duration_s),
+                "wall_span_s": a.wall_span_s.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+                "peak_force_n": num(f64::from(a.peak_force_n)),
+                "reason": a.reason,
             })
         })
         .collect();

@@ -3,10 +3,17 @@
 //! line per attempt and the summary. `feeding clear-plate` feeds it the newest scored items
 //! and each AcquireFood result.
 //!
+//! Only food is a target: items whose label the person leaves on the plate (`leave`, the
+//! paper's lettuce base) are not part of what must be cleared, so "the plate is clear" does
+//! not wait for them. That is the person's choice of what to eat, the one thing a label
+//! decides here. An item whose plan failed is set aside at once: planning is
+//! deterministic, and the next try would come from the same view.
+//!
 //! Items are known by where they lie (their 3-D centre in the camera frame, taken with the
 //! arm at the same viewing pose each time), not by their tracker ids, which need not
 //! survive the arm moving the camera away and back.
 
+use feeding_acquisition::actions::normalise_food;
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem, FoodItemArray};
 
 /// The six actions, in the order of `success_rates` and `AcquisitionTarget.action`.
@@ -35,6 +42,13 @@ pub struct AttemptRecord {
     pub pixel: [f64; 2],
     /// Wall time of the goal, s.
     pub duration_s: f64,
+    /// When the goal was sent and when its result came, s since the Unix epoch (to join
+    /// the attempt with other logs of the same machine, e.g. a simulator's).
+    pub wall_span_s: [f64; 2],
+    /// Peak force of the attempt, N (`AcquireFoodResult.peak_force_n`).
+    pub peak_force_n: f32,
+    /// Why it ended (`AcquireFoodResult.reason`; empty for a completed attempt).
+    pub reason: String,
 }
 
 impl AttemptRecord {
@@ -96,17 +110,34 @@ pub enum Next {
 pub struct PlateSession {
     max_attempts_per_item: u32,
     same_item_m: f64,
+    leave: Vec<String>,
     attempts: Vec<AttemptRecord>,
 }
 
 impl PlateSession {
     /// A session giving each item at most `max_attempts_per_item` tries; two positions
-    /// closer than `same_item_m` are the same item.
-    pub fn new(max_attempts_per_item: u32, same_item_m: f64) -> Self {
+    /// closer than `same_item_m` are the same item; items labelled as one of `leave` stay
+    /// on the plate.
+    pub fn new(max_attempts_per_item: u32, same_item_m: f64, leave: &[String]) -> Self {
         Self {
             max_attempts_per_item: max_attempts_per_item.max(1),
             same_item_m,
+            leave: leave.iter().map(|l| normalise_food(l)).collect(),
             attempts: Vec::new(),
+        }
+    }
+
+    /// The items of `scored` that are food to acquire (labels not in `leave`).
+    pub fn to_acquire(&self, scored: &FoodItemArray) -> FoodItemArray {
+        FoodItemArray {
+            header: scored.header.clone(),
+            items: scored
+                .items
+                .iter()
+                .filter(|i| !self.leave.contains(&normalise_food(&i.label)))
+                .cloned()
+                .collect(),
+            plate: scored.plate,
         }
     }
 
@@ -126,12 +157,18 @@ impl PlateSession {
     }
 
     /// Tries at `p` since the last acquisition there (an item pushed onto an emptied spot
-    /// starts afresh).
+    /// starts afresh). A failed plan counts as every try: the item is set aside.
     pub fn tries_at(&self, p: &[f64; 3]) -> u32 {
         let mut n = 0;
         for a in self.attempts.iter().filter(|a| a.is_try()) {
             if self.near(&a.position, p) {
-                n = if a.food_on_fork { 0 } else { n + 1 };
+                n = if a.food_on_fork {
+                    0
+                } else if a.status == AcquireFoodResult::PLANNING_FAILED {
+                    self.max_attempts_per_item
+                } else {
+                    n + 1
+                };
             }
         }
         n
@@ -139,6 +176,7 @@ impl PlateSession {
 
     /// What to ask for, given the newest scored items.
     pub fn next(&self, scored: &FoodItemArray) -> Next {
+        let scored = &self.to_acquire(scored);
         if scored.items.is_empty() {
             return Next::Empty;
         }
@@ -266,6 +304,9 @@ mod tests {
             position: [x, 0.0, 0.3],
             pixel: [1.0, 2.0],
             duration_s: 3.0,
+            wall_span_s: [0.0, 3.0],
+            peak_force_n: 12.0,
+            reason: String::new(),
         }
     }
 
@@ -278,7 +319,7 @@ mod tests {
 
     #[test]
     fn the_selector_chooses_until_an_item_was_tried_too_often() {
-        let mut s = PlateSession::new(3, 0.02);
+        let mut s = PlateSession::new(3, 0.02, &[]);
         let p = plate(vec![
             item("a", 0.0, 0.9),
             item("b", 0.1, 0.4),
@@ -305,9 +346,10 @@ mod tests {
 
     #[test]
     fn an_acquisition_clears_the_count_of_its_spot() {
-        let mut s = PlateSession::new(2, 0.02);
+        let mut s = PlateSession::new(2, 0.02, &[]);
         s.record(tried("a", 0.0, AcquireFoodResult::SUCCESS, false));
-        s.record(tried("a", 0.0, AcquireFoodResult::PLANNING_FAILED, false));
+        assert_eq!(s.tries_at(&[0.0, 0.0, 0.3]), 1);
+        s.record(tried("a", 0.0, AcquireFoodResult::SUCCESS, false));
         assert_eq!(s.tries_at(&[0.0, 0.0, 0.3]), 2);
         s.record(tried("a", 0.0, AcquireFoodResult::SUCCESS, true));
         assert_eq!(s.tries_at(&[0.0, 0.0, 0.3]), 0);
@@ -315,7 +357,7 @@ mod tests {
 
     #[test]
     fn the_summary_counts_tries_not_refusals() {
-        let mut s = PlateSession::new(3, 0.02);
+        let mut s = PlateSession::new(3, 0.02, &[]);
         s.record(tried("a", 0.0, AcquireFoodResult::SUCCESS, true));
         s.record(tried("b", 0.1, AcquireFoodResult::SUCCESS, false));
         s.record(tried("b", 0.1, AcquireFoodResult::PERCEPTION_FAILED, false));
@@ -328,5 +370,30 @@ mod tests {
         assert!(line.contains("banana") && line.contains("TA90") && line.contains("food on fork"));
         assert!(tried("a", 0.0, AcquireFoodResult::SAFETY_STOP, false).stops_the_session());
         assert!(!tried("a", 0.0, AcquireFoodResult::PLANNING_FAILED, false).stops_the_session());
+    }
+
+    #[test]
+    fn an_item_that_cannot_be_planned_is_set_aside_after_one_failure() {
+        let mut s = PlateSession::new(3, 0.02, &[]);
+        let p = plate(vec![item("a", 0.0, 0.9), item("b", 0.1, 0.4)]);
+        s.record(tried("a", 0.0, AcquireFoodResult::PLANNING_FAILED, false));
+        assert_eq!(s.tries_at(&[0.0, 0.0, 0.3]), 3);
+        assert_eq!(s.next(&p), Next::Item("b".into()));
+    }
+
+    #[test]
+    fn foods_the_person_leaves_are_not_part_of_the_plate() {
+        let s = PlateSession::new(3, 0.02, &["Lettuce".to_string()]);
+        let mut bed = item("bed", 0.0, 0.9);
+        bed.label = "lettuce".into();
+        let mut grape = item("g", 0.1, 0.5);
+        grape.label = "grape".into();
+        assert_eq!(s.next(&plate(vec![bed.clone()])), Next::Empty);
+        assert_eq!(
+            s.to_acquire(&plate(vec![bed.clone(), grape.clone()])).items,
+            vec![grape.clone()]
+        );
+        // Only the lettuce is left out: the grape is the selector's to choose.
+        assert_eq!(s.next(&plate(vec![bed, grape])), Next::Any);
     }
 }

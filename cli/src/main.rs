@@ -96,6 +96,10 @@ enum Command {
         /// Write the plate (the first debug image) with the attempts marked here (PNG).
         #[arg(long)]
         image: Option<PathBuf>,
+        /// Foods the person leaves on the plate, by label, comma-separated (not tried, not
+        /// waited for; the action selector's leave_labels should agree). Empty: none.
+        #[arg(long, default_value = "lettuce", value_delimiter = ',')]
+        leave: Vec<String>,
     },
     SelectTarget {
         /// The item to take (empty: the best of all).
@@ -263,6 +267,7 @@ fn main() {
             perception_timeout,
             report,
             image,
+            leave,
         } => {
             let config = match NodeConfig::from_parts("clear_plate", &[], ros, own) {
                 Ok(c) => c,
@@ -280,6 +285,7 @@ fn main() {
                 perception_timeout_s: perception_timeout,
                 report,
                 image,
+                leave_labels: leave.into_iter().filter(|l| !l.trim().is_empty()).collect(),
             };
             std::process::exit(acquire_client::clear_plate(config, &o))
         }

@@ -176,6 +176,10 @@ pub struct AcquireFoodResult {
     pub target: AcquisitionTarget,
     /// Whether food is on the fork.
     pub food_on_fork: bool,
+    /// Peak force from the approach to the end of the lift (N); 0 when the fork did not move.
+    pub peak_force_n: f32,
+    /// Why the attempt ended, for logs and reports (empty for a completed attempt).
+    pub reason: String,
 }
 ros_message!(AcquireFoodResult, "feeding_msgs/action/AcquireFood_Result");
 

@@ -164,8 +164,8 @@ impl SelectorCore {
             Ok(p) => p,
             Err(e) => return fail(format!("item {:?}: pose not usable: {e}", item.id)),
         };
-        let (target, force) = acquisition_target(&selection, &pose, stamp, &self.base_frame);
-        let mut message = format!(
+        let target = acquisition_target(&selection, &pose, stamp, &self.base_frame);
+        let message = format!(
             "item {:?} ({}), action {}, predicted success {:.2}{}",
             selection.item_id,
             selection.label,
@@ -177,12 +177,6 @@ impl SelectorCore {
                 ""
             }
         );
-        if !force.known {
-            message.push_str(&format!(
-                "; food {:?} has no known skewering force, {:.0} N used",
-                selection.label, force.newtons
-            ));
-        }
         SelectTargetResponse {
             success: true,
             message,

@@ -56,6 +56,11 @@ pub fn decls() -> Vec<ParamDecl> {
         .range(0.001, 3600.0)
         .dynamic(),
         ParamDecl::new(
+            "leave_labels",
+            ParamValue::StringArray(vec!["lettuce".into()]),
+            "labels of foods the person leaves on the plate (never chosen; the paper's lettuce base)",
+        ),
+        ParamDecl::new(
             "urdf_path",
             ParamValue::String("urdf/jaco_forque.urdf".into()),
             "the robot's URDF (relative: to the current directory)",
@@ -111,6 +116,7 @@ pub fn config(p: &Params) -> Result<CoreConfig, ParamError> {
             max_age_s: p.f64("max_age_s")?,
             policy,
             seed: p.i64("seed")?.max(0) as u64,
+            leave_labels: p.strings("leave_labels")?,
             ..SelectorParams::default()
         },
         urdf: PathBuf::from(p.string("urdf_path")?),

@@ -91,9 +91,9 @@ fn the_best_item_and_action_come_back_in_the_base_frame() {
     assert!((r.target.expected_success - 0.95).abs() < 1e-6);
     assert_eq!(r.target.header.frame_id, "j2n6s200_link_base");
     assert_eq!(r.target.header.stamp, t(10, 0));
-    assert!(
-        (r.target.skewer_force_n - 10.0).abs() < 1e-6,
-        "banana: 10 N"
+    assert_eq!(
+        r.target.skewer_force_n, 0.0,
+        "the arm's own phase threshold, not the label's"
     );
     // The pose: camera pose at Q (forward kinematics) applied to the camera-frame position.
     let model = RobotModel::from_file(Path::new(URDF)).unwrap();

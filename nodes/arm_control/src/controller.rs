@@ -32,9 +32,15 @@
 //!    plan's end (`Chain::cartesian_path`), sent as one trajectory at `approach_speed_m_s`.
 //!    It is `approaching` (free-space force limit, 4 N) until the force exceeds
 //!    `contact_force_n` or the tip comes within `skewer_zone_m` of the food's centre height,
-//!    then `skewering` (limit: the food's skewering force + margin). Skewering ends when the
-//!    force reaches the food's skewering force (the stop is sent from
-//!    [`Controller::on_wrench`], on that very sample) or at the end of the path.
+//!    then `skewering` (limit: the hard ceiling, 40 N / 4 Nm). Skewering ends, as the paper's
+//!    controller does, "until a certain force threshold is met or the trajectory has
+//!    ended": when the force reaches `skewer_force_n` or the torque `skewer_torque_nm` (the
+//!    food resists, or the tines met the plate under it; the stop is sent from
+//!    [`Controller::on_wrench`], on that very sample) or at the end of the path. That is
+//!    the normal end of a skewer, not a stop: the arm holds, lifts and the weight decides.
+//!    The thresholds are phase figures, the same for every food: nothing about how the arm
+//!    acquires an item depends on its class label (an unseen food has none; the label is
+//!    only carried into the trial for logs).
 //! 4. `lifting`: straight up `lift_height_m` at `lift_speed_m_s`.
 //! 5. `checking`: the arm holds for `check_s`; the mean wrench over the last
 //!    `weigh_window_s` against the baseline, projected on gravity in the sensor frame, is the
@@ -55,7 +61,7 @@
 //! ([`Outcome::food_on_fork`] says which; the AcquireFood result has no "missed" status),
 //! and carries the [`AcquisitionTrial`] to publish ([`Outcome::trial`]).
 
-use feeding_acquisition::actions::{plan_candidates, skewer_force, Action, ActionGeometry};
+use feeding_acquisition::actions::{plan_candidates, Action, ActionGeometry};
 use feeding_acquisition::frames::pose_to_isometry;
 use feeding_acquisition::ActionPlan;
 use feeding_msgs::builtin_interfaces::Time;
@@ -133,6 +139,11 @@ pub struct ControllerConfig {
     pub food_weight_threshold_n: f64,
     /// Force that marks contact (approaching -> skewering), N.
     pub contact_force_n: f64,
+    /// Force at which the skewer ends (hold, lift, weigh), N: the phase threshold, the same
+    /// for every food (above the lab's 22 N grab force, below the 40 N ceiling).
+    pub skewer_force_n: f64,
+    /// Torque at which the skewer ends, N m (the lab's 2 Nm; the ceiling is 4 Nm).
+    pub skewer_torque_nm: f64,
     /// Height above the food's centre below which the approach is skewering, m.
     pub skewer_zone_m: f64,
     /// What to do with a planned point outside the URDF's limits.
@@ -186,6 +197,8 @@ impl Default for ControllerConfig {
             weigh_window_s: 1.0,
             food_weight_threshold_n: 0.025,
             contact_force_n: 1.0,
+            skewer_force_n: 25.0,
+            skewer_torque_nm: 2.0,
             skewer_zone_m: 0.03,
             limit_policy: LimitPolicy::Error,
             workspace: WorkspaceBounds::default(),
@@ -220,7 +233,8 @@ pub struct Target {
     pub environment: u8,
     /// SPANet's predicted success.
     pub expected_success: f64,
-    /// The skewering force, N (None: the lab's table by food label).
+    /// A gentler skewering force for this goal, N (None: the configured phase threshold;
+    /// a goal may ask for less than `ControllerConfig::skewer_force_n`, never more).
     pub skewer_force_n: Option<f64>,
     /// The stamp of the camera frame the target comes from, ns.
     pub perception_stamp_ns: u64,
@@ -557,10 +571,10 @@ impl Controller {
     /// monitor is latched anyway).
     fn monitor_phase(&self) -> Phase {
         match (&self.state, self.phase()) {
-            // The skewering force was reached and the hold is out: while the arm
-            // decelerates the force overshoots (a stiff food, 0.05 m/s); the fork is in the
-            // food, so the food-on-fork limits apply, as in the lift that follows.
-            (State::SkewerStopped, _) => Phase::Lifting,
+            // The skewer ended and the hold is out: while the arm decelerates the force
+            // overshoots (a stiff food or the plate, 0.05 m/s); the fork is still in the
+            // food, so the skewering ceiling applies until the lift starts.
+            (State::SkewerStopped, _) => Phase::Skewering,
             (_, Phase::BackingAway) => Phase::Lifting,
             (_, p) => p,
         }
@@ -610,9 +624,8 @@ impl Controller {
         let force = target
             .skewer_force_n
             .filter(|f| f.is_finite() && *f > 0.0)
-            .unwrap_or_else(|| skewer_force(&target.food).newtons);
+            .map_or(self.cfg.skewer_force_n, |f| f.min(self.cfg.skewer_force_n));
         let (plan, q_above) = self.choose_plan(&target, &joint.position)?;
-        self.monitor.set_skewer_force(force);
         self.tip_z = self
             .chain
             .forward_kinematics(&joint.position)
@@ -959,7 +972,8 @@ impl Controller {
                     .attempt
                     .as_ref()
                     .map_or(f64::INFINITY, |a| a.skewer_force_n);
-                if force >= target {
+                let torque = norm3(&corrected[3..]);
+                if force >= target || torque >= self.cfg.skewer_torque_nm {
                     self.state = State::SkewerStopped;
                     self.hold_command(now_ns)
                 } else {

@@ -535,7 +535,11 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 }
                 finish(
                     goal,
-                    result_with(done.status, target, done.food_on_fork),
+                    AcquireFoodResult {
+                        peak_force_n: done.peak_force_n as f32,
+                        reason: done.reason.clone(),
+                        ..result_with(done.status, target, done.food_on_fork)
+                    },
                     &mut goals,
                 );
                 state = GoalState::Idle;
@@ -693,5 +697,6 @@ fn result_with(
         status,
         target,
         food_on_fork,
+        ..AcquireFoodResult::default()
     }
 }

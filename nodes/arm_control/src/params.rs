@@ -48,6 +48,18 @@ pub fn decls() -> Vec<ParamDecl> {
         )
         .range(0.5, 100.0),
         ParamDecl::new(
+            "skewer_force_n",
+            ParamValue::Double(25.0),
+            "force at which a skewer ends and the arm lifts, the same for every food (N)",
+        )
+        .range(1.0, 60.0),
+        ParamDecl::new(
+            "skewer_ceiling_n",
+            ParamValue::Double(40.0),
+            "force while skewering that is a fault (SAFETY_STOP), above skewer_force_n (N)",
+        )
+        .range(2.0, 80.0),
+        ParamDecl::new(
             "food_on_fork_force_n",
             ParamValue::Double(50.0),
             "force limit with food on the fork (N)",
@@ -136,6 +148,17 @@ pub fn config(p: &Params) -> Result<ControllerConfig, ParamError> {
     c.safety.wrench_timeout_ns = (p.f64("wrench_timeout_ms")? * 1e6) as u64;
     c.safety.free_space.force_n = p.f64("free_space_force_n")?;
     c.safety.food_on_fork.force_n = p.f64("food_on_fork_force_n")?;
+    c.skewer_force_n = p.f64("skewer_force_n")?;
+    c.safety.skewer_ceiling.force_n = p.f64("skewer_ceiling_n")?;
+    if c.safety.skewer_ceiling.force_n <= c.skewer_force_n {
+        return Err(ParamError::Invalid {
+            name: "skewer_ceiling_n".into(),
+            why: format!(
+                "{} N is not above skewer_force_n {} N (reaching the end of a skewer would be a fault)",
+                c.safety.skewer_ceiling.force_n, c.skewer_force_n
+            ),
+        });
+    }
     c.food_weight_threshold_n = p.f64("food_weight_threshold_n")?;
     c.check_s = p.f64("check_s")?;
     c.return_to_start = p.bool("return_to_start")?;

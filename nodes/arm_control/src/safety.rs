@@ -5,9 +5,16 @@
 //! - the wrench is frozen: no change on any of its six axes over `freeze_window` samples
 //!   (a dead sensor driver repeating its last value),
 //! - the force (or torque) exceeds the current phase's limit: 4 N / 4 Nm while moving in
-//!   free space, the food's skewering force (+ margin) / 2 Nm while skewering, 50 N / 2 Nm
+//!   free space (a collision), the hard ceiling of 40 N / 4 Nm while skewering, 50 N / 2 Nm
 //!   with food on the fork (the lab code's figures),
 //! - a sample is not finite.
+//!
+//! Skewering ends normally well below the ceiling: the controller stops the skewer when the
+//! force reaches its phase threshold (`ControllerConfig::skewer_force_n`, 25 N, the same for
+//! every food: the robot cannot know an unseen food's stiffness). The ceiling is what the
+//! monitor still refuses while the fork is in the food: the sample by sample overshoot of a
+//! stop at 25 N stays far below it, and it is under ada_feeding's 50 N extraction limit, the
+//! most that lab lets the fork press near a person. Reaching the ceiling is a fault.
 //!
 //! Times are nanoseconds on the caller's clock (injectable: replays and tests are
 //! deterministic). The monitor latches: once it has said stop it keeps saying so until
@@ -76,10 +83,9 @@ pub struct SafetyConfig {
     pub freeze_window: usize,
     /// Free-space motion.
     pub free_space: Limit,
-    /// Skewering: the force is the food's skewering force plus this margin.
-    pub skewer_margin_n: f64,
-    /// Skewering torque.
-    pub skewer_torque_nm: f64,
+    /// Skewering: the hard ceiling (a fault when reached; the skewer itself ends at the
+    /// controller's phase threshold, well below).
+    pub skewer_ceiling: Limit,
     /// With food on the fork (lifting, checking).
     pub food_on_fork: Limit,
 }
@@ -93,8 +99,10 @@ impl Default for SafetyConfig {
                 force_n: 4.0,
                 torque_nm: 4.0,
             },
-            skewer_margin_n: 3.0,
-            skewer_torque_nm: 2.0,
+            skewer_ceiling: Limit {
+                force_n: 40.0,
+                torque_nm: 4.0,
+            },
             food_on_fork: Limit {
                 force_n: 50.0,
                 torque_nm: 2.0,
@@ -155,7 +163,6 @@ pub struct SafetyMonitor {
     last_sample_ns: Option<u64>,
     window: VecDeque<[f64; 6]>,
     stopped: Option<StopReason>,
-    skewer_force_n: f64,
 }
 
 fn norm3(v: &[f64]) -> f64 {
@@ -170,20 +177,12 @@ impl SafetyMonitor {
             cfg,
             last_sample_ns: None,
             stopped: None,
-            skewer_force_n: 10.0,
         }
     }
 
     /// The settings.
     pub fn config(&self) -> &SafetyConfig {
         &self.cfg
-    }
-
-    /// The skewering force of the food being acquired (N).
-    pub fn set_skewer_force(&mut self, force_n: f64) {
-        if force_n.is_finite() && force_n > 0.0 {
-            self.skewer_force_n = force_n;
-        }
     }
 
     /// The limit in force for `phase` (None: no motion, nothing to limit).
@@ -193,10 +192,7 @@ impl SafetyMonitor {
             Phase::MovingAbove | Phase::Approaching | Phase::BackingAway => {
                 Some(self.cfg.free_space)
             }
-            Phase::Skewering => Some(Limit {
-                force_n: self.skewer_force_n + self.cfg.skewer_margin_n,
-                torque_nm: self.cfg.skewer_torque_nm,
-            }),
+            Phase::Skewering => Some(self.cfg.skewer_ceiling),
             Phase::Lifting | Phase::Checking | Phase::Returning => Some(self.cfg.food_on_fork),
         }
     }
@@ -361,9 +357,8 @@ mod tests {
 
     #[test]
     fn phase_limits_are_the_lab_figures() {
-        let mut m = SafetyMonitor::new(SafetyConfig::default());
-        m.set_skewer_force(22.0);
-        // 5 N: too much in free space, fine while skewering carrot, fine with food on fork.
+        let m = SafetyMonitor::new(SafetyConfig::default());
+        // 5 N: too much in free space, fine while skewering, fine with food on fork.
         let w = [0.0, 3.0, 4.0, 0.0, 0.0, 0.0];
         assert!(matches!(
             m.clone().on_wrench(0, w, Phase::MovingAbove),
@@ -371,20 +366,31 @@ mod tests {
         ));
         assert_eq!(m.clone().on_wrench(0, w, Phase::Skewering), None);
         assert_eq!(m.clone().on_wrench(0, w, Phase::Lifting), None);
-        // 26 N while skewering a 22 N food: over 22 + 3.
-        assert!(m
-            .clone()
-            .on_wrench(0, [0.0, 0.0, 26.0, 0.0, 0.0, 0.0], Phase::Skewering)
-            .is_some());
+        // 30 N while skewering: past the controller's 25 N end of the skewer, which is no
+        // fault; 41 N is over the hard ceiling.
+        assert_eq!(
+            m.clone()
+                .on_wrench(0, [0.0, 0.0, 30.0, 0.0, 0.0, 0.0], Phase::Skewering),
+            None
+        );
+        assert!(matches!(
+            m.clone().on_wrench(0, [0.0, 0.0, 41.0, 0.0, 0.0, 0.0], Phase::Skewering),
+            Some(StopReason::Force { limit_n, .. }) if limit_n == 40.0
+        ));
         // 51 N with food on the fork.
         assert!(m
             .clone()
             .on_wrench(0, [0.0, 0.0, 51.0, 0.0, 0.0, 0.0], Phase::Lifting)
             .is_some());
-        // 2.5 Nm torque while skewering.
-        assert!(matches!(
+        // 4.5 Nm torque while skewering (2.5 Nm is not over the ceiling).
+        assert_eq!(
             m.clone()
                 .on_wrench(0, [0.0, 0.0, 1.0, 2.5, 0.0, 0.0], Phase::Skewering),
+            None
+        );
+        assert!(matches!(
+            m.clone()
+                .on_wrench(0, [0.0, 0.0, 1.0, 4.5, 0.0, 0.0], Phase::Skewering),
             Some(StopReason::Torque { .. })
         ));
         // NaN always stops.

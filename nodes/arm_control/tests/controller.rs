@@ -12,6 +12,7 @@ use feeding_arm_control::{
     check_trajectory, Controller, ControllerConfig, Phase, StartError, StopReason, Target,
 };
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem};
+use feeding_msgs::trajectory_msgs::JointTrajectory;
 use support::{chain, food_pose, home_q, FoodScene, Sim, MS};
 
 const T0: u64 = 1_000 * MS;
@@ -203,8 +204,9 @@ fn a_vs0_attempt_skewers_lifts_and_weighs_the_food() {
         prev = (t, p.positions.clone());
     }
     assert!(fastest <= 0.05 * 1.02, "approach at {fastest} m/s");
-    // The skewer stopped on the force sample itself (from on_wrench).
-    assert!(sim
+    // The apple gave way at 10 N, under the 25 N end of a skewer: the skewer ran to the
+    // end of its path (no hold from a wrench sample).
+    assert!(!sim
         .sent
         .iter()
         .any(|s| s.from_wrench && s.traj.points.len() == 1));
@@ -680,4 +682,91 @@ fn a_command_the_arm_controller_fails_holds_and_ends_the_goal_without_backing_aw
     assert_eq!(sim.sent.len(), before + 1, "no back-away after the hold");
     // Idle: nothing to stop.
     assert!(ctrl.command_failed(sim.now_ns, "late").is_none());
+}
+
+/// An attempt on `scene` with the target's label set to `label`.
+fn attempt_labelled(
+    scene: FoodScene,
+    label: &str,
+) -> (Sim, feeding_arm_control::Outcome, Vec<JointTrajectory>) {
+    let ch = chain().unwrap();
+    let q = home_q(&ch).unwrap();
+    let mut ctrl = Controller::new(ch.clone(), config());
+    let mut sim = Sim::new(ch, q, scene, T0);
+    sim.idle(&mut ctrl, 200);
+    let mut t = target(Action::Vs0, &sim.forque.scene, sim.now_ns - 50 * MS);
+    t.food = label.to_string();
+    ctrl.start(t, sim.now_ns, &sim.joint_state()).unwrap();
+    let out = sim
+        .run(&mut ctrl, 60_000, |_, _, _| false)
+        .expect("the goal ends");
+    check_all(&sim);
+    let sent = sim.sent.iter().map(|s| s.traj.clone()).collect();
+    (sim, out, sent)
+}
+
+#[test]
+fn a_food_that_resists_ends_the_skewer_at_the_phase_threshold_not_in_a_safety_stop() {
+    // A food stiffer than any skewer may push (it would give way at 60 N): the force
+    // reaches the 25 N end of the skewer, the arm holds on that very sample, lifts and
+    // weighs. A skewer-phase trip is the normal end of a skewer, not a SAFETY_STOP.
+    let mut scene = FoodScene::apple(0.47, 0.03);
+    scene.skewer_force_n = 60.0;
+    scene.inside_depth_m = 1.0;
+    scene.stiffness = 3000.0;
+    scene.mass_kg = 0.0;
+    let (sim, out, _) = attempt_labelled(scene, "apple");
+    assert_eq!(out.status, AcquireFoodResult::SUCCESS, "{out:?}");
+    assert!(!out.food_on_fork, "{out:?}");
+    assert!(
+        out.peak_force_n >= 25.0 && out.peak_force_n < 40.0,
+        "peak {} N",
+        out.peak_force_n
+    );
+    assert!(out.trial.is_some(), "a completed attempt is a trial");
+    assert!(sim
+        .sent
+        .iter()
+        .any(|s| s.from_wrench && s.traj.points.len() == 1));
+    assert!(sim.saw(Phase::Lifting) && sim.saw(Phase::Checking));
+}
+
+#[test]
+fn how_hard_the_fork_pushes_does_not_depend_on_the_label() {
+    // The same piece under three labels (one the detector gets wrong, one no food has):
+    // the same commands, the same peak force, the same outcome.
+    let mut scene = FoodScene::apple(0.47, 0.03);
+    scene.skewer_force_n = 60.0;
+    scene.inside_depth_m = 1.0;
+    scene.stiffness = 3000.0;
+    let (_, a, sent_a) = attempt_labelled(scene.clone(), "cantaloupe");
+    let (_, b, sent_b) = attempt_labelled(scene.clone(), "kiwi");
+    let (_, c, sent_c) = attempt_labelled(scene, "unknown");
+    assert_eq!(sent_a, sent_b);
+    assert_eq!(sent_a, sent_c);
+    assert_eq!(a.peak_force_n, b.peak_force_n);
+    assert_eq!((a.status, a.food_on_fork), (c.status, c.food_on_fork));
+}
+
+#[test]
+fn a_force_over_the_ceiling_while_skewering_is_a_safety_stop() {
+    // 45 N appears at once while the fork is in the food: over the 40 N ceiling, a fault.
+    let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
+    let mut armed = false;
+    let out = sim
+        .run(&mut ctrl, 60_000, |c, f, now| {
+            if c.phase() == Phase::Skewering && !armed {
+                armed = true;
+                f.faults.spike = Some((now, now + 300 * MS, 45.0));
+            }
+            false
+        })
+        .unwrap();
+    check_all(&sim);
+    assert_eq!(out.status, AcquireFoodResult::SAFETY_STOP, "{out:?}");
+    assert!(
+        out.reason.contains("40.0 N limit while skewering"),
+        "{}",
+        out.reason
+    );
 }

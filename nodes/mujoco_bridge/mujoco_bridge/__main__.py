@@ -32,6 +32,8 @@ def parse_args(argv):
     g.add_argument("--scene", type=Path, help="scene YAML (config/scenes/*.yaml)")
     g.add_argument("--seed", type=int, help="generate a random plate with this seed")
     p.add_argument("--items", type=int, default=None, help="items on a random plate (default 3..8)")
+    p.add_argument("--foods", default=None,
+                   help="comma-separated food kinds a random plate draws from (default: every kind)")
     p.add_argument("--urdf", type=Path, default=ROOT / "urdf" / "jaco_forque.urdf")
     p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
     p.add_argument("--camera-rate", type=float, default=15.0, help="camera frames per second (0: none)")
@@ -109,7 +111,15 @@ def main(argv=None):
         if args.scene:
             scene = scene_mod.load(args.scene)
         else:
-            scene = scene_mod.random_scene(args.seed if args.seed is not None else 0, args.items)
+            names = None
+            if args.foods:
+                from . import foods as foods_mod
+
+                try:
+                    names = sorted({foods_mod.kind(f).name for f in args.foods.split(",") if f.strip()})
+                except foods_mod.UnknownFood as e:
+                    raise scene_mod.SceneError(f"--foods: {e}") from None
+            scene = scene_mod.random_scene(args.seed if args.seed is not None else 0, args.items, food_names=names)
         table = load_success_table(args.success_table)
     except (scene_mod.SceneError, OSError, KeyError) as e:
         print(f"mujoco_bridge: {e}", file=sys.stderr)
@@ -269,6 +279,9 @@ def main(argv=None):
             print(f"[INFO] [mujoco_bridge]: skewering attempt on item_{a.item} ({a.food}, {a.environment}): "
                   f"the fork did {a.action} (tilt {math.degrees(a.tilt_rad):.0f} deg, roll {a.roll_deg:.0f} deg), "
                   f"rate {a.rate:.2f}: {'on the fork' if a.success else 'pushed off'}", file=sys.stderr, flush=True)
+            # The same, whole, for reports (bench/plates.py joins it with the robot's view).
+            print(f"[INFO] [mujoco_bridge]: sim_attempt {json.dumps(dataclasses.asdict(a))}", file=sys.stderr,
+                  flush=True)
             sent_attempts += 1
         while sent_bites < len(sim.eaten):
             t, item = sim.eaten[sent_bites]

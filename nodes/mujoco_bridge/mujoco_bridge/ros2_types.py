@@ -416,6 +416,8 @@ class AcquireFoodResult(IdlStruct, typename="feeding_msgs::action::dds_::Acquire
     status: t.uint8 = 0
     target: AcquisitionTarget = field(default_factory=AcquisitionTarget)
     food_on_fork: bool = False
+    peak_force_n: t.float32 = 0.0
+    reason: str = ""
 
 
 @dataclass

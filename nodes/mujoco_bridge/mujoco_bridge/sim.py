@@ -103,6 +103,9 @@ class Attempt:
     # item): kept to show the difference, never drawn from.
     environment_now: str = ""
     wall_time: float = 0.0  # time.time() at the decision, to join with the robot's log
+    best_rate: float = 0.0  # the best action's rate for this food in this environment
+    best_action: str = ""
+    placement: str = ""  # what the scene file says
 
 
 @dataclass
@@ -152,6 +155,7 @@ class Sim:
         self.xml = self._build_xml(Path(urdf), timestep)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
+        self._rest_items_on_support()
         m = self.model
         self.qadr = np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
         self.dadr = np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)] for j in ARM_JOINTS])
@@ -253,21 +257,29 @@ class Sim:
                 bed = foods.make_item("lettuce", np.random.default_rng(i + 100))
                 bx, by = max(hx, hy) * 1.6 + 0.01, max(hx, hy) * 1.3 + 0.008
                 self.beds.append((cx + spec.x, cy + spec.y, bx, by, math.radians(spec.yaw_deg + 20)))
+                # What the camera sees is a lettuce leaf (an ellipsoid, no contacts); what the
+                # food rests on is a flat disc as high as the leaf's top, hidden from the
+                # camera (geom group 3): a piece sits where it was put instead of creeping
+                # down the ellipsoid's slope and off its bed.
                 _sub(plate, "geom", name=f"bed_{i}", type="ellipsoid", size=f"{bx} {by} {BED_HALF}",
-                     pos=f"{spec.x} {spec.y} {PLATE_TOP + BED_HALF * 0.6}",
+                     pos=f"{spec.x} {spec.y} {PLATE_TOP + BED_HALF * 0.6}", contype="0", conaffinity="0",
                      euler=f"0 0 {math.radians(spec.yaw_deg + 20):.4f}", rgba=" ".join(f"{c:.3f}" for c in bed.parts[0].rgba))
+                _sub(plate, "geom", name=f"bed_{i}_support", type="cylinder", size=f"{by} {BED_HALF}",
+                     pos=f"{spec.x} {spec.y} {PLATE_TOP + BED_HALF * 0.6}", group="3", rgba="0.5 0.8 0.35 1")
                 z += BED_HALF * 1.6
             body = _sub(world, "body", name=f"item_{i}", pos=f"{cx + spec.x} {cy + spec.y} {z}",
                         euler=f"0 0 {math.radians(spec.yaw_deg):.5f}")
             _sub(body, "freejoint", name=f"item_{i}_free")
             _sub(body, "inertial", pos="0 0 0", mass=f"{item.mass:.5f}",
                  diaginertia=" ".join(f"{item.mass / 3 * (a * a + b * b):.3e}" for a, b in ((hy, hz), (hx, hz), (hx, hy))))
+            # Rolling friction (condim 6): real food sits where it was put; a MuJoCo
+            # capsule, sphere or ellipsoid without it rolls off its bed or across the plate.
+            contact = dict(friction="0.8 0.02 0.02", condim="6", solref="0.004 1", mass="0")
             for j, part in enumerate(item.parts):
                 _sub(body, "geom", name=f"item_{i}_{j}", type=part.kind,
                      size=" ".join(f"{s:.5f}" for s in part.size), pos=" ".join(f"{p:.5f}" for p in part.pos),
                      euler=" ".join(f"{math.radians(e):.5f}" for e in part.euler),
-                     rgba=" ".join(f"{c:.3f}" for c in part.rgba), friction="0.8 0.02 0.001",
-                     mass="0" if j else "0", condim="4", solref="0.004 1")
+                     rgba=" ".join(f"{c:.3f}" for c in part.rgba), **contact)
             _sub(equality, "weld", name=f"grasp_{i}", body1=TIP_BODY, body2=f"item_{i}", active="false",
                  solref="0.01 1")
         actuator = root.find("actuator")
@@ -286,6 +298,29 @@ class Sim:
                 jn.set("damping", "2")
                 jn.set("armature", "0.05")
         return ET.tostring(root, encoding="unicode")
+
+    def _rest_items_on_support(self) -> None:
+        """Lowers (or raises) each item so that its lowest geom point is 0.5 mm above what
+        it rests on (the plate, or its bed's top): an item whose parts do not fill its
+        nominal box (a floret's stem and buds) would otherwise drop and tumble at the start."""
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        for i, spec in enumerate(self.scene.items):
+            body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"item_{i}")
+            lowest = math.inf
+            for g in range(m.ngeom):
+                if m.geom_bodyid[g] != body:
+                    continue
+                c, half = m.geom_aabb[g][:3], m.geom_aabb[g][3:]
+                r = d.geom_xmat[g].reshape(3, 3)
+                lowest = min(lowest, float(((c + signs * half) @ r.T + d.geom_xpos[g])[:, 2].min()))
+            support = PLATE_TOP + (BED_HALF * 1.6 if spec.placement == "stack" else 0.0)
+            adr = m.jnt_qposadr[m.body_jntadr[body]]
+            shift = support + 0.0005 - lowest
+            m.qpos0[adr + 2] += shift
+            d.qpos[adr + 2] += shift
+        mujoco.mj_forward(m, d)
 
     @staticmethod
     def _urdf_velocity_limits(urdf: Path) -> list:
@@ -525,9 +560,17 @@ class Sim:
                 continue
             q, _ = self.body_pose(self.item_body[j])
             gap = math.hypot(q[0] - p[0], q[1] - p[1]) - max(hx, hy) - max(other.half_extents[:2])
-            if gap < 0.005 and abs(q[2] - p[2]) < 0.03:
+            if gap < 0.005 and abs(q[2] - p[2]) < 0.03 and self._surface_gap(item, j) < 0.005:
                 return "wall"
         return "isolated"
+
+    def _surface_gap(self, a: int, b: int) -> float:
+        """The smallest distance between the geoms of items ``a`` and ``b`` (m; up to 1 cm)."""
+        m, d = self.model, self.data
+        fromto = np.zeros(6)
+        ga = [g for g, it in self.geom_item.items() if it == a]
+        gb = [g for g, it in self.geom_item.items() if it == b]
+        return min((mujoco.mj_geomDistance(m, d, g1, g2, 0.01, fromto) for g1 in ga for g2 in gb), default=0.01)
 
     def _rests_on_food(self, item: int) -> bool:
         """Whether one of the item's geoms touches a lower item's geom."""
@@ -550,8 +593,11 @@ class Sim:
         draw = np.random.default_rng([self.seed, item, nth])
         success = bool(draw.random() < rate)
         self.decided[item] = self.time
+        best_action = max(ACTIONS, key=lambda a: self.table[food][env][a])
         self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force,
-                                     environment_now=self.measure_environment(item), wall_time=time.time()))
+                                     environment_now=self.measure_environment(item), wall_time=time.time(),
+                                     best_rate=self.table[food][env][best_action], best_action=best_action,
+                                     placement=self.scene.items[item].placement))
         if success:
             self.attach(item)
         else:
