@@ -1,9 +1,12 @@
-"""The main job end to end (issue 6): the MuJoCo bridge with a plate of five foods of
-different kinds, the whole graph over DDS (launch_scripts/run_graph.py: camera,
+"""The main job end to end (issues 6 and 24): the MuJoCo bridge with a plate of seven foods
+of different kinds, the whole graph over DDS (launch_scripts/run_graph.py: camera,
 detection, environment classifier, SPANet, action selector, arm control, debug image) in
 simulated time, and `feeding clear-plate` sending AcquireFood goals until the plate is
-empty or each item was tried three times. Passes when the simulator's ground truth (read
-by a Cyclone DDS peer) says every item was skewered and eaten; prints the success rate
+empty or each item was tried three times. On the plate: a banana on lettuce at the rim,
+and a cantaloupe the detector is made to call "kiwi" (its class names swapped): how hard
+the fork pushes must not come from the label (kiwi's 7 N stopped short of cantaloupe's
+15 N before). Passes when the simulator's ground truth (read by a Cyclone DDS peer) says
+every item was skewered and eaten with no session-ending stop; prints the success rate
 per attempt."""
 
 import json
@@ -14,13 +17,27 @@ import time
 from conftest import REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 
-SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
+SCENE = REPO_ROOT / "config" / "scenes" / "ci_clear_plate.yaml"
 
 
-def test_the_graph_clears_a_plate_of_five_foods(participant, launch, bin_path, domain_id, tmp_path):
+def swapped_class_names(a, b):
+    """The detector card's class names with ``a`` and ``b`` exchanged."""
+    import yaml
+
+    names = yaml.safe_load((REPO_ROOT / "models" / "detector.card.yaml").read_text())["class_names"]
+    return [b if n == a else a if n == b else n for n in names]
+
+
+def test_the_graph_clears_a_plate_with_a_mislabelled_item_and_one_on_lettuce_at_the_rim(
+        participant, launch, bin_path, domain_id, tmp_path):
     bin_path("feeding-arm-control")
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(depth=5))
-    graph = start_sim_graph(launch, SCENE, "--outcome-seed 3")
+    params = tmp_path / "mislabel.yaml"
+    params.write_text("detection:\n  ros__parameters:\n    class_names: "
+                      + json.dumps(swapped_class_names("cantaloupe", "kiwi")) + "\n")
+    # Outcome seed 25: every item's first draw is under 0.52 (the test is about clearing,
+    # not about luck; bench/plates.py measures rates over many seeds).
+    graph = start_sim_graph(launch, SCENE, "--outcome-seed 25", ros_args=("--params-file", str(params)))
     report, image = tmp_path / "report.json", tmp_path / "plate.png"
     t0 = time.monotonic()
     r = subprocess.run([str(bin_path("feeding")), "clear-plate", "--report", str(report), "--image", str(image),
@@ -46,11 +63,16 @@ def test_the_graph_clears_a_plate_of_five_foods(participant, launch, bin_path, d
           f"{last['eaten']} eaten")
     assert r.returncode == 0, f"exit {r.returncode}\n{r.stdout}\n{r.stderr[-3000:]}\n{graph.stderr()[-6000:]}"
     assert not left, f"left on the plate: {left}\n{r.stdout}"
-    assert last["eaten"] == len(last["items"]) == 5
+    assert last["eaten"] == len(last["items"]) == 7
+    stops = [a for a in rep["attempts"] if a["outcome"] in ("SAFETY STOP", "motion failed")]
+    assert not stops, stops
+    # The cantaloupe was taken under the wrong label: no kiwi is on this plate.
+    assert any(a["food"] == "kiwi" and a["food_on_fork"] for a in rep["attempts"]), rep["attempts"]
+    assert all(a["peak_force_n"] < 40.0 for a in rep["attempts"]), [a["peak_force_n"] for a in rep["attempts"]]
     # One line per attempt, as the report lists them; the tries are the simulator's eaten
     # items plus the misses.
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("attempt")]
-    assert len(lines) == rep["tries"] == len(rep["attempts"]) >= 5
-    assert rep["acquired"] == 5 and "summary:" in r.stdout
+    assert len(lines) == rep["tries"] == len(rep["attempts"]) >= 7
+    assert rep["acquired"] == 7 and "summary:" in r.stdout
     assert all(a["action"] in ("VS0", "VS90", "TV0", "TV90", "TA0", "TA90") for a in rep["attempts"])
     assert image.stat().st_size > 10_000

@@ -56,6 +56,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::actions::{normalise_food, Action};
 use crate::rng::Pcg32;
+use feeding_msgs::feeding::Plate;
 
 /// One scored item as the selector sees it.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,17 +67,47 @@ pub struct ScoredItem {
     pub stamp: Time,
     /// LinUCB's context for this item with [`Features::Custom`] (ignored otherwise).
     pub features: Option<Vec<f64>>,
+    /// How far the item lies in front of the table plane, m ([`height_above_table_m`]);
+    /// None when no plate was found.
+    pub height_above_table_m: Option<f64>,
 }
 
 impl ScoredItem {
-    /// An item with no custom features.
+    /// An item with no custom features and no plate.
     pub fn new(item: FoodItem, stamp: Time) -> Self {
         Self {
             item,
             stamp,
             features: None,
+            height_above_table_m: None,
         }
     }
+
+    /// An item of a frame with its plate (the table plane gives its height).
+    pub fn on_plate(item: FoodItem, stamp: Time, plate: &Plate) -> Self {
+        let height_above_table_m = height_above_table_m(&item, plate);
+        Self {
+            height_above_table_m,
+            ..Self::new(item, stamp)
+        }
+    }
+}
+
+/// How far in front of the table plane an item lies along the camera's depth, m: the
+/// plane's depth at the item's box centre (`depth = a*u + b*v + c`, as the environment
+/// classifier fits it) minus the item's depth. None without a plate or a usable pose.
+/// Food on a plate is a few centimetres above the table; an item 20 cm nearer the camera
+/// is not on the plate (the bite held on the fork, in view at the viewing pose).
+pub fn height_above_table_m(item: &FoodItem, plate: &Plate) -> Option<f64> {
+    if !plate.found {
+        return None;
+    }
+    let [a, b, c] = plate.table_plane.map(f64::from);
+    let u = f64::from(item.bbox.x_offset) + f64::from(item.bbox.width) / 2.0;
+    let v = f64::from(item.bbox.y_offset) + f64::from(item.bbox.height) / 2.0;
+    let table = a * u + b * v + c;
+    let z = item.pose.position.z;
+    (table.is_finite() && z.is_finite() && z > 0.0 && table > 0.0).then_some(table - z)
 }
 
 /// LinUCB's context vector.
@@ -189,6 +220,8 @@ pub struct SelectorParams {
     /// make; how an item is acquired never depends on it. Compared after
     /// [`crate::actions::normalise_food`].
     pub leave_labels: Vec<String>,
+    /// Items further than this in front of the table plane are not on the plate (m).
+    pub max_height_above_table_m: f64,
 }
 
 impl Default for SelectorParams {
@@ -199,6 +232,7 @@ impl Default for SelectorParams {
             seed: 1,
             max_pending: 16,
             leave_labels: vec!["lettuce".to_string()],
+            max_height_above_table_m: 0.08,
         }
     }
 }
@@ -226,6 +260,11 @@ pub enum SkipReason {
     BadFeatures(String),
     /// Its label is one the person leaves on the plate (`leave_labels`).
     LeftOnPlate(String),
+    /// It lies too far above the table to be on the plate (e.g. the bite on the fork).
+    NotOnPlate {
+        /// Its height in front of the table plane, m.
+        height_m: f64,
+    },
 }
 
 impl fmt::Display for SkipReason {
@@ -240,6 +279,11 @@ impl fmt::Display for SkipReason {
             SkipReason::NoPose(why) => write!(f, "no valid pose: {why}"),
             SkipReason::BadRates(why) => write!(f, "no valid success rates: {why}"),
             SkipReason::BadFeatures(why) => write!(f, "no valid context: {why}"),
+            SkipReason::NotOnPlate { height_m } => write!(
+                f,
+                "{:.0} mm in front of the table: not on the plate",
+                height_m * 1e3
+            ),
             SkipReason::LeftOnPlate(label) => {
                 write!(f, "{label:?} is left on the plate (leave_labels)")
             }
@@ -684,6 +728,11 @@ impl Selector {
     fn check(&self, item: &ScoredItem, now: Time) -> Result<([f64; 6], Vec<f64>), SkipReason> {
         if self.leaves(&item.item.label) {
             return Err(SkipReason::LeftOnPlate(item.item.label.clone()));
+        }
+        if let Some(h) = item.height_above_table_m {
+            if h > self.params.max_height_above_table_m {
+                return Err(SkipReason::NotOnPlate { height_m: h });
+            }
         }
         let age_s = (now.to_nanos() - item.stamp.to_nanos()) as f64 * 1e-9;
         let max = self.params.max_age_s;

@@ -6,7 +6,10 @@
 //! Only food is a target: items whose label the person leaves on the plate (`leave`, the
 //! paper's lettuce base) are not part of what must be cleared, so "the plate is clear" does
 //! not wait for them. That is the person's choice of what to eat, the one thing a label
-//! decides here. An item whose plan failed is set aside at once: planning is
+//! decides here. Nor are items far above the table (the bite on the fork, in view at the
+//! viewing pose), or what is left where a stacked item was taken: what lies there now,
+//! lower than the item was, is the base it was stacked on (a lettuce leaf the detector may
+//! call anything), part of the plate. An item whose plan failed is set aside at once: planning is
 //! deterministic, and the next try would come from the same view.
 //!
 //! Items are known by where they lie (their 3-D centre in the camera frame, taken with the
@@ -14,6 +17,14 @@
 //! survive the arm moving the camera away and back.
 
 use feeding_acquisition::actions::normalise_food;
+use feeding_acquisition::selector::height_above_table_m;
+
+/// Items further than this in front of the table plane are not on the plate (m); the
+/// action selector's `max_height_above_table_m` default.
+pub const MAX_HEIGHT_ABOVE_TABLE_M: f64 = 0.08;
+/// What lies this much further from the camera than a stacked item taken at the same
+/// place is the base it was on (m).
+pub const BASE_BELOW_M: f64 = 0.005;
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem, FoodItemArray};
 
 /// The six actions, in the order of `success_rates` and `AcquisitionTarget.action`.
@@ -127,18 +138,43 @@ impl PlateSession {
         }
     }
 
-    /// The items of `scored` that are food to acquire (labels not in `leave`).
+    /// The items of `scored` that are food to acquire: not labelled as one of `leave`, on
+    /// the plate, and not the base of a stacked item taken before.
     pub fn to_acquire(&self, scored: &FoodItemArray) -> FoodItemArray {
+        let bases: Vec<[f64; 3]> = self
+            .attempts
+            .iter()
+            .filter(|a| a.food_on_fork && a.environment == FoodItem::STACK)
+            .map(|a| a.position)
+            .collect();
+        let is_base = |i: &FoodItem| {
+            let p = item_position(i);
+            bases
+                .iter()
+                .any(|b| self.near_in_plane(b, &p) && p[2] > b[2] + BASE_BELOW_M)
+        };
         FoodItemArray {
             header: scored.header.clone(),
             items: scored
                 .items
                 .iter()
                 .filter(|i| !self.leave.contains(&normalise_food(&i.label)))
+                .filter(|i| {
+                    height_above_table_m(i, &scored.plate)
+                        .is_none_or(|h| h <= MAX_HEIGHT_ABOVE_TABLE_M)
+                })
+                .filter(|i| !is_base(i))
                 .cloned()
                 .collect(),
             plate: scored.plate,
         }
+    }
+
+    /// Whether two camera-frame positions are the same place seen from above (x, y only:
+    /// a base lies lower than the item that was on it).
+    fn near_in_plane(&self, a: &[f64; 3], b: &[f64; 3]) -> bool {
+        let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+        d.is_finite() && d <= self.same_item_m
     }
 
     /// Every attempt so far.
@@ -174,8 +210,18 @@ impl PlateSession {
         n
     }
 
-    /// What to ask for, given the newest scored items.
+    /// What to ask for, given the newest scored items. The selector chooses (`Any`) only
+    /// while every item it would consider (labels not left, on the plate) is still a
+    /// target here; otherwise the best target is named.
     pub fn next(&self, scored: &FoodItemArray) -> Next {
+        let considered = scored
+            .items
+            .iter()
+            .filter(|i| !self.leave.contains(&normalise_food(&i.label)))
+            .filter(|i| {
+                height_above_table_m(i, &scored.plate).is_none_or(|h| h <= MAX_HEIGHT_ABOVE_TABLE_M)
+            })
+            .count();
         let scored = &self.to_acquire(scored);
         if scored.items.is_empty() {
             return Next::Empty;
@@ -188,7 +234,7 @@ impl PlateSession {
         if eligible.is_empty() {
             return Next::Exhausted;
         }
-        if eligible.len() == scored.items.len() {
+        if eligible.len() == considered {
             return Next::Any;
         }
         let best = eligible
@@ -395,5 +441,27 @@ mod tests {
         );
         // Only the lettuce is left out: the grape is the selector's to choose.
         assert_eq!(s.next(&plate(vec![bed, grape])), Next::Any);
+    }
+
+    #[test]
+    fn the_base_of_a_stacked_item_taken_and_the_bite_on_the_fork_are_not_targets() {
+        let mut s = PlateSession::new(3, 0.02, &[]);
+        let mut on_bed = tried("g", 0.0, AcquireFoodResult::SUCCESS, true);
+        on_bed.environment = FoodItem::STACK;
+        on_bed.position = [0.0, 0.0, 0.393];
+        s.record(on_bed);
+        // The leaf left where the grape was, 18 mm further from the camera ("kiwi").
+        let mut leaf = item("leaf", 0.0, 0.9);
+        leaf.pose.position.z = 0.411;
+        let mut other = item("o", 0.1, 0.5);
+        other.pose.position.z = 0.40;
+        assert_eq!(s.next(&plate(vec![leaf.clone()])), Next::Empty);
+        // The bite on the fork: 0.16 m from the camera over a table 0.41 m away.
+        let mut bite = item("bite", 0.0, 0.9);
+        bite.pose.position.z = 0.16;
+        let mut p = plate(vec![leaf, bite, other.clone()]);
+        p.plate.found = true;
+        p.plate.table_plane = [0.0, 0.0, 0.41];
+        assert_eq!(s.to_acquire(&p).items, vec![other]);
     }
 }

@@ -182,6 +182,15 @@ pub struct CartesianPathOptions {
     pub ik: IkOptions,
 }
 
+/// One straight-line path being solved (see `cartesian_path`).
+struct Line<'a> {
+    from: &'a Isometry3<f64>,
+    to: &'a Isometry3<f64>,
+    steps: usize,
+    ik: &'a IkOptions,
+    max_joint_step: f64,
+}
+
 impl Default for CartesianPathOptions {
     fn default() -> Self {
         Self {
@@ -351,34 +360,78 @@ impl Chain {
         };
         let mut path = Vec::with_capacity(steps + 1);
         path.push(from_q);
+        let line = Line {
+            from: &from,
+            to,
+            steps,
+            ik: &ik,
+            max_joint_step: opts.max_joint_step,
+        };
         for step in 1..=steps {
-            let t = step as f64 / steps as f64;
-            let position = from.translation.vector.lerp(&to.translation.vector, t);
-            let rotation = from.rotation.slerp(&to.rotation, t);
-            let pose = Isometry3::from_parts(position.into(), rotation);
-            let previous = &path[step - 1];
-            let solution = self.inverse_kinematics(&pose, previous, &ik).map_err(|e| {
-                IkError::PathUnreachable {
-                    step,
-                    steps,
-                    source: Box::new(e),
-                }
-            })?;
-            for ((l, a), b) in self.limits.iter().zip(previous).zip(&solution.q) {
-                let jump = (b - a).abs();
-                if jump > opts.max_joint_step {
-                    return Err(IkError::PathJump {
-                        step,
-                        steps,
-                        joint: l.joint.clone(),
-                        jump,
-                        limit: opts.max_joint_step,
-                    });
-                }
-            }
-            path.push(solution.q);
+            let t0 = (step - 1) as f64 / steps as f64;
+            let t1 = step as f64 / steps as f64;
+            let previous = path[path.len() - 1].clone();
+            let waypoints = self.path_segment(&line, step, &previous, t0, t1, 0)?;
+            path.extend(waypoints);
         }
         Ok(path)
+    }
+
+    /// The waypoints from `previous` (at `t0` of the line) to `t1`: one, or, where a joint
+    /// would move more than the limit in one step (near a wrist singularity the joints turn
+    /// fast for a little tip motion), the two halves, down to an eighth of a step.
+    fn path_segment(
+        &self,
+        line: &Line<'_>,
+        step: usize,
+        previous: &[f64],
+        t0: f64,
+        t1: f64,
+        depth: u32,
+    ) -> Result<Vec<Vec<f64>>, IkError> {
+        let position = line
+            .from
+            .translation
+            .vector
+            .lerp(&line.to.translation.vector, t1);
+        let rotation = line.from.rotation.slerp(&line.to.rotation, t1);
+        let pose = Isometry3::from_parts(position.into(), rotation);
+        let solution = self
+            .inverse_kinematics(&pose, previous, line.ik)
+            .map_err(|e| IkError::PathUnreachable {
+                step,
+                steps: line.steps,
+                source: Box::new(e),
+            })?;
+        let worst = self
+            .limits
+            .iter()
+            .zip(previous)
+            .zip(&solution.q)
+            .map(|((l, a), b)| (l, (b - a).abs()))
+            .fold(None::<(&crate::JointLimits, f64)>, |m, (l, j)| match m {
+                Some((_, w)) if w >= j => m,
+                _ => Some((l, j)),
+            });
+        match worst {
+            Some((l, jump)) if jump > line.max_joint_step => {
+                if depth >= 3 {
+                    return Err(IkError::PathJump {
+                        step,
+                        steps: line.steps,
+                        joint: l.joint.clone(),
+                        jump,
+                        limit: line.max_joint_step,
+                    });
+                }
+                let mid = 0.5 * (t0 + t1);
+                let mut first = self.path_segment(line, step, previous, t0, mid, depth + 1)?;
+                let last = first[first.len() - 1].clone();
+                first.extend(self.path_segment(line, step, &last, mid, t1, depth + 1)?);
+                Ok(first)
+            }
+            _ => Ok(vec![solution.q]),
+        }
     }
 
     /// A seed anywhere in the limited joints' ranges, and within pi of `around` for the

@@ -148,7 +148,7 @@ impl SelectorCore {
         let items: Vec<ScoredItem> = latest
             .items
             .iter()
-            .map(|i| ScoredItem::new(i.clone(), stamp))
+            .map(|i| ScoredItem::on_plate(i.clone(), stamp, &latest.plate))
             .collect();
         let request = (!item_id.is_empty()).then_some(item_id);
         let selection = match self.selector.select(&items, now, request) {

@@ -427,7 +427,11 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                         AcquireFoodResult::PERCEPTION_FAILED
                     };
                     log::warn!(target: "feeding", "no target: {}", resp.message);
-                    finish(goal, result_with(status, resp.target, false), &mut goals);
+                    let result = AcquireFoodResult {
+                        reason: format!("no target: {}", resp.message),
+                        ..result_with(status, resp.target, false)
+                    };
+                    finish(goal, result, &mut goals);
                 } else {
                     let item = latest_scored
                         .as_ref()
@@ -464,7 +468,11 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                         }
                         Err((status, why)) => {
                             log::warn!(target: "feeding", "goal refused: {why}");
-                            finish(goal, result_with(status, resp.target, false), &mut goals);
+                            let result = AcquireFoodResult {
+                                reason: why,
+                                ..result_with(status, resp.target, false)
+                            };
+                            finish(goal, result, &mut goals);
                         }
                     }
                 }

@@ -1,0 +1,354 @@
+"""The plate benchmark (issue 24): seeded random plates, the demo plate and the paper's
+plate compositions, cleared by the whole graph in the simulator (launch_scripts/run_graph.py
+--sim --sim-time, `feeding clear-plate`), for several action policies on the same plates
+and outcome seeds. Outside CI.
+
+Each try is joined with the simulator's own record of what happened at the fork
+(`sim_attempt` lines of the bridge: the food, the environment it was in before the fork
+touched it, the action the fork performed, that action's true rate and the best rate
+there, the outcome) by wall-clock time on this machine: the goal's span in the
+clear-plate report against the bridge's decision time. A try with no simulator decision
+in its span is a try with no contact, and its status says why (planning failed, a stop,
+or a completed motion that never pressed food).
+
+Per policy: success per attempt with a 95 % Wilson interval; items cleared per plate; the
+mean true rate of the actions performed and the mean best rate (regret = best - performed,
+over contacts, with a 95 % interval); tries with no contact and why; sessions ended by a
+fault; how often the robot's environment, action and label agree with the simulator's;
+peak skewer forces. Writes bench/PLATES.md, bench/plates.json, bench/plates.png.
+
+    launch_scripts/netns_run.sh .venv/bin/python bench/plates.py            # the whole run
+    launch_scripts/netns_run.sh .venv/bin/python bench/plates.py --seeds 300001 300002 \\
+        --policies greedy --no-demo --no-paper                             # a quick look
+    ... bench/plates.py --unknown-labels      # every detector label but lettuce -> "unknown"
+    ... bench/plates.py --report-only         # tables and plot again from bench/plates.json
+
+Seeds 300000 and up: training renders 0..2400, 100000.. and 200000..; bench/policies.py
+tuned on 11..13.
+"""
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BIN = ROOT / "target" / "release"
+POLICIES = ["greedy", "random_action", "oracle", "linucb"]
+ACTIONS = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"]
+# Random plates draw from every food but lettuce: lettuce is the base the paper's plates
+# stand on, which the person leaves (leave_labels), not a piece to acquire.
+RANDOM_FOODS = "apple,banana,bell_pepper,broccoli,cantaloupe,carrot,cauliflower,celery,cherry_tomato,grape," \
+               "honeydew,kale,kiwi,spinach,strawberry"
+NODES = "camera,detection,env_classifier,spanet,action_selector,arm_control"
+SIM_ATTEMPT = re.compile(r"sim_attempt (\{.*\})")
+PLACED = re.compile(r"(\d+) items on the plate \(([^)]*)\)")
+
+
+def plates(a):
+    out = [{"name": f"random {s}", "kind": "random", "seed": s,
+            "sim": f"--seed {s} --items {4 + (s % 5)} --foods {RANDOM_FOODS}"} for s in a.seeds]
+    if not a.no_demo:
+        out.append({"name": "demo", "kind": "demo", "seed": 1, "sim": "--scene config/scenes/demo_plate.yaml"})
+    if not a.no_paper:
+        out.append({"name": "paper in-class", "kind": "paper_in", "seed": 41,
+                    "sim": "--scene config/scenes/paper_in_class.yaml"})
+        for k in (1, 2):
+            out.append({"name": f"paper out-of-class {k}", "kind": "paper_out", "seed": 41 + k,
+                        "sim": f"--scene config/scenes/paper_out_of_class_{k}.yaml"})
+    return out
+
+
+def class_names_unknown():
+    """The detector card's class names with every food but lettuce renamed "unknown"."""
+    import yaml
+
+    card = yaml.safe_load((ROOT / "models" / "detector.card.yaml").read_text())
+    return ["lettuce" if n == "lettuce" else "unknown" for n in card["class_names"]]
+
+
+def run(plate, policy, a, tmp, domain):
+    """One clear-plate session; returns its record (robot attempts joined with the
+    simulator's contacts)."""
+    tag = f"{policy}_{plate['kind']}_{plate['seed']}"
+    params = tmp / f"{tag}.yaml"
+    lines = ["action_selector:", "  ros__parameters:", f"    policy: {policy}"]
+    if a.unknown_labels:
+        lines += ["detection:", "  ros__parameters:", f"    class_names: {json.dumps(class_names_unknown())}"]
+    params.write_text("\n".join(lines) + "\n")
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "MUJOCO_GL": "osmesa"}
+    log = tmp / f"graph_{tag}.log"
+    sim_args = (f"{plate['sim']} --camera-rate {a.camera_rate} --outcome-seed {plate['seed']} "
+                f"--real-time-factor {a.real_time_factor}")
+    report = tmp / f"report_{tag}.json"
+    t0 = time.monotonic()
+    with open(log, "w") as lf:
+        graph = subprocess.Popen([sys.executable, ROOT / "launch_scripts" / "run_graph.py", "--sim", "--sim-time",
+                                  "--only", NODES, "--sim-args", sim_args, "--", "--params-file", str(params)],
+                                 stderr=lf, stdout=lf, cwd=ROOT, env=env)
+        deadline = time.monotonic() + 90
+        while "action /feeding/acquire_food" not in log.read_text() and time.monotonic() < deadline:
+            time.sleep(0.5)
+        r = subprocess.run([BIN / "feeding", "clear-plate", "--report", report, "--timeout", str(a.session_s),
+                            "--settle", "1.5"], capture_output=True, text=True, cwd=ROOT, env=env,
+                           timeout=a.session_s + 120)
+        graph.send_signal(2)
+        try:
+            graph.wait(20)
+        except subprocess.TimeoutExpired:
+            graph.kill()
+    wall = time.monotonic() - t0
+    text = log.read_text()
+    contacts = [json.loads(m.group(1)) for m in SIM_ATTEMPT.finditer(text)]
+    placed = PLACED.search(text)
+    rep = json.loads(report.read_text()) if report.exists() else {"attempts": [], "exit_code": r.returncode}
+    tries = []
+    used = set()
+    for at in rep.get("attempts", []):
+        lo, hi = at.get("wall_span_s") or [0, 0]
+        mine = [k for k, c in enumerate(contacts) if lo - 0.2 <= c["wall_time"] <= hi + 0.2 and k not in used]
+        used.update(mine)
+        tries.append({"robot": at, "sim": [contacts[k] for k in mine]})
+    rec = {"policy": policy, "plate": plate["name"], "kind": plate["kind"], "seed": plate["seed"],
+           "exit": rep.get("exit_code", r.returncode), "ended": rep.get("ended", r.stdout[-300:]),
+           "items": int(placed.group(1)) if placed else None, "placed": placed.group(2) if placed else "?",
+           "tries": tries, "unmatched_contacts": [c for k, c in enumerate(contacts) if k not in used],
+           "wall_s": wall, "unknown_labels": a.unknown_labels}
+    n_try = sum(1 for t in tries if t["robot"]["status"] != 4)
+    got = sum(1 for t in tries if t["robot"]["food_on_fork"])
+    print(f"{policy:13s} {plate['name']:22s} exit {rec['exit']}, {got}/{rec['items']} acquired in {n_try} tries, "
+          f"{len(contacts)} contacts, {wall:.0f} s", file=sys.stderr, flush=True)
+    return rec
+
+
+def wilson(k, n, z=1.96):
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (c - h, c + h)
+
+
+def mean_ci(v, z=1.96):
+    if not v:
+        return (math.nan, math.nan, math.nan)
+    m = statistics.mean(v)
+    s = statistics.stdev(v) / math.sqrt(len(v)) if len(v) > 1 else math.nan
+    return (m, m - z * s, m + z * s)
+
+
+def two_proportion_p(k1, n1, k2, n2):
+    """Two-sided p of the pooled two-proportion z test."""
+    if n1 == 0 or n2 == 0:
+        return math.nan
+    p = (k1 + k2) / (n1 + n2)
+    se = math.sqrt(p * (1 - p) * (1 / n1 + 1 / n2))
+    if se == 0:
+        return 1.0
+    z = (k1 / n1 - k2 / n2) / se
+    return math.erfc(abs(z) / math.sqrt(2))
+
+
+ENV = {"isolated": "isolated", "wall": "wall", "stack": "stack"}
+
+
+def summarise(runs):
+    """Figures per policy over the given runs."""
+    out = {}
+    for p in sorted({r["policy"] for r in runs}, key=lambda x: POLICIES.index(x) if x in POLICIES else 99):
+        rs = [r for r in runs if r["policy"] == p]
+        tries = [t for r in rs for t in r["tries"] if t["robot"]["status"] != 4]
+        k = sum(1 for t in tries if t["robot"]["food_on_fork"])
+        contacts = [(t, c) for t in tries for c in t["sim"]]
+        performed = [c["rate"] for _, c in contacts]
+        best = [c["best_rate"] for _, c in contacts]
+        regret = [c["best_rate"] - c["rate"] for _, c in contacts]
+        no_contact = [t for t in tries if not t["sim"]]
+        why = {}
+        for t in no_contact:
+            key = t["robot"]["outcome"] + (f": {t['robot']['reason'][:60]}" if t["robot"].get("reason") else "")
+            why[key] = why.get(key, 0) + 1
+        faults = [r for r in rs if r["exit"] == 4]
+        env_agree = [t["robot"]["environment"] == c["environment"] for t, c in contacts]
+        act_agree = [t["robot"]["action"] == c["action"] for t, c in contacts]
+        lab_agree = [t["robot"]["food"].replace(" ", "_") == c["food"] for t, c in contacts]
+        peaks = [t["robot"]["peak_force_n"] for t in tries if t["sim"] and t["robot"].get("peak_force_n") is not None]
+        items = [r["items"] or 0 for r in rs]
+        cleared = [sum(1 for t in r["tries"] if t["robot"]["food_on_fork"]) for r in rs]
+        out[p] = {
+            "sessions": len(rs), "tries": len(tries), "acquired": k, "success": k / len(tries) if tries else math.nan,
+            "success_ci": wilson(k, len(tries)), "items": sum(items), "cleared": sum(cleared),
+            "cleared_per_plate": statistics.mean(c / i for c, i in zip(cleared, items) if i) if rs else math.nan,
+            "plates_cleared": sum(1 for r in rs if r["exit"] == 0),
+            "contacts": len(contacts), "performed": mean_ci(performed), "best": mean_ci(best),
+            "regret": mean_ci(regret), "no_contact": len(no_contact), "no_contact_why": why,
+            "faults": len(faults), "fault_why": [r["ended"] for r in faults],
+            "env_agree": statistics.mean(env_agree) if env_agree else math.nan,
+            "action_agree": statistics.mean(act_agree) if act_agree else math.nan,
+            "label_agree": statistics.mean(lab_agree) if lab_agree else math.nan,
+            "peak_force": (statistics.median(peaks), max(peaks)) if peaks else (math.nan, math.nan),
+            "wall_s": sum(r["wall_s"] for r in rs),
+        }
+    return out
+
+
+def f2(v):
+    return "n/a" if v != v else f"{v:.2f}"
+
+
+def table(summary):
+    rows = ["| policy | sessions | tries | success per attempt [95 % Wilson] | items cleared | per plate | "
+            "true rate performed | best rate | regret [95 %] | no contact | fault ends | env / action / label agree | "
+            "peak force median / max (N) |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for p, s in summary.items():
+        lo, hi = s["success_ci"]
+        rows.append(
+            f"| {p} | {s['sessions']} | {s['tries']} | {f2(s['success'])} [{f2(lo)}, {f2(hi)}] | "
+            f"{s['cleared']}/{s['items']} | {f2(s['cleared_per_plate'])} | {f2(s['performed'][0])} | {f2(s['best'][0])} | "
+            f"{f2(s['regret'][0])} [{f2(s['regret'][1])}, {f2(s['regret'][2])}] | {s['no_contact']} | {s['faults']} | "
+            f"{f2(s['env_agree'])} / {f2(s['action_agree'])} / {f2(s['label_agree'])} | "
+            f"{s['peak_force'][0]:.1f} / {s['peak_force'][1]:.1f} |")
+    return rows
+
+
+def plot(summary, path, title):
+    """Per policy: success per attempt (Wilson interval), true rate performed and best rate."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    from plotting import canvas
+
+    w, h, left, bottom, top = 720, 380, 60, 50, 40
+    img, d, font = canvas(w, h, 13)
+    y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
+    for k in range(6):
+        v = k / 5
+        d.line([(left, y(v)), (w - 10, y(v))], fill=(225, 225, 225))
+        d.text((10, y(v) - 7), f"{v:.1f}", fill="black", font=font)
+    colours = [(60, 110, 200), (230, 140, 40), (90, 170, 90)]
+    slot = (w - left - 10) / max(len(summary), 1)
+    for k, (name, s) in enumerate(summary.items()):
+        x0 = left + k * slot + slot * 0.1
+        vals = [(s["success"], s["success_ci"]), (s["performed"][0], s["performed"][1:]), (s["best"][0], s["best"][1:])]
+        for j, (v, (lo, hi)) in enumerate(vals):
+            if v != v:
+                continue
+            bx = x0 + j * slot * 0.27
+            d.rectangle([bx, y(v), bx + slot * 0.24, y(0)], fill=colours[j])
+            if lo == lo and hi == hi:
+                cx = bx + slot * 0.12
+                d.line([(cx, y(min(hi, 1))), (cx, y(max(lo, 0)))], fill="black", width=2)
+        d.text((x0, h - bottom + 8), name, fill="black", font=font)
+    d.text((left, 4), title, fill="black", font=font)
+    for j, label in enumerate(["success per attempt", "true rate of the action performed", "best rate there"]):
+        d.rectangle([left + j * 220, 22, left + j * 220 + 12, 34], fill=colours[j])
+        d.text((left + j * 220 + 18, 21), label, fill="black", font=font)
+    img.save(path)
+
+
+def write(doc, a):
+    runs = doc["runs"]
+    groups = [("Random plates", [r for r in runs if r["kind"] == "random"]),
+              ("The demo plate", [r for r in runs if r["kind"] == "demo"]),
+              ("The paper's in-class plate (honeydew, strawberry, broccoli on lettuce)",
+               [r for r in runs if r["kind"] == "paper_in"]),
+              ("The paper's out-of-class plates (carrot, celery, bell pepper, cantaloupe on lettuce), "
+               "with the shipped SPANet (which saw these foods)", [r for r in runs if r["kind"] == "paper_out"])]
+    cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True,
+                         text=True).stdout.strip()
+    lines = ["# The plate benchmark", "",
+             f"Run {doc['when']} on {os.cpu_count()} cores ({cpu}), Linux {platform.release()}: "
+             f"{doc['wall_s'] / 60:.0f} min. Command: `{doc['command']}`. "
+             + ("**Every detector label but lettuce replaced by \"unknown\".** " if doc.get("unknown_labels") else "")
+             + "Each policy cleared the same plates with the same outcome seeds (`feeding clear-plate`, up to 3 "
+               "tries per item, the lettuce base left on the plate). The rates are the simulator's "
+               "(config/food_success_rates.yaml, from the paper's trials) for the item's food in the environment "
+               "it was in before the fork touched it: *true rate performed* for the action the fork actually did, "
+               "*best rate* for the best action there; regret is their difference per contact.", ""]
+    summaries = {}
+    for title, rs in groups:
+        if not rs:
+            continue
+        s = summarise(rs)
+        summaries[title] = s
+        lines += [f"## {title}", "", *table(s), ""]
+        if "greedy" in s and "oracle" in s:
+            g, o = s["greedy"], s["oracle"]
+            pv = two_proportion_p(g["acquired"], g["tries"], o["acquired"], o["tries"])
+            lines += [f"Greedy against oracle, success per attempt: {f2(g['success'])} vs {f2(o['success'])}, "
+                      f"two-proportion test p = {pv:.3f}.", ""]
+        for p, v in s.items():
+            if v["no_contact_why"]:
+                lines.append(f"- {p}: tries with no contact: " + "; ".join(f"{k} ({n})" for k, n in v["no_contact_why"].items()))
+            if v["fault_why"]:
+                lines.append(f"- {p}: sessions ended by a fault: " + "; ".join(v["fault_why"]))
+        lines.append("")
+    lines += ["## Sessions", "", "| policy | plate | exit | tries | acquired | contacts: robot label/env/action "
+              "-> sim food/env/action rate (best) outcome |", "|---|---|---|---|---|---|"]
+    for r in runs:
+        cells = []
+        for t in r["tries"]:
+            rb = t["robot"]
+            if not t["sim"]:
+                cells.append(f"{rb['food']}/{rb['environment']}/{rb['action']} -> no contact ({rb['outcome']})")
+            for c in t["sim"]:
+                cells.append(f"{rb['food']}/{rb['environment']}/{rb['action']} -> {c['food']}/{c['environment']}/"
+                             f"{c['action']} {c['rate']:.2f} ({c['best_rate']:.2f}) {'ok' if c['success'] else 'no'}")
+        n_try = sum(1 for t in r["tries"] if t["robot"]["status"] != 4)
+        got = sum(1 for t in r["tries"] if t["robot"]["food_on_fork"])
+        lines.append(f"| {r['policy']} | {r['plate']} | {r['exit']} | {n_try} | {got}/{r['items']} | {'; '.join(cells)} |")
+    name = "PLATES_UNKNOWN" if doc.get("unknown_labels") else "PLATES"
+    lines += ["", f"![Per policy on the random plates: success per attempt, true rate of the action performed and best "
+              f"rate, with 95 % intervals](plates{'_unknown' if doc.get('unknown_labels') else ''}.png)"]
+    (ROOT / "bench" / f"{name}.md").write_text("\n".join(lines) + "\n")
+    first = next(iter(summaries.values()), None)
+    if first:
+        plot(first, ROOT / "bench" / f"plates{'_unknown' if doc.get('unknown_labels') else ''}.png",
+             next(iter(summaries)))
+    print("\n".join(lines))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seeds", type=int, nargs="*", default=list(range(300001, 300021)))
+    ap.add_argument("--policies", nargs="+", default=POLICIES, choices=POLICIES)
+    ap.add_argument("--no-demo", action="store_true")
+    ap.add_argument("--no-paper", action="store_true")
+    ap.add_argument("--unknown-labels", action="store_true",
+                    help="every detector class name but lettuce becomes \"unknown\"")
+    ap.add_argument("--camera-rate", type=float, default=10.0)
+    ap.add_argument("--real-time-factor", type=float, default=1.0)
+    ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")
+    ap.add_argument("--out", type=Path, default=None, help="results JSON (default bench/plates[_unknown].json)")
+    ap.add_argument("--report-only", action="store_true", help="only the tables and the plot, from the JSON")
+    a = ap.parse_args()
+    out = a.out or ROOT / "bench" / f"plates{'_unknown' if a.unknown_labels else ''}.json"
+    if a.report_only:
+        return write(json.loads(out.read_text()), a)
+    tmp = Path(tempfile.mkdtemp(prefix="plates-"))
+    t0 = time.monotonic()
+    runs = []
+    domain = 70
+    for plate in plates(a):
+        for policy in a.policies:
+            runs.append(run(plate, policy, a, tmp, domain))
+            domain = 70 + (domain - 69) % 100
+            doc = {"when": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
+                   "command": "bench/plates.py " + " ".join(sys.argv[1:]), "wall_s": time.monotonic() - t0,
+                   "unknown_labels": a.unknown_labels, "runs": runs}
+            out.write_text(json.dumps(doc, indent=1))
+    print(f"logs in {tmp}", file=sys.stderr)
+    write(doc, a)
+
+
+if __name__ == "__main__":
+    main()
