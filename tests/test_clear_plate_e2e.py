@@ -2,10 +2,11 @@
 of different kinds, the whole graph over DDS (launch_scripts/run_graph.py: camera,
 detection, environment classifier, SPANet, action selector, arm control, debug image) in
 simulated time, and `feeding clear-plate` sending AcquireFood goals until the plate is
-empty or each item was tried three times. On the plate: a banana on lettuce at the rim,
-and a cantaloupe the detector is made to call "kiwi" (its class names swapped): how hard
-the fork pushes must not come from the label (kiwi's 7 N stopped short of cantaloupe's
-15 N before). Passes when the simulator's ground truth (read by a Cyclone DDS peer) says
+empty or each item was tried three times. On the plate: a banana on lettuce at the rim and
+a cantaloupe (read as "kiwi", the arm stopped at kiwi's 7 N short of its 15 N before), and
+the detector's class names are shifted by one (apple is called banana, ...; lettuce keeps
+its name, the base the person leaves): every label is wrong, and how hard the fork pushes
+must not depend on it. Passes when the simulator's ground truth (read by a Cyclone DDS peer) says
 every item was skewered and eaten with no session-ending stop; prints the success rate
 per attempt."""
 
@@ -20,21 +21,23 @@ from mujoco_bridge import ros2_types as rt
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_clear_plate.yaml"
 
 
-def swapped_class_names(a, b):
-    """The detector card's class names with ``a`` and ``b`` exchanged."""
+def shifted_class_names():
+    """The detector card's class names, each food named as the next one (lettuce kept)."""
     import yaml
 
     names = yaml.safe_load((REPO_ROOT / "models" / "detector.card.yaml").read_text())["class_names"]
-    return [b if n == a else a if n == b else n for n in names]
+    foods = [n for n in names if n != "lettuce"]
+    shifted = dict(zip(foods, foods[1:] + foods[:1]))
+    return [shifted.get(n, n) for n in names]
 
 
 def test_the_graph_clears_a_plate_with_a_mislabelled_item_and_one_on_lettuce_at_the_rim(
         participant, launch, bin_path, domain_id, tmp_path):
     bin_path("feeding-arm-control")
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(depth=5))
+    contacts = rt.reader(participant, "std_msgs/msg/String", "/sim/skewer_attempts", rt.qos(transient_local=True, depth=100))
     params = tmp_path / "mislabel.yaml"
-    params.write_text("detection:\n  ros__parameters:\n    class_names: "
-                      + json.dumps(swapped_class_names("cantaloupe", "kiwi")) + "\n")
+    params.write_text("detection:\n  ros__parameters:\n    class_names: " + json.dumps(shifted_class_names()) + "\n")
     # Outcome seed 25: every item's first draw is under 0.52 (the test is about clearing,
     # not about luck; bench/plates.py measures rates over many seeds).
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 25", ros_args=("--params-file", str(params)))
@@ -66,8 +69,14 @@ def test_the_graph_clears_a_plate_with_a_mislabelled_item_and_one_on_lettuce_at_
     assert last["eaten"] == len(last["items"]) == 7
     stops = [a for a in rep["attempts"] if a["outcome"] in ("SAFETY STOP", "motion failed")]
     assert not stops, stops
-    # The cantaloupe was taken under the wrong label: no kiwi is on this plate.
-    assert any(a["food"] == "kiwi" and a["food_on_fork"] for a in rep["attempts"]), rep["attempts"]
+    # Each try joined with the simulator's contact in its span: the items were taken under
+    # labels that were not their food.
+    sim = [json.loads(m.data) for m in rt.take_all(contacts)]
+    joined = [(a["food"], c["food"]) for a in rep["attempts"] for c in sim
+              if a["wall_span_s"][0] - 0.2 <= c["wall_time"] <= a["wall_span_s"][1] + 0.2 and c["success"]]
+    print("label -> food:", joined)
+    assert len(joined) == 7, (joined, sim)
+    assert sum(label != food for label, food in joined) >= 5, joined
     assert all(a["peak_force_n"] < 40.0 for a in rep["attempts"]), [a["peak_force_n"] for a in rep["attempts"]]
     # One line per attempt, as the report lists them; the tries are the simulator's eaten
     # items plus the misses.
