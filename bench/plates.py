@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-BIN = ROOT / "target" / "release"
+BIN = Path(os.environ.get("FEEDING_BIN_DIR") or ROOT / "target" / "release")
 POLICIES = ["greedy", "random_action", "oracle", "linucb"]
 ACTIONS = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"]
 # Random plates draw from every food but lettuce: lettuce is the base the paper's plates
