@@ -325,8 +325,12 @@ def main():
     ap.add_argument("--no-paper", action="store_true")
     ap.add_argument("--unknown-labels", action="store_true",
                     help="every detector class name but lettuce becomes \"unknown\"")
-    ap.add_argument("--camera-rate", type=float, default=10.0)
-    ap.add_argument("--real-time-factor", type=float, default=1.0)
+    ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=POLICIES,
+                    help="the policies run on the paper's plates")
+    ap.add_argument("--camera-rate", type=float, default=5.0, help="simulated camera frames per simulated second")
+    ap.add_argument("--real-time-factor", type=float, default=4.0,
+                    help="simulated seconds per wall second asked of the bridge (it slows down when the machine "
+                         "cannot keep up; the graph runs on the simulator's clock)")
     ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default bench/plates[_unknown].json)")
     ap.add_argument("--report-only", action="store_true", help="only the tables and the plot, from the JSON")
@@ -340,6 +344,8 @@ def main():
     domain = 70
     for plate in plates(a):
         for policy in a.policies:
+            if plate["kind"].startswith("paper") and policy not in a.paper_policies:
+                continue
             runs.append(run(plate, policy, a, tmp, domain))
             domain = 70 + (domain - 69) % 100
             doc = {"when": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
