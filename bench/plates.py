@@ -328,7 +328,7 @@ def main():
     ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=POLICIES,
                     help="the policies run on the paper's plates")
     ap.add_argument("--camera-rate", type=float, default=5.0, help="simulated camera frames per simulated second")
-    ap.add_argument("--real-time-factor", type=float, default=4.0,
+    ap.add_argument("--real-time-factor", type=float, default=3.0,
                     help="simulated seconds per wall second asked of the bridge (it slows down when the machine "
                          "cannot keep up; the graph runs on the simulator's clock)")
     ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")

@@ -253,7 +253,7 @@ def main(argv=None):
             after_step()
             steps += 1
             if sim.time >= due["ft"]:
-                w = faults.wrench(sim.time, sim.wrench())
+                w = faults.wrench(sim.time, sim.wrench_sample())
                 if w is not None:
                     tx.publish_wrench(now_ns(), w)
                 due["ft"] += periods["ft"]

@@ -187,6 +187,8 @@ class Sim:
         self.rest_env: dict[int, str] = {}  # item -> environment at its last measurement at rest
         self.touch_env: dict[int, str] = {}  # item -> its resting environment when the fork touched it
         self._env_due = 0.0
+        self._wrench_sum = np.zeros(6)  # wrench summed over the steps since the last sample
+        self._wrench_n = 0
         self.bias = np.zeros(6)
         self._renderer = None
         self._depth_renderer = None
@@ -431,6 +433,8 @@ class Sim:
             self.cmd = self.cmd + np.clip(want - self.cmd, -step_max, step_max)
             d.ctrl[:6] = self.cmd
             mujoco.mj_step(m, d)
+            self._wrench_sum += self.wrench_raw()
+            self._wrench_n += 1
             if self.time >= self._env_due:
                 self._measure_resting()
                 self._env_due = self.time + ENV_PERIOD_S
@@ -705,6 +709,21 @@ class Sim:
     def wrench(self) -> np.ndarray:
         noise = np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
         return self.wrench_raw() - self.bias + noise
+
+    def wrench_sample(self) -> np.ndarray:
+        """One F/T sample as a real sensor gives it: the mean of the wrench over the physics
+        steps since the last sample (the Nano25's DAQ samples far faster than it publishes
+        and filters), minus the tare, plus noise. MuJoCo's stiff food contacts ring for a
+        step or two when the tines land (35 N for 2 ms on a 10 N broccoli floret); an
+        instantaneous reading caught such a spike or missed it by the sampling phase."""
+        noise = np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
+        if self._wrench_n:
+            mean = self._wrench_sum / self._wrench_n
+        else:
+            mean = self.wrench_raw()
+        self._wrench_sum = np.zeros(6)
+        self._wrench_n = 0
+        return mean - self.bias + noise
 
     def tare(self) -> None:
         self.bias = self.wrench_raw().copy()
