@@ -23,8 +23,8 @@ peak skewer forces. Writes bench/PLATES.md, bench/plates.json, bench/plates.png.
     ... bench/plates.py --unknown-labels      # every detector label but lettuce -> "unknown"
     ... bench/plates.py --report-only         # tables and plot again from bench/plates.json
 
-Seeds 300000 and up: training renders 0..2400, 100000.. and 200000..; bench/policies.py
-tuned on 11..13.
+Seeds 300000 and up: training renders 0..2400, 100000.. and 200000..; the earlier
+bench/policies.py (which this replaces) and the tuning here used 11..13.
 """
 import argparse
 import datetime

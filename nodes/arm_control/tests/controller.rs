@@ -573,22 +573,29 @@ fn a_frozen_wrench_mid_approach_holds_without_backing_away() {
     assert!(delay <= 520 * MS, "{delay}");
 }
 
-#[test]
-fn a_collision_high_above_the_food_trips_the_free_space_limit() {
-    // 1.5 N then 5 N as soon as the approach starts, 8 cm above the food: not contact with
-    // the food (too high), so the 4 N free-space limit applies, not the skewering limit.
+/// An apple VS0 attempt with `newtons` added along the sensor's x from `delay_ns` after
+/// the controller enters `phase`, for 300 ms; returns its outcome.
+fn attempt_with_spike(phase: Phase, delay_ns: u64, newtons: f64) -> feeding_arm_control::Outcome {
     let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
     let mut armed = false;
     let out = sim
         .run(&mut ctrl, 60_000, |c, f, now| {
-            if c.phase() == Phase::Approaching && !armed {
+            if c.phase() == phase && !armed {
                 armed = true;
-                f.faults.spike = Some((now + 50 * MS, now + 300 * MS, 5.0));
+                f.faults.spike = Some((now + delay_ns, now + 300 * MS, newtons));
             }
             false
         })
         .unwrap();
     check_all(&sim);
+    out
+}
+
+#[test]
+fn a_collision_high_above_the_food_trips_the_free_space_limit() {
+    // 1.5 N then 5 N as soon as the approach starts, 8 cm above the food: not contact with
+    // the food (too high), so the 4 N free-space limit applies, not the skewering limit.
+    let out = attempt_with_spike(Phase::Approaching, 50 * MS, 5.0);
     assert_eq!(out.status, AcquireFoodResult::SAFETY_STOP, "{out:?}");
     assert!(out.reason.contains("approaching"), "{}", out.reason);
 }
@@ -751,18 +758,7 @@ fn how_hard_the_fork_pushes_does_not_depend_on_the_label() {
 #[test]
 fn a_force_over_the_ceiling_while_skewering_is_a_safety_stop() {
     // 45 N appears at once while the fork is in the food: over the 40 N ceiling, a fault.
-    let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
-    let mut armed = false;
-    let out = sim
-        .run(&mut ctrl, 60_000, |c, f, now| {
-            if c.phase() == Phase::Skewering && !armed {
-                armed = true;
-                f.faults.spike = Some((now, now + 300 * MS, 45.0));
-            }
-            false
-        })
-        .unwrap();
-    check_all(&sim);
+    let out = attempt_with_spike(Phase::Skewering, 0, 45.0);
     assert_eq!(out.status, AcquireFoodResult::SAFETY_STOP, "{out:?}");
     assert!(
         out.reason.contains("40.0 N limit while skewering"),
