@@ -320,6 +320,8 @@ def write(doc, a):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, nargs="*", default=list(range(300001, 300021)))
+    ap.add_argument("--first", choices=["random", "fixed"], default="random",
+                    help="run the random plates first, or the demo and the paper's plates first")
     ap.add_argument("--policies", nargs="+", default=POLICIES, choices=POLICIES)
     ap.add_argument("--no-demo", action="store_true")
     ap.add_argument("--no-paper", action="store_true")
@@ -334,26 +336,36 @@ def main():
     ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default bench/plates[_unknown].json)")
     ap.add_argument("--report-only", action="store_true", help="only the tables and the plot, from the JSON")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the sessions already in the JSON and run only the missing ones")
     a = ap.parse_args()
     out = a.out or ROOT / "bench" / f"plates{'_unknown' if a.unknown_labels else ''}.json"
     if a.report_only:
         return write(json.loads(out.read_text()), a)
     tmp = Path(tempfile.mkdtemp(prefix="plates-"))
     t0 = time.monotonic()
-    runs = []
+    runs = json.loads(out.read_text())["runs"] if a.resume and out.exists() else []
+    done = {(r["policy"], r["plate"]) for r in runs}
+    earlier_s = json.loads(out.read_text()).get("wall_s", 0.0) if a.resume and out.exists() else 0.0
     domain = 70
-    for plate in plates(a):
+    order = plates(a)
+    if a.first == "fixed":
+        order = [p for p in order if p["kind"] != "random"] + [p for p in order if p["kind"] == "random"]
+    for plate in order:
         for policy in a.policies:
             if plate["kind"].startswith("paper") and policy not in a.paper_policies:
+                continue
+            if (policy, plate["name"]) in done:
                 continue
             runs.append(run(plate, policy, a, tmp, domain))
             domain = 70 + (domain - 69) % 100
             doc = {"when": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
-                   "command": "bench/plates.py " + " ".join(sys.argv[1:]), "wall_s": time.monotonic() - t0,
+                   "command": "bench/plates.py " + " ".join(sys.argv[1:]),
+                   "wall_s": earlier_s + time.monotonic() - t0,
                    "unknown_labels": a.unknown_labels, "runs": runs}
             out.write_text(json.dumps(doc, indent=1))
     print(f"logs in {tmp}", file=sys.stderr)
-    write(doc, a)
+    write(json.loads(out.read_text()), a)
 
 
 if __name__ == "__main__":
