@@ -7,9 +7,10 @@
 //! paper's lettuce base) are not part of what must be cleared, so "the plate is clear" does
 //! not wait for them. That is the person's choice of what to eat, the one thing a label
 //! decides here. Nor are items far above the table (the bite on the fork, in view at the
-//! viewing pose), or what is left where a stacked item was taken: what lies there now,
-//! lower than the item was, is the base it was stacked on (a lettuce leaf the detector may
-//! call anything), part of the plate. An item whose plan failed is set aside at once: planning is
+//! viewing pose), or what is left where an item was taken: what lies there now, lower
+//! than the item was, is the base it lay on (a lettuce leaf the detector may call
+//! anything, under a piece the environment classifier may not have seen as stacked),
+//! part of the plate. An item whose plan failed is set aside at once: planning is
 //! deterministic, and the next try would come from the same view.
 //!
 //! Items are known by where they lie (their 3-D centre in the camera frame, taken with the
@@ -22,8 +23,8 @@ use feeding_acquisition::selector::height_above_table_m;
 /// Items further than this in front of the table plane are not on the plate (m); the
 /// action selector's `max_height_above_table_m` default.
 pub const MAX_HEIGHT_ABOVE_TABLE_M: f64 = 0.08;
-/// What lies this much further from the camera than a stacked item taken at the same
-/// place is the base it was on (m).
+/// What lies this much further from the camera than an item taken at the same place is
+/// the base it was on (m).
 pub const BASE_BELOW_M: f64 = 0.005;
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem, FoodItemArray};
 
@@ -139,12 +140,12 @@ impl PlateSession {
     }
 
     /// The items of `scored` that are food to acquire: not labelled as one of `leave`, on
-    /// the plate, and not the base of a stacked item taken before.
+    /// the plate, and not the base of an item taken before.
     pub fn to_acquire(&self, scored: &FoodItemArray) -> FoodItemArray {
         let bases: Vec<[f64; 3]> = self
             .attempts
             .iter()
-            .filter(|a| a.food_on_fork && a.environment == FoodItem::STACK)
+            .filter(|a| a.food_on_fork)
             .map(|a| a.position)
             .collect();
         let is_base = |i: &FoodItem| {
@@ -446,8 +447,8 @@ mod tests {
     #[test]
     fn the_base_of_a_stacked_item_taken_and_the_bite_on_the_fork_are_not_targets() {
         let mut s = PlateSession::new(3, 0.02, &[]);
+        // Taken from its leaf, though the environment classifier called it isolated.
         let mut on_bed = tried("g", 0.0, AcquireFoodResult::SUCCESS, true);
-        on_bed.environment = FoodItem::STACK;
         on_bed.position = [0.0, 0.0, 0.393];
         s.record(on_bed);
         // The leaf left where the grape was, 18 mm further from the camera ("kiwi").
