@@ -249,7 +249,7 @@ def plot(summary, path, title):
                 d.line([(cx, y(min(hi, 1))), (cx, y(max(lo, 0)))], fill="black", width=2)
         d.text((x0, h - bottom + 8), name, fill="black", font=font)
     d.text((left, 4), title, fill="black", font=font)
-    for j, label in enumerate(["success per attempt", "true rate of the action performed", "best rate there"]):
+    for j, label in enumerate(["success per attempt", "true rate performed", "best rate there"]):
         d.rectangle([left + j * 220, 22, left + j * 220 + 12, 34], fill=colours[j])
         d.text((left + j * 220 + 18, 21), label, fill="black", font=font)
     img.save(path)
