@@ -712,16 +712,25 @@ fn attempt_labelled(
     (sim, out, sent)
 }
 
+/// A piece stiffer than any skewer may push: it would give way only at 60 N.
+fn resisting_apple() -> FoodScene {
+    FoodScene {
+        skewer_force_n: 60.0,
+        inside_depth_m: 1.0,
+        stiffness: 3000.0,
+        ..FoodScene::apple(0.47, 0.03)
+    }
+}
+
 #[test]
 fn a_food_that_resists_ends_the_skewer_at_the_phase_threshold_not_in_a_safety_stop() {
     // A food stiffer than any skewer may push (it would give way at 60 N): the force
     // reaches the 25 N end of the skewer, the arm holds on that very sample, lifts and
     // weighs. A skewer-phase trip is the normal end of a skewer, not a SAFETY_STOP.
-    let mut scene = FoodScene::apple(0.47, 0.03);
-    scene.skewer_force_n = 60.0;
-    scene.inside_depth_m = 1.0;
-    scene.stiffness = 3000.0;
-    scene.mass_kg = 0.0;
+    let scene = FoodScene {
+        mass_kg: 0.0,
+        ..resisting_apple()
+    };
     let (sim, out, _) = attempt_labelled(scene, "apple");
     assert_eq!(out.status, AcquireFoodResult::SUCCESS, "{out:?}");
     assert!(!out.food_on_fork, "{out:?}");
@@ -742,10 +751,7 @@ fn a_food_that_resists_ends_the_skewer_at_the_phase_threshold_not_in_a_safety_st
 fn how_hard_the_fork_pushes_does_not_depend_on_the_label() {
     // The same piece under three labels (one the detector gets wrong, one no food has):
     // the same commands, the same peak force, the same outcome.
-    let mut scene = FoodScene::apple(0.47, 0.03);
-    scene.skewer_force_n = 60.0;
-    scene.inside_depth_m = 1.0;
-    scene.stiffness = 3000.0;
+    let scene = resisting_apple();
     let (_, a, sent_a) = attempt_labelled(scene.clone(), "cantaloupe");
     let (_, b, sent_b) = attempt_labelled(scene.clone(), "kiwi");
     let (_, c, sent_c) = attempt_labelled(scene, "unknown");
