@@ -159,9 +159,6 @@ def two_proportion_p(k1, n1, k2, n2):
     return math.erfc(abs(z) / math.sqrt(2))
 
 
-ENV = {"isolated": "isolated", "wall": "wall", "stack": "stack"}
-
-
 def summarise(runs):
     """Figures per policy over the given runs."""
     out = {}

@@ -93,6 +93,17 @@ impl ScoredItem {
     }
 }
 
+/// Items further than this in front of the table plane are not on the plate (m): the
+/// default of [`SelectorParams::max_height_above_table_m`].
+pub const DEFAULT_MAX_HEIGHT_ABOVE_TABLE_M: f64 = 0.08;
+
+/// Whether `label` names one of `leave` (both compared after
+/// [`crate::actions::normalise_food`]).
+pub fn label_in(label: &str, leave: &[String]) -> bool {
+    let food = normalise_food(label);
+    leave.iter().any(|l| normalise_food(l) == food)
+}
+
 /// How far in front of the table plane an item lies along the camera's depth, m: the
 /// plane's depth at the item's box centre (`depth = a*u + b*v + c`, as the environment
 /// classifier fits it) minus the item's depth. None without a plate or a usable pose.
@@ -232,7 +243,7 @@ impl Default for SelectorParams {
             seed: 1,
             max_pending: 16,
             leave_labels: vec!["lettuce".to_string()],
-            max_height_above_table_m: 0.08,
+            max_height_above_table_m: DEFAULT_MAX_HEIGHT_ABOVE_TABLE_M,
         }
     }
 }
@@ -769,11 +780,7 @@ impl Selector {
 
     /// Whether `label` is one the person leaves on the plate.
     pub fn leaves(&self, label: &str) -> bool {
-        let food = crate::actions::normalise_food(label);
-        self.params
-            .leave_labels
-            .iter()
-            .any(|l| crate::actions::normalise_food(l) == food)
+        label_in(label, &self.params.leave_labels)
     }
 
     /// (candidate index, action, score, explored).

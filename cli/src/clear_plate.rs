@@ -17,16 +17,14 @@
 //! arm at the same viewing pose each time), not by their tracker ids, which need not
 //! survive the arm moving the camera away and back.
 
-use feeding_acquisition::actions::normalise_food;
-use feeding_acquisition::selector::height_above_table_m;
+use feeding_acquisition::selector::{
+    height_above_table_m, label_in, DEFAULT_MAX_HEIGHT_ABOVE_TABLE_M,
+};
+use feeding_msgs::feeding::{AcquireFoodResult, FoodItem, FoodItemArray, Plate};
 
-/// Items further than this in front of the table plane are not on the plate (m); the
-/// action selector's `max_height_above_table_m` default.
-pub const MAX_HEIGHT_ABOVE_TABLE_M: f64 = 0.08;
 /// What lies this much further from the camera than an item taken at the same place is
 /// the base it was on (m).
 pub const BASE_BELOW_M: f64 = 0.005;
-use feeding_msgs::feeding::{AcquireFoodResult, FoodItem, FoodItemArray};
 
 /// The six actions, in the order of `success_rates` and `AcquisitionTarget.action`.
 pub const ACTIONS: [&str; 6] = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"];
@@ -134,7 +132,7 @@ impl PlateSession {
         Self {
             max_attempts_per_item: max_attempts_per_item.max(1),
             same_item_m,
-            leave: leave.iter().map(|l| normalise_food(l)).collect(),
+            leave: leave.to_vec(),
             attempts: Vec::new(),
         }
     }
@@ -159,16 +157,18 @@ impl PlateSession {
             items: scored
                 .items
                 .iter()
-                .filter(|i| !self.leave.contains(&normalise_food(&i.label)))
-                .filter(|i| {
-                    height_above_table_m(i, &scored.plate)
-                        .is_none_or(|h| h <= MAX_HEIGHT_ABOVE_TABLE_M)
-                })
-                .filter(|i| !is_base(i))
+                .filter(|i| self.considered(i, &scored.plate) && !is_base(i))
                 .cloned()
                 .collect(),
             plate: scored.plate,
         }
+    }
+
+    /// Whether the action selector would consider `i` at all: a label not left on the
+    /// plate, and on the plate (its `leave_labels` and `max_height_above_table_m`).
+    fn considered(&self, i: &FoodItem, plate: &Plate) -> bool {
+        !label_in(&i.label, &self.leave)
+            && height_above_table_m(i, plate).is_none_or(|h| h <= DEFAULT_MAX_HEIGHT_ABOVE_TABLE_M)
     }
 
     /// Whether two camera-frame positions are the same place seen from above (x, y only:
@@ -218,10 +218,7 @@ impl PlateSession {
         let considered = scored
             .items
             .iter()
-            .filter(|i| !self.leave.contains(&normalise_food(&i.label)))
-            .filter(|i| {
-                height_above_table_m(i, &scored.plate).is_none_or(|h| h <= MAX_HEIGHT_ABOVE_TABLE_M)
-            })
+            .filter(|i| self.considered(i, &scored.plate))
             .count();
         let scored = &self.to_acquire(scored);
         if scored.items.is_empty() {

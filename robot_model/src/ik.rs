@@ -406,13 +406,9 @@ impl Chain {
         let worst = self
             .limits
             .iter()
-            .zip(previous)
-            .zip(&solution.q)
-            .map(|((l, a), b)| (l, (b - a).abs()))
-            .fold(None::<(&crate::JointLimits, f64)>, |m, (l, j)| match m {
-                Some((_, w)) if w >= j => m,
-                _ => Some((l, j)),
-            });
+            .zip(previous.iter().zip(&solution.q))
+            .map(|(l, (a, b))| (l, (b - a).abs()))
+            .max_by(|x, y| x.1.total_cmp(&y.1));
         match worst {
             Some((l, jump)) if jump > line.max_joint_step => {
                 if depth >= 3 {

@@ -172,6 +172,7 @@ class Sim:
         self.fork_bodies = self._subtree(self.ft_body)
         self.fork_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in self.fork_bodies}
         self.geom_item = {g: self.item_body.index(m.geom_bodyid[g]) for g in range(m.ngeom) if m.geom_bodyid[g] in self.item_body}
+        self.item_geoms = [[g for g, it in self.geom_item.items() if it == i] for i in range(len(self.items))]
         self.f_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
         self.t_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
         self.cmd = np.zeros(6)
@@ -433,7 +434,9 @@ class Sim:
             self.cmd = self.cmd + np.clip(want - self.cmd, -step_max, step_max)
             d.ctrl[:6] = self.cmd
             mujoco.mj_step(m, d)
-            self._wrench_sum += self.wrench_raw()
+            # The sensor's force and torque, summed in place (negated in wrench_sample).
+            self._wrench_sum[:3] += d.sensordata[self.f_sensor:self.f_sensor + 3]
+            self._wrench_sum[3:] += d.sensordata[self.t_sensor:self.t_sensor + 3]
             self._wrench_n += 1
             if self.time >= self._env_due:
                 self._measure_resting()
@@ -572,9 +575,8 @@ class Sim:
         """The smallest distance between the geoms of items ``a`` and ``b`` (m; up to 1 cm)."""
         m, d = self.model, self.data
         fromto = np.zeros(6)
-        ga = [g for g, it in self.geom_item.items() if it == a]
-        gb = [g for g, it in self.geom_item.items() if it == b]
-        return min((mujoco.mj_geomDistance(m, d, g1, g2, 0.01, fromto) for g1 in ga for g2 in gb), default=0.01)
+        return min((mujoco.mj_geomDistance(m, d, g1, g2, 0.01, fromto)
+                    for g1 in self.item_geoms[a] for g2 in self.item_geoms[b]), default=0.01)
 
     def _rests_on_food(self, item: int) -> bool:
         """Whether one of the item's geoms touches a lower item's geom."""
@@ -706,9 +708,11 @@ class Sim:
         t = self.data.sensordata[self.t_sensor:self.t_sensor + 3]
         return -np.concatenate([f, t])
 
+    def _noise(self) -> np.ndarray:
+        return np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
+
     def wrench(self) -> np.ndarray:
-        noise = np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
-        return self.wrench_raw() - self.bias + noise
+        return self.wrench_raw() - self.bias + self._noise()
 
     def wrench_sample(self) -> np.ndarray:
         """One F/T sample as a real sensor gives it: the mean of the wrench over the physics
@@ -716,14 +720,10 @@ class Sim:
         and filters), minus the tare, plus noise. MuJoCo's stiff food contacts ring for a
         step or two when the tines land (35 N for 2 ms on a 10 N broccoli floret); an
         instantaneous reading caught such a spike or missed it by the sampling phase."""
-        noise = np.concatenate([self.rng.normal(0, self.ft_noise[0], 3), self.rng.normal(0, self.ft_noise[1], 3)])
-        if self._wrench_n:
-            mean = self._wrench_sum / self._wrench_n
-        else:
-            mean = self.wrench_raw()
+        mean = -self._wrench_sum / self._wrench_n if self._wrench_n else self.wrench_raw()
         self._wrench_sum = np.zeros(6)
         self._wrench_n = 0
-        return mean - self.bias + noise
+        return mean - self.bias + self._noise()
 
     def tare(self) -> None:
         self.bias = self.wrench_raw().copy()
