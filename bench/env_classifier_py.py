@@ -83,6 +83,8 @@ class Config:
     occupied_height_mm: float = 17.0
     occupied_pixel_fraction: float = 0.5
     height_reference: str = "table"  # "table" or "plate"
+    plate_floor_quantile: float = 0.5
+    plate_floor_disc: float = 0.9
     min_sector_pixels: int = 3
     near_rim_m: float = 0.01
     near_food_m: float = 0.06
@@ -108,7 +110,8 @@ class Config:
             if not (math.isfinite(v) and v >= 0.0):
                 raise ValueError(f"env classifier parameter {name}: must be a number >= 0, got {v}")
         for name in ("rim_stack_fraction", "isolated_fraction", "isolated_near_food_fraction",
-                     "stack_fraction", "occupied_pixel_fraction"):
+                     "stack_fraction", "occupied_pixel_fraction", "plate_floor_quantile",
+                     "plate_floor_disc"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"env classifier parameter {name}: must be a fraction in 0..1, got {v}")
@@ -148,6 +151,7 @@ _PARAMS = {
     "ring_gap_px": (float, 0.0, 100.0), "sectors": (int, 1, 360),
     "occupied_height_mm": (float, 0.0, 1000.0), "occupied_pixel_fraction": (float, 0.0, 1.0),
     "height_reference": (str, None, None), "min_sector_pixels": (int, 1, 1e6),
+    "plate_floor_quantile": (float, 0.0, 1.0), "plate_floor_disc": (float, 0.1, 1.0),
     "near_rim_m": (float, 0.0, 1.0), "near_food_m": (float, 0.0, 1.0),
     "rim_stack_fraction": (float, 0.0, 1.0), "isolated_fraction": (float, 0.0, 1.0),
     "isolated_near_food_fraction": (float, 0.0, 1.0), "stack_fraction": (float, 0.0, 1.0),
@@ -542,9 +546,10 @@ def find_plate(view: View, cfg: Config) -> PlateFound:
     return PlateFound(cu, cv, r, rim_px, depth_m, plane, inliers, rms)
 
 
-def _plate_floor(view: View, plate: PlateFound, items) -> float:
-    """Median height (mm above the table) of the plate's floor outside every item box."""
-    us, vs, _ = _disc(plate.u, plate.v, plate.rim_px * 0.9, view.width, view.height, 2)
+def _plate_floor(view: View, cfg: Config, plate: PlateFound, items) -> float:
+    """Height (mm above the table) of the plate's floor: ``plate_floor_quantile`` of its
+    surface outside every item box, within ``plate_floor_disc`` of the rim radius."""
+    us, vs, _ = _disc(plate.u, plate.v, plate.rim_px * cfg.plate_floor_disc, view.width, view.height, 2)
     hs = _heights32(view, plate.plane, us, vs)
     free = np.ones(us.size, bool)
     for it in items:
@@ -554,7 +559,7 @@ def _plate_floor(view: View, plate: PlateFound, items) -> float:
     sel = sel[np.isfinite(sel)]
     if sel.size < 50:  # the boxes cover the plate: the whole floor
         sel = hs[np.isfinite(hs)]
-    m = _median(sel.astype(np.float64))
+    m = _select(sel.astype(np.float64), cfg.plate_floor_quantile)
     return m if math.isfinite(m) else 0.0
 
 
@@ -752,7 +757,7 @@ def classify_frame(cfg: Config, frame: Frame, items: list) -> dict:
                 "plate": {"found": False, "center_u": 0.0, "center_v": 0.0, "radius_px": 0.0,
                           "table_plane": [0.0, 0.0, 0.0]},
                 "items": [_unknown(it.id, f"no plate: {e}") for it in items]}
-    ctx = _Ctx(cfg, view, plate, _plate_floor(view, plate, items))
+    ctx = _Ctx(cfg, view, plate, _plate_floor(view, cfg, plate, items))
     segs = []  # every item first: near-food needs every centre
     for it in items:
         try:

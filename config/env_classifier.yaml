@@ -58,6 +58,16 @@ env_classifier:
     # (about +-2 mm at 0.4 m) and a real lettuce bed (thicker) want this higher.
     height_reference: plate
     occupied_height_mm: 2.0
+    # TUNED (built-in 0.5, the median; 0.9 of the rim): the floor is the 5th percentile of
+    # the plate's surface outside the item boxes, over 0.97 of the rim radius. On the paper's
+    # plates (a lettuce base under every piece, config/scenes/paper_*.yaml) the median of
+    # that surface is the lettuce, so the ring around a piece on it sat "at the floor" and
+    # 23 of 23 pieces came out ISOLATED or WALL; the floor shows only in the gaps between
+    # beds and at the rim. 0.05 at 0.97: 23/23 STACK there, and the random plates
+    # unchanged (112/115 at 0.5 and at 0.05). A real depth camera's noise pulls a low
+    # quantile down by about its spread: raise occupied_height_mm with it.
+    plate_floor_quantile: 0.05
+    plate_floor_disc: 0.97
     # TUNED (reference 0.5, the median): an item touching another item at one point has the
     # other item in only part of one or two sectors; their median stays at the floor. A
     # sector is occupied when 30 % of its pixels are raised (same accuracy on the simulator

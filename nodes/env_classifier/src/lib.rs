@@ -109,6 +109,13 @@ pub struct Config {
     pub occupied_pixel_fraction: f64,
     /// What that height is measured from, reference the table.
     pub height_reference: HeightReference,
+    /// The plate's floor ([`HeightReference::Plate`]) is this quantile of the heights of
+    /// its surface outside every item box; 0.5 (the median) when the floor is most of that
+    /// surface. A lettuce base covers most of it, and the floor shows only in gaps: a low
+    /// quantile finds it there (nothing on a plate lies below its floor).
+    pub plate_floor_quantile: f64,
+    /// ...taken within this fraction of the rim radius.
+    pub plate_floor_disc: f64,
     /// Fewest pixels with data for a sector to count.
     pub min_sector_pixels: usize,
     /// Near the rim when an item pixel is within this of the rim (m), reference 0.01.
@@ -161,6 +168,8 @@ impl Default for Config {
             occupied_height_mm: 17.0,
             occupied_pixel_fraction: 0.5,
             height_reference: HeightReference::Table,
+            plate_floor_quantile: 0.5,
+            plate_floor_disc: 0.9,
             min_sector_pixels: 3,
             near_rim_m: 0.01,
             near_food_m: 0.06,
@@ -235,6 +244,8 @@ impl Config {
             ),
             ("stack_fraction", self.stack_fraction),
             ("occupied_pixel_fraction", self.occupied_pixel_fraction),
+            ("plate_floor_quantile", self.plate_floor_quantile),
+            ("plate_floor_disc", self.plate_floor_disc),
         ];
         for (name, v) in fractions {
             if !(0.0..=1.0).contains(&v) {
@@ -699,7 +710,7 @@ fn classify_with_plate(
         }
     };
     let plane = plate.plane.plane;
-    let floor = plate_floor_height(view, &plane, &plate, items);
+    let floor = plate_floor_height(view, cfg, &plane, &plate, items);
     let reference = match cfg.height_reference {
         HeightReference::Table => 0.0,
         HeightReference::Plate => floor,
@@ -767,9 +778,11 @@ fn unknown_report(id: &str, why: &str) -> ItemReport {
     }
 }
 
-/// Median height (mm above the table) of the plate's floor outside every item box.
+/// Height (mm above the table) of the plate's floor: `plate_floor_quantile` of its
+/// surface outside every item box.
 fn plate_floor_height(
     view: &FrameView,
+    cfg: &Config,
     plane: &Plane,
     plate: &PlateFound,
     items: &FoodItemArray,
@@ -788,7 +801,7 @@ fn plate_floor_height(
         })
         .collect();
     let mut hs = Vec::new();
-    let r = plate.rim_px * 0.9;
+    let r = plate.rim_px * cfg.plate_floor_disc;
     for_disc_pixels(plate.u, plate.v, r, view.width, view.height, 2, |u, v| {
         let (uu, vv) = (u as u32, v as u32);
         if boxes
@@ -812,7 +825,7 @@ fn plate_floor_height(
             }
         });
     }
-    let m = median(&mut hs);
+    let m = percentile(&mut hs, cfg.plate_floor_quantile);
     if m.is_finite() {
         m
     } else {

@@ -260,6 +260,34 @@ fn an_item_on_a_lettuce_bed_is_stack() {
 }
 
 #[test]
+fn pieces_on_a_lettuce_base_that_covers_most_of_the_plate_are_stack() {
+    // The paper's plates: a base of overlapping beds under every piece, the floor showing
+    // only in gaps and at the rim. The median of the plate's free surface is the lettuce,
+    // so the floor must come from where the plate shows (plate_floor_quantile).
+    let mut s = Scene::plate();
+    for k in 0..8 {
+        let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+        s.bed(0.055 * a.cos(), 0.055 * a.sin(), 0.045, 0.04);
+    }
+    s.bed(0.0, 0.0, 0.04, 0.035);
+    s.item("a", 0.05, 0.0, 0.013, 0.013, 24.0, TOMATO);
+    s.item("b", -0.05, 0.0, 0.025, 0.008, 12.0, CARROT);
+    s.item("c", 0.0, 0.05, 0.012, 0.012, 20.0, TOMATO);
+    s.item("d", 0.0, 0.0, 0.012, 0.012, 20.0, TOMATO);
+    let free = s
+        .height
+        .iter()
+        .filter(|h| (**h - PLATE_MM).abs() < 0.5)
+        .count();
+    let bed = s.rgb.iter().filter(|c| **c == [130, 205, 90]).count();
+    assert!(
+        bed > 2 * free,
+        "the base covers most of the floor: {bed} vs {free} px"
+    );
+    assert_eq!(labels(&s), vec![FoodItem::STACK; 4]);
+}
+
+#[test]
 fn depth_holes_and_zeros_do_not_change_the_labels() {
     let mut s = Scene::plate();
     s.item("iso", -0.04, -0.02, 0.013, 0.013, 24.0, TOMATO);

@@ -1,8 +1,9 @@
 """Renders an evaluation set for the environment classifier from the MuJoCo bridge.
 
-``python nodes/env_classifier/tools/render_eval_set.py OUT_DIR [--plates N] [--seed S]``
+``python nodes/env_classifier/tools/render_eval_set.py OUT_DIR [--plates N] [--seed S] [--scene FILE]...``
 
-For each of N random plates (``mujoco_bridge.scene.random_scene(seed + k)``) the arm is put
+For each of N random plates (``mujoco_bridge.scene.random_scene(seed + k)``), or each
+``--scene`` file (the paper's plates on a lettuce base, say), the arm is put
 in the bridge's home pose, the items settle for 200 steps, and the wrist camera renders
 colour, depth and MuJoCo's segmentation. Per plate ``plate_XXX.json`` holds the camera
 matrix K, the image size, and every item at least ``--min-visible`` visible (box from the
@@ -44,8 +45,9 @@ def segmentation(sim, renderer) -> np.ndarray:
     return ids
 
 
-def render_plate(seed: int, table, urdf: Path, min_visible: float):
-    sc = scene_mod.random_scene(seed)
+def render_plate(seed: int, table, urdf: Path, min_visible: float, sc=None):
+    if sc is None:
+        sc = scene_mod.random_scene(seed)
     sim = Sim(sc, urdf, table)
     q, ep, er = home_pose(sim, 0.26)
     sim.set_arm(q)
@@ -102,13 +104,17 @@ def main(argv=None) -> int:
     p.add_argument("--min-visible", type=float, default=0.5)
     p.add_argument("--urdf", type=Path, default=ROOT / "urdf" / "jaco_forque.urdf")
     p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
+    p.add_argument("--scene", type=Path, action="append", default=[],
+                   help="a scene file to render instead of the random plates (repeatable)")
     a = p.parse_args(argv)
     table = load_success_table(a.success_table)
     a.out.mkdir(parents=True, exist_ok=True)
     index = []
-    for k in range(a.plates):
-        seed = a.seed + k
-        meta, rgb, depth = render_plate(seed, table, a.urdf, a.min_visible)
+    scenes = [scene_mod.load(f) for f in a.scene]
+    for k in range(len(scenes) if scenes else a.plates):
+        sc = scenes[k] if scenes else None
+        seed = sc.seed if sc is not None else a.seed + k
+        meta, rgb, depth = render_plate(seed, table, a.urdf, a.min_visible, sc)
         stem = f"plate_{k:03d}"
         (a.out / f"{stem}.rgb").write_bytes(rgb.tobytes())
         (a.out / f"{stem}.depth").write_bytes(depth.tobytes())
