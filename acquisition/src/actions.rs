@@ -35,11 +35,14 @@
 //! # Approach
 //!
 //! VS and TV start with the fork tip [`ActionGeometry::height_above_m`] (0.08 m) straight
-//! above the food and move straight down. TA starts at the lab's offset
-//! `Rz(yaw) · Rz(-roll) · [0, -sin45°·h·0.7, cos45°·h·0.9]` from the food (the fork beside
-//! and above the item, on the side its tines lean away from) and descends toward the food
-//! with the lab's slope of 2 (2 m down per metre across, [`ActionGeometry::ta_descent_slope`]).
-//! Every approach ends when the tip is [`ActionGeometry::overshoot_m`] below the food's centre
+//! above the food and move straight down. TA starts at the lab's height `cos45°·h·0.9` above
+//! the food, beside it on the side its tines lean away from, and descends toward the food
+//! with the lab's slope of 2 (2 m down per metre across, [`ActionGeometry::ta_descent_slope`])
+//! on a line through the food point. The lab starts further out (`sin45°·h·0.7` across),
+//! which suits its bent tines; with this fork's straight tines that line passes 14 mm beside
+//! the food point at its height and ends 9 mm short of it: in the plate benchmark 16 of 41
+//! TA tries never touched the food (peak force 0.1-0.8 N), against 2 of 65 VS and TV tries.
+//! Every approach ends when the tip is [`ActionGeometry::overshoot_m`] below the food point
 //! (the force threshold normally stops it earlier).
 //!
 //! # Variants, and what the arm can reach
@@ -257,8 +260,6 @@ pub struct ActionGeometry {
     pub ta_tilt_rad: f64,
     /// TA's offset angle (the lab's 45 deg), rad.
     pub ta_offset_angle_rad: f64,
-    /// TA's horizontal offset factor (the lab's 0.7).
-    pub ta_offset_horizontal: f64,
     /// TA's vertical offset factor (the lab's 0.9).
     pub ta_offset_vertical: f64,
     /// TA's descent: metres down per metre across (the lab's slope of -2 in z).
@@ -274,7 +275,6 @@ impl Default for ActionGeometry {
             tv_tilt_rad: 0.5,
             ta_tilt_rad: 1.1,
             ta_offset_angle_rad: FRAC_PI_4,
-            ta_offset_horizontal: 0.7,
             ta_offset_vertical: 0.9,
             ta_descent_slope: 2.0,
             overshoot_m: 0.01,
@@ -303,7 +303,6 @@ impl ActionGeometry {
             ("tv_tilt_rad", self.tv_tilt_rad, true),
             ("ta_tilt_rad", self.ta_tilt_rad, true),
             ("ta_offset_angle_rad", self.ta_offset_angle_rad, true),
-            ("ta_offset_horizontal", self.ta_offset_horizontal, false),
             ("ta_offset_vertical", self.ta_offset_vertical, false),
             ("ta_descent_slope", self.ta_descent_slope, false),
             ("overshoot_m", self.overshoot_m, true),
@@ -439,9 +438,8 @@ pub fn plan_candidates(
         .collect()
 }
 
-/// [`plan_action`] for a given [`Variant`]. TA's start offset is the lab's
-/// `[0, -sin45°·h·0.7, cos45°·h·0.9]` turned so that the fork starts on the side its tines
-/// lean away from (for [`Variant::LAB`] this is exactly the lab's `Rz(yaw) · Rz(-roll)`).
+/// [`plan_action`] for a given [`Variant`]. TA starts `cos45°·h·0.9` above the food, on
+/// the side its tines lean away from, on the descent line through the food point.
 pub fn plan_action_variant(
     action: Action,
     food_pose: &Isometry3<f64>,
@@ -465,14 +463,16 @@ pub fn plan_action_variant(
     let (offset, direction) = match action.style() {
         Style::Vs | Style::Tv => (Vector3::new(0.0, 0.0, h), -Vector3::z()),
         Style::Ta => {
-            let (s, c) = geometry.ta_offset_angle_rad.sin_cos();
+            let c = geometry.ta_offset_angle_rad.cos();
             let tine = rotation * TINE_AXIS;
             // Toward the food: the way the tines lean (non-zero: the TA tilt is > 0 and < pi/2).
             let toward = Vector3::new(tine.x, tine.y, 0.0)
                 .try_normalize(1e-9)
                 .unwrap_or_else(Vector3::x);
-            let offset = -toward * (s * h * geometry.ta_offset_horizontal)
-                + Vector3::z() * (c * h * geometry.ta_offset_vertical);
+            // Beside the food by the start height over the slope: the descent passes
+            // through the food point.
+            let up = c * h * geometry.ta_offset_vertical;
+            let offset = -toward * (up / geometry.ta_descent_slope) + Vector3::z() * up;
             (offset, toward - Vector3::z() * geometry.ta_descent_slope)
         }
     };

@@ -224,21 +224,27 @@ fn approach_follows_the_lab_figures() {
                     assert!((plan.approach_length_m - 0.09).abs() < 1e-12);
                 }
                 Style::Ta => {
-                    // [0, -sin45 h 0.7, cos45 h 0.9] with h = 0.08, turned by the action angle
-                    // as the lab code turns it: Rz(yaw) Rz(-roll).
+                    // cos45 h 0.9 above the food (h = 0.08), across by that over the slope,
+                    // turned by the action angle as the lab code turns it: Rz(yaw) Rz(-roll).
                     let off = start - p;
                     let s45 = (PI / 4.0).sin();
+                    let up = s45 * 0.08 * 0.9;
                     let lab = UnitQuaternion::from_axis_angle(
                         &Vector3::z_axis(),
                         yaw.to_radians() - action.roll_rad(),
-                    ) * Vector3::new(0.0, -s45 * 0.08 * 0.7, s45 * 0.08 * 0.9);
-                    assert!(
-                        (off - lab).norm() < 1e-12,
-                        "{action}: {off:?} vs lab {lab:?}"
-                    );
+                    ) * Vector3::new(0.0, -up / 2.0, up);
+                    assert!((off - lab).norm() < 1e-12, "{action}: {off:?} vs {lab:?}");
                     let across = Vector3::new(off.x, off.y, 0.0);
-                    assert!((across.norm() - s45 * 0.08 * 0.7).abs() < 1e-12);
-                    assert!((off.z - s45 * 0.08 * 0.9).abs() < 1e-12);
+                    assert!((across.norm() - up / 2.0).abs() < 1e-12);
+                    assert!((off.z - up).abs() < 1e-12);
+                    // The descent passes through the food point (the tines reach the food
+                    // they aim at, whatever its size).
+                    let t = (p - start).dot(&d);
+                    assert!(
+                        (start + d * t - p).norm() < 1e-12,
+                        "{action}: the path misses the food point by {:?}",
+                        start + d * t - p
+                    );
                     // Offset across the tine row, i.e. across the axis for TA0 and along it
                     // for TA90.
                     let row = plan.fork_rotation * ROW_AXIS;
