@@ -62,8 +62,11 @@ def plates(a):
         out.append({"name": "paper in-class", "kind": "paper_in", "seed": 41,
                     "sim": "--scene config/scenes/paper_in_class.yaml"})
         for k in (1, 2):
+            # SPANet trained without carrot, celery and bell pepper, as the paper's
+            # out-of-class study (models/spanet_out_of_class.card.yaml).
             out.append({"name": f"paper out-of-class {k}", "kind": "paper_out", "seed": 41 + k,
-                        "sim": f"--scene config/scenes/paper_out_of_class_{k}.yaml"})
+                        "sim": f"--scene config/scenes/paper_out_of_class_{k}.yaml",
+                        "spanet_model": a.out_of_class_model})
     return out
 
 
@@ -83,6 +86,8 @@ def run(plate, policy, a, tmp, domain):
     lines = ["action_selector:", "  ros__parameters:", f"    policy: {policy}"]
     if a.unknown_labels:
         lines += ["detection:", "  ros__parameters:", f"    class_names: {json.dumps(class_names_unknown())}"]
+    if plate.get("spanet_model"):
+        lines += ["spanet:", "  ros__parameters:", f"    model_path: {plate['spanet_model']}"]
     params.write_text("\n".join(lines) + "\n")
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "MUJOCO_GL": "osmesa"}
     log = tmp / f"graph_{tag}.log"
@@ -96,16 +101,23 @@ def run(plate, policy, a, tmp, domain):
                                  stderr=lf, stdout=lf, cwd=ROOT, env=env)
         deadline = time.monotonic() + 90
         while "action /feeding/acquire_food" not in log.read_text() and time.monotonic() < deadline:
-            time.sleep(0.5)
+            time.sleep(0.1)
+        t_ready = time.monotonic()
+        # clear-plate waits in wall time: after each try, settle_sim_s of simulated time
+        # (the person's bite takes 1 s at the viewing pose) before it looks again.
+        settle = max(0.2, a.settle_sim_s / a.real_time_factor)
         r = subprocess.run([BIN / "feeding", "clear-plate", "--report", report, "--timeout", str(a.session_s),
-                            "--settle", "1.5"], capture_output=True, text=True, cwd=ROOT, env=env,
+                            "--settle", f"{settle:.2f}"], capture_output=True, text=True, cwd=ROOT, env=env,
                            timeout=a.session_s + 120)
+        t_done = time.monotonic()
         graph.send_signal(2)
         try:
             graph.wait(20)
         except subprocess.TimeoutExpired:
             graph.kill()
     wall = time.monotonic() - t0
+    # Where the session's wall time went: the graph starting, clear-plate, the graph stopping.
+    phases = {"start": t_ready - t0, "clear_plate": t_done - t_ready, "stop": time.monotonic() - t_done}
     text = log.read_text()
     contacts = [json.loads(m.group(1)) for m in SIM_ATTEMPT.finditer(text)]
     placed = PLACED.search(text)
@@ -121,11 +133,12 @@ def run(plate, policy, a, tmp, domain):
            "exit": rep.get("exit_code", r.returncode), "ended": rep.get("ended", r.stdout[-300:]),
            "items": int(placed.group(1)) if placed else None, "placed": placed.group(2) if placed else "?",
            "tries": tries, "unmatched_contacts": [c for k, c in enumerate(contacts) if k not in used],
-           "wall_s": wall, "unknown_labels": a.unknown_labels}
+           "wall_s": wall, "phases_s": phases, "unknown_labels": a.unknown_labels}
     n_try = sum(1 for t in tries if t["robot"]["status"] != 4)
     got = sum(1 for t in tries if t["robot"]["food_on_fork"])
     print(f"{policy:13s} {plate['name']:22s} exit {rec['exit']}, {got}/{rec['items']} acquired in {n_try} tries, "
-          f"{len(contacts)} contacts, {wall:.0f} s", file=sys.stderr, flush=True)
+          f"{len(contacts)} contacts, {wall:.0f} s (" + ", ".join(f"{k} {v:.1f}" for k, v in phases.items()) + ")",
+          file=sys.stderr, flush=True)
     return rec
 
 
@@ -259,7 +272,8 @@ def write(doc, a):
               ("The paper's in-class plate (honeydew, strawberry, broccoli on lettuce)",
                [r for r in runs if r["kind"] == "paper_in"]),
               ("The paper's out-of-class plates (carrot, celery, bell pepper, cantaloupe on lettuce), "
-               "with the shipped SPANet (which saw these foods)", [r for r in runs if r["kind"] == "paper_out"])]
+               "with the SPANet trained without carrot, celery and bell pepper (models/spanet_out_of_class.onnx)",
+               [r for r in runs if r["kind"] == "paper_out"])]
     cpu = subprocess.run(["sh", "-c", "grep -m1 'model name' /proc/cpuinfo | cut -d: -f2"], capture_output=True,
                          text=True).stdout.strip()
     lines = ["# The plate benchmark", "",
@@ -303,14 +317,19 @@ def write(doc, a):
         n_try = sum(1 for t in r["tries"] if t["robot"]["status"] != 4)
         got = sum(1 for t in r["tries"] if t["robot"]["food_on_fork"])
         lines.append(f"| {r['policy']} | {r['plate']} | {r['exit']} | {n_try} | {got}/{r['items']} | {'; '.join(cells)} |")
-    name = "PLATES_UNKNOWN" if doc.get("unknown_labels") else "PLATES"
+    unknown = "_unknown" if doc.get("unknown_labels") else ""
+    # The report beside the JSON: bench/PLATES.md + plates.png for the default JSON, FILE.md +
+    # FILE.png for --out FILE.json (trial runs do not overwrite the committed report).
+    if a.out is None:
+        md, png = ROOT / "bench" / f"PLATES{unknown.upper()}.md", ROOT / "bench" / f"plates{unknown}.png"
+    else:
+        md, png = a.out.with_suffix(".md"), a.out.with_suffix(".png")
     lines += ["", f"![Per policy on the random plates: success per attempt, true rate of the action performed and best "
-              f"rate, with 95 % intervals](plates{'_unknown' if doc.get('unknown_labels') else ''}.png)"]
-    (ROOT / "bench" / f"{name}.md").write_text("\n".join(lines) + "\n")
+              f"rate, with 95 % intervals]({png.name})"]
+    md.write_text("\n".join(lines) + "\n")
     first = next(iter(summaries.values()), None)
     if first:
-        plot(first, ROOT / "bench" / f"plates{'_unknown' if doc.get('unknown_labels') else ''}.png",
-             next(iter(summaries)))
+        plot(first, png, next(iter(summaries)))
     print("\n".join(lines))
 
 
@@ -326,8 +345,12 @@ def main():
                     help="every detector class name but lettuce becomes \"unknown\"")
     ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=POLICIES,
                     help="the policies run on the paper's plates")
-    ap.add_argument("--camera-rate", type=float, default=5.0, help="simulated camera frames per simulated second")
-    ap.add_argument("--real-time-factor", type=float, default=3.0,
+    ap.add_argument("--camera-rate", type=float, default=2.0, help="simulated camera frames per simulated second")
+    ap.add_argument("--settle-sim-s", type=float, default=2.5,
+                    help="simulated seconds clear-plate waits after each try before it looks again")
+    ap.add_argument("--out-of-class-model", default="models/spanet_out_of_class.onnx",
+                    help="the SPANet of the paper's out-of-class plates (trained without their foods)")
+    ap.add_argument("--real-time-factor", type=float, default=5.0,
                     help="simulated seconds per wall second asked of the bridge (it slows down when the machine "
                          "cannot keep up; the graph runs on the simulator's clock)")
     ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")

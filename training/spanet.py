@@ -369,7 +369,7 @@ def write_card(onnx_path: Path, info: dict, metrics: dict | None) -> Path:
                     "features": {"name": "features", "size": info.get("features", 128)}},
         "metrics": common.round_floats(metrics if metrics is not None else old.get("metrics", {})),
     }
-    card_path.write_text("# Model card of models/spanet.onnx (written by training/spanet.py and\n"
+    card_path.write_text(f"# Model card of models/{card['model_file']} (written by training/spanet.py and\n"
                          "# training/evaluate.py; do not edit by hand).\n" + common.yaml_dump(card))
     log(f"wrote {card_path}")
     return card_path
