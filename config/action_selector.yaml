@@ -14,6 +14,13 @@ action_selector:
     linucb_alpha: 0.01
     linucb_lambda: 1000.0
     seed: 1
+    # What the policy learnt (LinUCB's arms, the exploration generator), kept across
+    # restarts: one file per user, e.g. state/linucb_<user>.json; written after every trial,
+    # read at start. A file that is corrupt or does not fit linucb_lambda or the context is
+    # refused and the selector does not start, unless state_reset is true (then it starts
+    # fresh and overwrites the file). Empty: nothing is kept.
+    state_file: ""
+    state_reset: false
     # Foods the person leaves on the plate, by label (the paper's plates: "all food items
     # on the plate except the lettuce"). What to eat may go by label; how to acquire never does.
     leave_labels: [lettuce]

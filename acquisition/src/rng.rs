@@ -21,6 +21,17 @@ impl Pcg32 {
         rng
     }
 
+    /// The generator's whole state (state, increment), to continue it elsewhere.
+    pub fn to_parts(&self) -> (u64, u64) {
+        (self.state, self.inc)
+    }
+
+    /// A generator that continues from [`Self::to_parts`]; None for an even increment
+    /// (not a PCG stream).
+    pub fn from_parts(state: u64, inc: u64) -> Option<Self> {
+        (inc % 2 == 1).then_some(Self { state, inc })
+    }
+
     /// The next 32 random bits.
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;

@@ -379,6 +379,67 @@ pub enum SelectorError {
     InvalidParams(String),
 }
 
+/// What a selector has learnt and where its exploration stands, as plain numbers (a state
+/// file holds this): LinUCB's arms, and the generator that draws epsilon-greedy's and
+/// random_action's choices. [`Selector::learnt`] takes it, [`Selector::restore`] puts it
+/// back, after which the selector chooses exactly as the one it was taken from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearntState {
+    /// The generator's (state, increment).
+    pub rng: (u64, u64),
+    /// LinUCB only: its context length, regularisation and one entry per action (action
+    /// order VS0..TA90); None for the other policies.
+    pub bandit: Option<BanditState>,
+}
+
+/// LinUCB's learnt numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BanditState {
+    /// Context length.
+    pub dim: usize,
+    /// The regularisation the arms were built with.
+    pub lambda: f64,
+    /// Per action, in [`Action::ALL`] order.
+    pub arms: Vec<ArmState>,
+}
+
+/// One action's ridge regression: `A⁻¹` (row-major, dim x dim), `b`, trials learnt.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmState {
+    /// `A⁻¹`, row-major.
+    pub a_inv: Vec<f64>,
+    /// `b`.
+    pub b: Vec<f64>,
+    /// Outcomes learnt.
+    pub trials: usize,
+}
+
+/// Why a [`LearntState`] does not fit a selector.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StateMismatch {
+    /// LinUCB state for a selector without LinUCB, or the other way round.
+    #[error("the state is for {state}, the selector runs {selector}")]
+    Policy {
+        /// What the state holds.
+        state: &'static str,
+        /// What the selector runs.
+        selector: &'static str,
+    },
+    /// A different context length or regularisation than the selector's parameters.
+    #[error("the state's {what} is {state}, the selector's {selector}")]
+    Shape {
+        /// Which figure.
+        what: &'static str,
+        /// The state's.
+        state: String,
+        /// The selector's.
+        selector: String,
+    },
+    /// Numbers that cannot be a bandit's (wrong counts, not finite, an even increment).
+    #[error("the state is not valid: {0}")]
+    Invalid(String),
+}
+
 /// What [`Selector::observe`] did with a trial.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Observed {
@@ -511,6 +572,81 @@ impl LinUcb {
     pub fn trials(&self, action: Action) -> usize {
         self.arms[action as usize].trials
     }
+
+    fn state(&self) -> BanditState {
+        BanditState {
+            dim: self.dim,
+            lambda: self.lambda,
+            arms: self
+                .arms
+                .iter()
+                .map(|a| ArmState {
+                    a_inv: a.a_inv.transpose().as_slice().to_vec(),
+                    b: a.b.as_slice().to_vec(),
+                    trials: a.trials,
+                })
+                .collect(),
+        }
+    }
+
+    /// Every arm from `s`, checked first: nothing changes on an error.
+    fn restore(&mut self, s: &BanditState) -> Result<(), StateMismatch> {
+        if s.dim != self.dim {
+            return Err(StateMismatch::Shape {
+                what: "context length",
+                state: s.dim.to_string(),
+                selector: self.dim.to_string(),
+            });
+        }
+        if s.lambda.to_bits() != self.lambda.to_bits() {
+            return Err(StateMismatch::Shape {
+                what: "linucb_lambda",
+                state: s.lambda.to_string(),
+                selector: self.lambda.to_string(),
+            });
+        }
+        if s.arms.len() != self.arms.len() {
+            return Err(StateMismatch::Invalid(format!(
+                "{} arms, not {}",
+                s.arms.len(),
+                self.arms.len()
+            )));
+        }
+        let d = self.dim;
+        let mut arms = Vec::with_capacity(s.arms.len());
+        for (k, a) in s.arms.iter().enumerate() {
+            let name = Action::ALL[k];
+            if a.a_inv.len() != d * d || a.b.len() != d {
+                return Err(StateMismatch::Invalid(format!(
+                    "{name}: A⁻¹ has {} values and b {}, for a context of {d}",
+                    a.a_inv.len(),
+                    a.b.len()
+                )));
+            }
+            if !a.a_inv.iter().chain(&a.b).all(|v| v.is_finite()) {
+                return Err(StateMismatch::Invalid(format!(
+                    "{name}: a value is not finite"
+                )));
+            }
+            let a_inv = DMatrix::from_row_slice(d, d, &a.a_inv);
+            // A⁻¹ of a ridge regression is symmetric with a positive diagonal.
+            let asym = (&a_inv - a_inv.transpose()).amax();
+            if asym > 1e-9 * a_inv.amax().max(1.0) || (0..d).any(|i| a_inv[(i, i)] <= 0.0) {
+                return Err(StateMismatch::Invalid(format!(
+                    "{name}: A⁻¹ is not symmetric with a positive diagonal"
+                )));
+            }
+            let b = DVector::from_column_slice(&a.b);
+            arms.push(Arm {
+                theta: &a_inv * &b,
+                a_inv,
+                b,
+                trials: a.trials,
+            });
+        }
+        self.arms = arms;
+        Ok(())
+    }
 }
 
 /// A selection remembered until its outcome arrives.
@@ -596,6 +732,40 @@ impl Selector {
     /// The bandit (LinUCB only).
     pub fn bandit(&self) -> Option<&LinUcb> {
         self.bandit.as_ref()
+    }
+
+    /// What this selector has learnt and its generator (see [`LearntState`]).
+    pub fn learnt(&self) -> LearntState {
+        LearntState {
+            rng: self.rng.to_parts(),
+            bandit: self.bandit.as_ref().map(LinUcb::state),
+        }
+    }
+
+    /// Continues from `s`, taken from a selector with the same policy and LinUCB shape
+    /// (its exploration weight may differ). Nothing changes on an error.
+    pub fn restore(&mut self, s: &LearntState) -> Result<(), StateMismatch> {
+        let rng = Pcg32::from_parts(s.rng.0, s.rng.1)
+            .ok_or_else(|| StateMismatch::Invalid("the generator's increment is even".into()))?;
+        let kind = |linucb: bool| {
+            if linucb {
+                "linucb"
+            } else {
+                "a policy without a bandit"
+            }
+        };
+        match (self.bandit.as_mut(), &s.bandit) {
+            (Some(b), Some(state)) => b.restore(state)?,
+            (None, None) => {}
+            (mine, theirs) => {
+                return Err(StateMismatch::Policy {
+                    state: kind(theirs.is_some()),
+                    selector: kind(mine.is_some()),
+                })
+            }
+        }
+        self.rng = rng;
+        Ok(())
     }
 
     /// Chooses an (item, action) among `items` at time `now`: over all items, or only the

@@ -4,12 +4,16 @@
 //! `feeding_msgs/AcquisitionTarget`: the chosen action, SPANet's predicted success, the
 //! food's skewering force, and the item's pose converted from the camera optical frame to
 //! the robot base frame through the URDF chain at the joint state of the frame's stamp.
-//! Outcomes (`AcquisitionTrial`) feed the LinUCB policy.
+//! Outcomes (`AcquisitionTrial`) feed the LinUCB policy; with a state file
+//! ([`state_file`]) what it learnt survives a restart.
 
 pub mod oracle;
 pub mod params;
+pub mod state_file;
 
 use std::path::PathBuf;
+
+use state_file::StateFileError;
 
 use feeding_acquisition::selector::Observed;
 use feeding_acquisition::{acquisition_target, CameraToBase, JointStateHistory, ScoredItem};
@@ -43,6 +47,9 @@ pub enum StartError {
     /// Selector settings.
     #[error("selector: {0}")]
     Selector(String),
+    /// The state file cannot be read, or does not fit (and `state_reset` is off).
+    #[error(transparent)]
+    State(#[from] StateFileError),
 }
 
 /// Everything the selector needs to start.
@@ -62,6 +69,12 @@ pub struct CoreConfig {
     pub joint_tolerance_s: f64,
     /// The oracle policy (simulation only): the success table for [`oracle::Oracle`].
     pub oracle_table: Option<PathBuf>,
+    /// Where what the policy learnt is kept across restarts (one file per user); None: not
+    /// kept.
+    pub state_file: Option<PathBuf>,
+    /// Start fresh when the state file is refused (and overwrite it), instead of not
+    /// starting.
+    pub state_reset: bool,
 }
 
 /// The selector's state.
@@ -72,6 +85,9 @@ pub struct SelectorCore {
     joints: JointStateHistory,
     latest: Option<FoodItemArray>,
     base_frame: String,
+    state_file: Option<PathBuf>,
+    trials: usize,
+    start_note: Option<String>,
 }
 
 impl SelectorCore {
@@ -89,15 +105,69 @@ impl SelectorCore {
                     why: e.to_string(),
                 }
             })?;
-        let selector =
+        let mut selector =
             Selector::new(cfg.selector.clone()).map_err(|e| StartError::Selector(e.to_string()))?;
+        let mut trials = 0;
+        let mut start_note = None;
+        if let Some(path) = &cfg.state_file {
+            let loaded = state_file::load(path).and_then(|found| match found {
+                None => Ok(None),
+                Some((state, n)) => selector.restore(&state).map(|()| Some(n)).map_err(|e| {
+                    StateFileError::Refused {
+                        path: path.clone(),
+                        why: e.to_string(),
+                    }
+                }),
+            });
+            match loaded {
+                Ok(None) => {
+                    start_note = Some(format!(
+                        "state file {}: none yet, starting fresh",
+                        path.display()
+                    ))
+                }
+                Ok(Some(n)) => {
+                    trials = n;
+                    start_note = Some(format!(
+                        "state file {}: continuing after {n} trial(s)",
+                        path.display()
+                    ));
+                }
+                Err(e) if cfg.state_reset => {
+                    start_note = Some(format!("{e}; state_reset is set: starting fresh"))
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
         Ok(Self {
             selector,
             camera,
             joints: JointStateHistory::new(cfg.joint_history.max(2), cfg.joint_tolerance_s),
             latest: None,
             base_frame: cfg.base_frame.clone(),
+            state_file: cfg.state_file.clone(),
+            trials,
+            start_note,
         })
+    }
+
+    /// What happened to the state file at start (None without one), for the log.
+    pub fn start_note(&self) -> Option<&str> {
+        self.start_note.as_deref()
+    }
+
+    /// Trials learnt from, those of earlier runs in the state file included.
+    pub fn trials(&self) -> usize {
+        self.trials
+    }
+
+    /// Writes the state file (a no-op without one).
+    pub fn save_state(&self) -> Result<(), StateFileError> {
+        let Some(path) = &self.state_file else {
+            return Ok(());
+        };
+        let text = state_file::to_json(&self.selector.learnt(), self.policy_name(), self.trials);
+        state_file::save(path, &text)
     }
 
     /// New age limit and epsilon (the node's dynamic parameters).
@@ -124,9 +194,15 @@ impl SelectorCore {
             .map_err(|e| e.to_string())
     }
 
-    /// An attempt's outcome, for the learning policy.
-    pub fn on_trial(&mut self, trial: &AcquisitionTrial) -> Observed {
-        self.selector.observe(trial)
+    /// An attempt's outcome, for the learning policy; then the state file is written. A
+    /// write that fails is the error (the outcome is learnt in memory all the same).
+    pub fn on_trial(&mut self, trial: &AcquisitionTrial) -> Result<Observed, StateFileError> {
+        let observed = self.selector.observe(trial);
+        if observed == Observed::Learnt {
+            self.trials += 1;
+        }
+        self.save_state()?;
+        Ok(observed)
     }
 
     /// The policy in use.

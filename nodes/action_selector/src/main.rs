@@ -55,6 +55,9 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
     let mut core = SelectorCore::new(&cfg).context("cannot start the action selector")?;
     log::info!(target: "feeding", "policy {}, items older than {} s are never chosen, frames {} -> {}",
         core.policy_name(), cfg.selector.max_age_s, cfg.camera_frame, cfg.base_frame);
+    if let Some(note) = core.start_note() {
+        log::info!(target: "feeding", "{note}");
+    }
 
     let mut scored: Subscription<FoodItemArray> =
         shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
@@ -154,11 +157,12 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
         }
         for _ in 0..10_000 {
             match trials.take() {
-                Ok(Some((t, _))) => {
-                    let observed = core.on_trial(&t);
-                    log::info!(target: "feeding", "outcome {} {} action {} success {}: {observed:?}",
-                        t.food, t.environment, t.action, t.success);
-                }
+                Ok(Some((t, _))) => match core.on_trial(&t) {
+                    Ok(observed) => log::info!(target: "feeding",
+                            "outcome {} {} action {} success {}: {observed:?}",
+                            t.food, t.environment, t.action, t.success),
+                    Err(e) => log::error!(target: "feeding", "outcome learnt, but not kept: {e}"),
+                },
                 Ok(None) => break,
                 Err(e) => limiter.warn("trials", format_args!("trial does not decode: {e:?}")),
             }

@@ -88,6 +88,17 @@ pub fn decls() -> Vec<ParamDecl> {
         )
         .range(0.0, 10.0),
         ParamDecl::new(
+            "state_file",
+            ParamValue::String(String::new()),
+            "what the policy learnt, kept across restarts (one file per user; written after every \
+             trial, read at start); empty: not kept",
+        ),
+        ParamDecl::new(
+            "state_reset",
+            ParamValue::Bool(false),
+            "start fresh (and overwrite the state file) when it is refused, instead of not starting",
+        ),
+        ParamDecl::new(
             "use_sim_time",
             ParamValue::Bool(false),
             "take the time from /clock (the simulator's) instead of the system clock",
@@ -125,5 +136,9 @@ pub fn config(p: &Params) -> Result<CoreConfig, ParamError> {
         joint_history: p.i64("joint_history")?.max(2) as usize,
         joint_tolerance_s: p.f64("joint_tolerance_s")?,
         oracle_table: oracle.then(|| PathBuf::from(p.string("oracle_table").unwrap_or_default())),
+        state_file: Some(p.string("state_file")?)
+            .filter(|s| !s.trim().is_empty())
+            .map(PathBuf::from),
+        state_reset: p.bool("state_reset")?,
     })
 }

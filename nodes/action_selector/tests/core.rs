@@ -6,10 +6,12 @@
 
 use std::path::Path;
 
+use feeding_acquisition::selector::LinUcbParams;
 use feeding_acquisition::{Policy, SelectorParams};
-use feeding_action_selector::{CoreConfig, SelectorCore};
+use feeding_action_selector::state_file::StateFileError;
+use feeding_action_selector::{CoreConfig, SelectorCore, StartError};
 use feeding_msgs::builtin_interfaces::Time;
-use feeding_msgs::feeding::{FoodItem, FoodItemArray};
+use feeding_msgs::feeding::{AcquisitionTrial, FoodItem, FoodItemArray};
 use feeding_msgs::geometry_msgs::{Point, Pose, Quaternion};
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_robot_model::RobotModel;
@@ -30,6 +32,8 @@ fn cfg() -> CoreConfig {
         joint_history: 50,
         joint_tolerance_s: 0.1,
         oracle_table: None,
+        state_file: None,
+        state_reset: false,
     }
 }
 
@@ -153,4 +157,148 @@ fn bad_settings_are_start_errors() {
         .unwrap_err()
         .to_string()
         .contains("no_such_frame"));
+}
+
+fn linucb_cfg(lambda: f64, state: &Path) -> CoreConfig {
+    let mut c = cfg();
+    c.selector.policy = Policy::LinUcb(LinUcbParams {
+        lambda,
+        ..LinUcbParams::default()
+    });
+    c.state_file = Some(state.to_owned());
+    c
+}
+
+/// Asks for a target on a fresh frame and reports its outcome (every try fails: the bandit
+/// moves away from each action in turn). Returns (item, action).
+fn try_once(core: &mut SelectorCore, k: i32) -> (String, u8) {
+    core.on_joint_state(&joints(t(10 + k, 0))).unwrap();
+    core.on_scored(scored(t(10 + k, 0)));
+    let r = core.request("", t(10 + k, 100));
+    assert!(r.success, "{}", r.message);
+    let label = scored(t(0, 0))
+        .items
+        .iter()
+        .find(|i| i.id == r.target.item_id)
+        .map(|i| i.label.clone())
+        .unwrap();
+    core.on_trial(&AcquisitionTrial {
+        food: label,
+        environment: FoodItem::ISOLATED,
+        action: r.target.action,
+        success: false,
+        ..AcquisitionTrial::default()
+    })
+    .unwrap();
+    (r.target.item_id.clone(), r.target.action)
+}
+
+#[test]
+fn what_linucb_learnt_survives_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("linucb_user1.json");
+    let mut first = SelectorCore::new(&linucb_cfg(1.0, &state)).unwrap();
+    assert!(first.start_note().unwrap().contains("starting fresh"));
+    let before: Vec<_> = (0..4).map(|k| try_once(&mut first, k)).collect();
+    assert_ne!(
+        before[0], before[3],
+        "the failures moved the bandit: {before:?}"
+    );
+    assert!(state.exists(), "written after every trial");
+    // The selector stops; a new one reads the file and chooses what the first would have.
+    let mut restarted = SelectorCore::new(&linucb_cfg(1.0, &state)).unwrap();
+    assert_eq!(restarted.trials(), 4);
+    assert!(restarted.start_note().unwrap().contains("after 4 trial"));
+    let mut fresh = SelectorCore::new(&linucb_cfg(1.0, &dir.path().join("other.json"))).unwrap();
+    for k in 4..8 {
+        let next = try_once(&mut first, k);
+        assert_eq!(try_once(&mut restarted, k), next, "try {k}");
+        if k == 4 {
+            assert_ne!(
+                try_once(&mut fresh, k),
+                next,
+                "a fresh bandit chooses otherwise"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_corrupt_or_mismatched_state_file_is_refused_unless_told_to_start_fresh() {
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("linucb.json");
+    let refused = |c: &CoreConfig| match SelectorCore::new(c) {
+        Err(StartError::State(StateFileError::Refused { path, why })) => {
+            assert_eq!(path, state);
+            why
+        }
+        Err(e) => panic!("refused for another reason: {e}"),
+        Ok(_) => panic!("a bad state file was accepted"),
+    };
+    // Corrupt: cut in half.
+    let mut core = SelectorCore::new(&linucb_cfg(1.0, &state)).unwrap();
+    try_once(&mut core, 0);
+    let text = std::fs::read_to_string(&state).unwrap();
+    std::fs::write(&state, &text[..text.len() / 2]).unwrap();
+    let why = refused(&linucb_cfg(1.0, &state));
+    assert!(why.contains("not a state file"), "{why}");
+    let msg = SelectorCore::new(&linucb_cfg(1.0, &state))
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        msg.contains("linucb.json") && msg.contains("state_reset"),
+        "the error names the file and the way out: {msg}"
+    );
+    // Told to: starts fresh, and the next trial overwrites the file.
+    let mut reset = linucb_cfg(1.0, &state);
+    reset.state_reset = true;
+    let mut core = SelectorCore::new(&reset).unwrap();
+    assert!(core.start_note().unwrap().contains("starting fresh"));
+    assert_eq!(core.trials(), 0);
+    try_once(&mut core, 0);
+    assert!(SelectorCore::new(&linucb_cfg(1.0, &state)).is_ok());
+    // Another regularisation: the arms do not fit.
+    let why = refused(&linucb_cfg(1000.0, &state));
+    assert!(why.contains("linucb_lambda"), "{why}");
+    // Another policy: greedy has no bandit.
+    let mut greedy = cfg();
+    greedy.state_file = Some(state.clone());
+    let why = refused(&greedy);
+    assert!(why.contains("linucb"), "{why}");
+    // Numbers that cannot be a bandit's: one value too many in an arm's b.
+    let bad = std::fs::read_to_string(&state)
+        .unwrap()
+        .replacen("\"b\": [", "\"b\": [0.5, ", 1);
+    std::fs::write(&state, bad).unwrap();
+    let why = refused(&linucb_cfg(1.0, &state));
+    assert!(why.contains("b 8"), "{why}");
+}
+
+#[test]
+fn epsilon_greedy_continues_its_exploration_after_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("eps.json");
+    let mut c = cfg();
+    c.selector.policy = Policy::EpsilonGreedy { epsilon: 0.5 };
+    c.state_file = Some(state.clone());
+    let mut first = SelectorCore::new(&c).unwrap();
+    let before: Vec<_> = (0..6).map(|k| try_once(&mut first, k)).collect();
+    let mut restarted = SelectorCore::new(&c).unwrap();
+    let mut seeded_again = SelectorCore::new(&CoreConfig {
+        state_file: None,
+        ..c.clone()
+    })
+    .unwrap();
+    let after: Vec<_> = (6..18).map(|k| try_once(&mut first, k)).collect();
+    let resumed: Vec<_> = (6..18).map(|k| try_once(&mut restarted, k)).collect();
+    let replayed: Vec<_> = (6..18).map(|k| try_once(&mut seeded_again, k)).collect();
+    assert_eq!(
+        resumed, after,
+        "the same draws as the selector before the restart"
+    );
+    assert_ne!(
+        replayed, after,
+        "without the file the seed replays the first draws ({before:?})"
+    );
 }
