@@ -30,6 +30,13 @@ spanet:
     # environments (the classifier smooths labels over frames, so they rarely change),
     # otherwise the items are scored again. Takes SPANet off the classifier's heels.
     speculate: true
+    # The item's own long axis, measured in depth (the upper two thirds of the item above
+    # its floor, principal direction on the table plane), replaces SPANet's regressed axis
+    # when that surface is at least this elongated (a 3:2 melon block: about 1.5; a carrot:
+    # 3 or more; on the demo recording berries, grapes and florets measured 1.0-1.3 and are
+    # left to SPANet). 0: SPANet's axis always. In the plate benchmark SPANet's axis was off
+    # by more than 45 deg on half the contacts with melon blocks.
+    shape_axis_min_elongation: 1.35
     # RGB-D frames kept for matching by stamp, and item arrays waiting for their frame.
     frame_queue: 4
     pending_items: 8

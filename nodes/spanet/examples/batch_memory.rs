@@ -51,6 +51,7 @@ fn main() -> anyhow::Result<()> {
         threads,
         unknown_environment: 1,
         max_batch: 16,
+        shape_axis_min_elongation: 1.35,
     })?;
     let size = spanet.card().input.size as usize;
     for k in 0..iterations {

@@ -8,6 +8,12 @@
 //! says (ISOLATED by default, as the lab code does) and keeps `environment = UNKNOWN` in the
 //! message, so a consumer sees the rates were computed on an assumed environment.
 //! An item without depth keeps a zero pose (`position.z == 0`: no 3-D position).
+//!
+//! The skewering axis is SPANet's unless the item's own shape in depth shows a long axis
+//! plainly (the upper two thirds of the item above its floor, elongated by at least
+//! `shape_axis_min_elongation`): then that axis, measured, replaces the regressed one in
+//! `skewer_axis_px` and the pose. Measured on the plate benchmark, SPANet's axis was off by
+//! more than 45 deg on 5 of 10 contacts with melon blocks (3:2) and 3 of 22 with carrots.
 
 pub mod card;
 pub mod crop;
@@ -18,7 +24,7 @@ use std::path::{Path, PathBuf};
 
 use feeding_msgs::feeding::{FoodItem, FoodItemArray, RgbdFrame};
 use feeding_msgs::geometry_msgs::{Point, Pose, Quaternion};
-use nalgebra::Vector3;
+use nalgebra::{Point3, Vector3};
 use ort::session::Session;
 use ort::value::{Tensor, TensorElementType};
 
@@ -71,6 +77,9 @@ pub struct SpanetConfig {
     pub unknown_environment: u8,
     /// At most this many items in one inference (more are run in several batches).
     pub max_batch: usize,
+    /// The item's shape axis replaces SPANet's when the upper surface is at least this
+    /// elongated ([`pose::shape_axis`]); 0 or less: SPANet's axis always.
+    pub shape_axis_min_elongation: f64,
 }
 
 /// What happened to one item (for logs and tests; the message carries the results).
@@ -137,6 +146,7 @@ pub struct Spanet {
     card: SpanetCard,
     unknown_environment: u8,
     max_batch: usize,
+    shape_axis_min_elongation: f64,
     /// The runtime library in use.
     pub runtime_path: PathBuf,
 }
@@ -195,6 +205,7 @@ impl Spanet {
             card,
             unknown_environment: cfg.unknown_environment,
             max_batch: cfg.max_batch.max(1),
+            shape_axis_min_elongation: cfg.shape_axis_min_elongation,
             runtime_path: loaded.runtime_path,
         };
         spanet.warm_up()?;
@@ -402,9 +413,15 @@ impl Spanet {
         }
         let k = Intrinsics::from_k(&frame.camera_info.k);
         for (item, report) in items.items.iter_mut().zip(reports.iter_mut()) {
-            let pose = k.and_then(|k| item_pose(frame, item, &items.plate, &k));
+            let min_elongation = self.shape_axis_min_elongation;
+            let pose = k.and_then(|k| item_pose(frame, item, &items.plate, &k, min_elongation));
             match pose {
-                Some(p) => item.pose = p,
+                Some((p, shape_axis)) => {
+                    item.pose = p;
+                    if let Some(ends) = shape_axis.filter(|_| !item.skewer_axis_px.is_empty()) {
+                        item.skewer_axis_px = ends.to_vec();
+                    }
+                }
                 None => {
                     item.pose = Pose::default();
                     report.no_depth = true;
@@ -589,33 +606,56 @@ pub fn batch_bucket(m: usize, max_batch: usize) -> usize {
     m.max(1).next_power_of_two().min(max_batch.max(1))
 }
 
-/// Median depth (m) of the valid readings in the middle half of the box.
-pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
+/// A 16UC1 depth image, checked once: (width, height, reader of one pixel in mm).
+fn depth_image(frame: &RgbdFrame) -> Option<(usize, usize, impl Fn(usize, usize) -> u16 + '_)> {
     let d = &frame.depth;
     let (w, h) = (d.width as usize, d.height as usize);
     if d.encoding != "16UC1" || d.step as usize != w * 2 || d.data.len() < w * h * 2 {
         return None;
     }
-    let b = &item.bbox;
+    let big_endian = d.is_bigendian != 0;
+    let read = move |x: usize, y: usize| {
+        let i = (y * w + x) * 2;
+        let b = [d.data[i], d.data[i + 1]];
+        if big_endian {
+            u16::from_be_bytes(b)
+        } else {
+            u16::from_le_bytes(b)
+        }
+    };
+    Some((w, h, read))
+}
+
+/// The pixel ranges of the box clipped to a `w` x `h` image, shrunk by `inset` of its
+/// size on each side (0: the whole box, 0.25: its middle half).
+fn box_range(
+    b: &feeding_msgs::sensor_msgs::RegionOfInterest,
+    w: usize,
+    h: usize,
+    inset: f64,
+) -> (std::ops::Range<usize>, std::ops::Range<usize>) {
     let (bx, by, bw, bh) = (
         b.x_offset as usize,
         b.y_offset as usize,
         b.width as usize,
         b.height as usize,
     );
-    let x0 = (bx + bw / 4).min(w);
-    let x1 = (bx + bw - bw / 4).min(w).max(x0);
-    let y0 = (by + bh / 4).min(h);
-    let y1 = (by + bh - bh / 4).min(h).max(y0);
-    let mut vals: Vec<u16> = Vec::with_capacity((x1 - x0) * (y1 - y0));
-    for y in y0..y1 {
-        for x in x0..x1 {
-            let i = (y * w + x) * 2;
-            let mm = if d.is_bigendian != 0 {
-                u16::from_be_bytes([d.data[i], d.data[i + 1]])
-            } else {
-                u16::from_le_bytes([d.data[i], d.data[i + 1]])
-            };
+    let (ix, iy) = ((bw as f64 * inset) as usize, (bh as f64 * inset) as usize);
+    let x0 = (bx + ix).min(w);
+    let x1 = (bx + bw).saturating_sub(ix).min(w).max(x0);
+    let y0 = (by + iy).min(h);
+    let y1 = (by + bh).saturating_sub(iy).min(h).max(y0);
+    (x0..x1, y0..y1)
+}
+
+/// Median depth (m) of the valid readings in the middle half of the box.
+pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
+    let (w, h, read) = depth_image(frame)?;
+    let (xs, ys) = box_range(&item.bbox, w, h, 0.25);
+    let mut vals: Vec<u16> = Vec::with_capacity(xs.len() * ys.len());
+    for y in ys {
+        for x in xs.clone() {
+            let mm = read(x, y);
             if mm > 0 {
                 vals.push(mm);
             }
@@ -629,15 +669,82 @@ pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
     Some(f64::from(*m) / 1000.0)
 }
 
+/// The points (optical frame) of the item's upper two thirds: the box's readings higher
+/// above the table plane than a third of the way from the box's floor (the 10th
+/// percentile of height over the whole box: plate, bed or neighbour around the item) to
+/// the item's top (the 90th percentile over the middle half). Empty when the item stands
+/// less than 4 mm above its floor (a leaf lying flat: no shape to read). Two thirds, not
+/// the upper half: a floret's stem lies low and gives its axis; its crown alone is round.
+fn upper_surface(
+    frame: &RgbdFrame,
+    item: &FoodItem,
+    plane: [f32; 3],
+    k: &Intrinsics,
+) -> Vec<Point3<f64>> {
+    let Some((w, h, read)) = depth_image(frame) else {
+        return Vec::new();
+    };
+    let (xs, ys) = box_range(&item.bbox, w, h, 0.0);
+    let (mx, my) = box_range(&item.bbox, w, h, 0.25);
+    let plane_depth =
+        |u: f64, v: f64| f64::from(plane[0]) * u + f64::from(plane[1]) * v + f64::from(plane[2]);
+    // (height above the table along the ray, m; the point; in the middle half).
+    let mut readings = Vec::with_capacity(xs.len() * ys.len());
+    for y in ys {
+        for x in xs.clone() {
+            let mm = read(x, y);
+            if mm == 0 {
+                continue;
+            }
+            let (u, v) = (x as f64, y as f64);
+            let z = f64::from(mm) / 1000.0;
+            let middle = mx.contains(&x) && my.contains(&y);
+            readings.push((plane_depth(u, v) - z, k.deproject(u, v, z), middle));
+        }
+    }
+    let quantile = |mut hs: Vec<f64>, q: f64| {
+        if hs.is_empty() {
+            return None;
+        }
+        let i = ((hs.len() - 1) as f64 * q).round() as usize;
+        let (_, v, _) = hs.select_nth_unstable_by(i, f64::total_cmp);
+        Some(*v)
+    };
+    let floor = quantile(readings.iter().map(|r| r.0).collect(), 0.1);
+    let top = quantile(readings.iter().filter(|r| r.2).map(|r| r.0).collect(), 0.9);
+    let (Some(floor), Some(top)) = (floor, top) else {
+        return Vec::new();
+    };
+    // A non-finite plane gives NaN heights: no reading passes the cut below.
+    if top - floor < 0.004 {
+        return Vec::new();
+    }
+    let cut = floor + (top - floor) * UPPER_FRACTION;
+    readings
+        .into_iter()
+        .filter(|r| r.0 >= cut)
+        .map(|r| r.1)
+        .collect()
+}
+
+/// The least number of upper-surface readings [`item_pose`] reads a shape axis from.
+const SHAPE_AXIS_MIN_POINTS: usize = 30;
+/// Where [`upper_surface`] cuts, as a fraction of the way from the floor to the top.
+const UPPER_FRACTION: f64 = 1.0 / 3.0;
+
 /// The item's pose in the optical frame: centre of the box at its median depth (or the
 /// table plane's depth when the box has no depth), x along the skewering axis projected on
-/// the table plane (the image plane's normal when no plate was found).
+/// the table plane (the image plane's normal when no plate was found). The axis is the
+/// item's shape axis when a plate was found and its upper surface is at least
+/// `min_elongation` long (then also returned as two image points, the ends of the upper
+/// surface's long side), else SPANet's.
 fn item_pose(
     frame: &RgbdFrame,
     item: &FoodItem,
     plate: &feeding_msgs::feeding::Plate,
     k: &Intrinsics,
-) -> Option<Pose> {
+    min_elongation: f64,
+) -> Option<(Pose, Option<[Point; 2]>)> {
     let b = &item.bbox;
     let (u, v) = (
         f64::from(b.x_offset) + f64::from(b.width) / 2.0,
@@ -656,8 +763,29 @@ fn item_pose(
     } else {
         Vector3::new(0.0, 0.0, -1.0)
     };
-    let q = match item.skewer_axis_px.as_slice() {
-        [a, c] => {
+    let shape = (plate.found && min_elongation > 0.0)
+        .then(|| upper_surface(frame, item, plate.table_plane, k))
+        .filter(|points| points.len() >= SHAPE_AXIS_MIN_POINTS)
+        .and_then(|points| {
+            let (axis, elongation) = pose::shape_axis(&points, normal)?;
+            (elongation >= min_elongation).then(|| {
+                // The ends of the surface along the axis, through the box centre.
+                let along = points.iter().map(|p| (p.coords - centre.coords).dot(&axis));
+                let (lo, hi) = along.fold((0.0f64, 0.0f64), |(lo, hi), t| (lo.min(t), hi.max(t)));
+                let project = |p: Point3<f64>| Point {
+                    x: p.x / p.z * k.fx + k.cx,
+                    y: p.y / p.z * k.fy + k.cy,
+                    z: 0.0,
+                };
+                (
+                    axis,
+                    [project(centre + axis * lo), project(centre + axis * hi)],
+                )
+            })
+        });
+    let q = match (&shape, item.skewer_axis_px.as_slice()) {
+        (Some((axis, _)), _) => pose::orientation(*axis, normal),
+        (None, [a, c]) => {
             let axis = k.deproject(c.x, c.y, z) - k.deproject(a.x, a.y, z);
             pose::orientation(axis, normal)
         }
@@ -670,14 +798,15 @@ fn item_pose(
         z: q.k,
         w: q.w,
     });
-    Some(Pose {
+    let pose = Pose {
         position: Point {
             x: centre.x,
             y: centre.y,
             z: centre.z,
         },
         orientation: q,
-    })
+    };
+    Some((pose, shape.map(|(_, ends)| ends)))
 }
 
 fn check_against_card(session: &Session, card: &SpanetCard) -> Result<(), String> {

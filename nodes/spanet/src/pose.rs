@@ -1,6 +1,8 @@
 //! An item's pose in the camera optical frame (REP-103: z forward, x right, y down):
 //! its centre from the median depth inside its box, x along the skewering axis projected
-//! on the table plane, z along the plane's normal pointing away from the table.
+//! on the table plane, z along the plane's normal pointing away from the table. The axis is
+//! SPANet's, or the item's own long axis measured in depth ([`shape_axis`]) where its shape
+//! shows one plainly.
 
 use nalgebra::{Matrix3, Point3, Rotation3, UnitQuaternion, Vector3};
 
@@ -67,6 +69,51 @@ pub fn orientation(axis: Vector3<f64>, normal: Vector3<f64>) -> Option<UnitQuate
     ))
 }
 
+/// An item's long axis from its shape: the principal direction, on the plane with normal
+/// `normal`, of the points of its upper surface, and its elongation (the square root of
+/// the ratio of the two principal variances: 1 for a disc, 1.5 for a 3:2 block; a uniform
+/// rectangle a by b gives a/b). `None` for fewer than three points or a degenerate normal.
+pub fn shape_axis(points: &[Point3<f64>], normal: Vector3<f64>) -> Option<(Vector3<f64>, f64)> {
+    let n = normal.try_normalize(1e-12)?;
+    if points.len() < 3 {
+        return None;
+    }
+    // Any unit vector on the plane, and the one across it.
+    let seed = if n.x.abs() < 0.9 {
+        Vector3::x()
+    } else {
+        Vector3::y()
+    };
+    let e1 = (seed - n * seed.dot(&n)).try_normalize(1e-12)?;
+    let e2 = n.cross(&e1);
+    let count = points.len() as f64;
+    let mean = points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / count;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let d = p.coords - mean;
+        let (a, b) = (d.dot(&e1), d.dot(&e2));
+        sxx += a * a;
+        sxy += a * b;
+        syy += b * b;
+    }
+    let (sxx, sxy, syy) = (sxx / count, sxy / count, syy / count);
+    // Eigenvalues of [[sxx, sxy], [sxy, syy]] and the direction of the larger.
+    let half_trace = (sxx + syy) / 2.0;
+    let root = (((sxx - syy) / 2.0).powi(2) + sxy * sxy).sqrt();
+    let (major, minor) = (half_trace + root, (half_trace - root).max(0.0));
+    if !(major.is_finite() && major > 0.0) {
+        return None;
+    }
+    let angle = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let axis = e1 * angle.cos() + e2 * angle.sin();
+    let elongation = if minor > 0.0 {
+        (major / minor).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    Some((axis, elongation))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +143,37 @@ mod tests {
         assert!((r.matrix().column(0) - Vector3::new(1.0, 0.0, 0.0)).norm() < 1e-9);
         assert!((r.matrix().column(2) - n).norm() < 1e-9);
         assert!(orientation(n, n).is_none());
+    }
+
+    #[test]
+    fn the_shape_axis_of_a_tilted_block_is_its_long_side() {
+        // A 48 x 32 mm block of points at 30 deg on a plane tilted about x, as the camera
+        // sees the plate.
+        let n = Vector3::new(0.0, -0.5, -1.0).normalize();
+        let e1 = Vector3::x();
+        let e2 = n.cross(&e1);
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let long = e1 * c + e2 * s;
+        let across = n.cross(&long);
+        let mut pts = Vec::new();
+        for i in 0..=48 {
+            for j in 0..=32 {
+                let p = long * (f64::from(i) - 24.0) * 1e-3 + across * (f64::from(j) - 16.0) * 1e-3;
+                pts.push(Point3::from(Vector3::new(0.01, 0.02, 0.4) + p));
+            }
+        }
+        let (axis, elongation) = shape_axis(&pts, n).unwrap();
+        assert!(axis.dot(&long).abs() > 0.9999, "{axis:?} vs {long:?}");
+        assert!((elongation - 1.5).abs() < 0.05, "{elongation}");
+        // A square has no long axis to speak of.
+        let square: Vec<_> = pts
+            .iter()
+            .filter(|p| (p.coords - Vector3::new(0.01, 0.02, 0.4)).dot(&long).abs() <= 0.016)
+            .copied()
+            .collect();
+        let (_, e) = shape_axis(&square, n).unwrap();
+        assert!((e - 1.0).abs() < 0.05, "{e}");
+        assert!(shape_axis(&pts[..2], n).is_none());
+        assert!(shape_axis(&pts, Vector3::zeros()).is_none());
     }
 }

@@ -24,6 +24,7 @@ fn cfg() -> SpanetConfig {
         threads: 1,
         unknown_environment: FoodItem::ISOLATED,
         max_batch: 32,
+        shape_axis_min_elongation: 1.35,
     }
 }
 
@@ -492,4 +493,85 @@ fn batches_are_padded_to_a_few_warmed_up_sizes() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("batch of 7 (at most 6)"), "{err}");
+}
+
+/// The frame of [`frame`] with a 48 x 32 px block `raise_mm` nearer the camera than the
+/// 420 mm table, its long side at `angle_deg` from the image x axis, centred at (cx, cy).
+fn frame_with_block(cx: f64, cy: f64, angle_deg: f64, raise_mm: u16) -> RgbdFrame {
+    let mut f = frame(&[], 420);
+    let (c, s) = (angle_deg.to_radians().cos(), angle_deg.to_radians().sin());
+    let near = (420 - raise_mm).to_le_bytes();
+    for y in 0..480u32 {
+        for x in 0..640u32 {
+            let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
+            let (along, across) = (dx * c + dy * s, -dx * s + dy * c);
+            if along.abs() <= 24.0 && across.abs() <= 16.0 {
+                let i = ((y * 640 + x) * 2) as usize;
+                f.depth.data[i..i + 2].copy_from_slice(&near);
+            }
+        }
+    }
+    f
+}
+
+/// The x axis of the pose's orientation, in the optical frame.
+fn pose_x_axis(it: &FoodItem) -> [f64; 3] {
+    let q = &it.pose.orientation;
+    let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+    [
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y + z * w),
+        2.0 * (x * z - y * w),
+    ]
+}
+
+#[test]
+fn a_plainly_long_item_takes_its_axis_from_its_shape_in_depth() {
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let mut plate_items = items(vec![item("block", 280, 200, 80, 80, FoodItem::ISOLATED)]);
+    plate_items.plate.found = true;
+    plate_items.plate.table_plane = [0.0, 0.0, 0.42];
+    // The test model's axis runs from crop (0.3, 0.2) to (0.7, 0.8): 56 deg in the image.
+    // The block lies at 30 deg: the pose and the axis points follow the block.
+    let out = s
+        .score(
+            &frame_with_block(320.0, 240.0, 30.0, 20),
+            plate_items.clone(),
+        )
+        .unwrap();
+    let it = &out.items.items[0];
+    let x = pose_x_axis(it);
+    let (c, sn) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    assert!((x[0] * c + x[1] * sn).abs() > 0.999, "pose x {x:?}");
+    let p = &it.skewer_axis_px;
+    let (dx, dy) = (p[1].x - p[0].x, p[1].y - p[0].y);
+    let len = (dx * dx + dy * dy).sqrt();
+    assert!((dx * c + dy * sn).abs() / len > 0.999, "axis {p:?}");
+    assert!(
+        (len - 48.0).abs() < 3.0,
+        "axis length {len} px for a 48 px block"
+    );
+    // The rates are SPANet's all the same.
+    assert_eq!(it.success_rates.len(), 6);
+
+    // A block 3 mm high is no shape to read (a leaf lying flat): SPANet's axis.
+    let out = s
+        .score(
+            &frame_with_block(320.0, 240.0, 30.0, 3),
+            plate_items.clone(),
+        )
+        .unwrap();
+    let p = &out.items.items[0].skewer_axis_px;
+    // The crop is 96 px square about the box centre (320, 240).
+    let bx = 320.0 - 96.0 / 2.0;
+    assert!((p[0].x - (bx + 0.3 * 96.0)).abs() < 1e-3, "{p:?}");
+    // With the option off, SPANet's axis always.
+    let mut off = cfg();
+    off.shape_axis_min_elongation = 0.0;
+    let mut s_off = Spanet::new(&off).unwrap();
+    let out = s_off
+        .score(&frame_with_block(320.0, 240.0, 30.0, 20), plate_items)
+        .unwrap();
+    let p = &out.items.items[0].skewer_axis_px;
+    assert!((p[0].x - (bx + 0.3 * 96.0)).abs() < 1e-3, "{p:?}");
 }
