@@ -63,6 +63,7 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
         assert (r2.client_guid, r2.sequence_number) == (0xFEDCBA9876543210, s2)
         assert r2.success and (r2.target.item_id, r2.target.action) == ("a", 2), r2
         assert not r1b.success and "zzz" in r1b.message, r1b
+        assert r1b.status == 3, f"SelectTarget ITEM_NOT_FOUND, read by status: {r1b}"
         # Each saw the other's replies on the shared reply topic and dropped them.
         assert c1.foreign_replies >= 1 and c2.foreign_replies >= 1
 
@@ -89,6 +90,7 @@ def answered_before_the_reader_opens(node, client: ServiceClient, item_id: str) 
     r = client.reply(seq, timeout=15)
     assert (r.client_guid, r.sequence_number) == (client.client_guid, seq)
     assert not r.success and "no scored items" in r.message, r
+    assert r.status == 2, f"SelectTarget PERCEPTION_STALE, read by status: {r}"
     return seq
 
 

@@ -42,8 +42,8 @@
 //! which suits its bent tines; with this fork's straight tines that line passes 14 mm beside
 //! the food point at its height and ends 9 mm short of it: in the plate benchmark 16 of 41
 //! TA tries never touched the food (peak force 0.1-0.8 N), against 2 of 65 VS and TV tries.
-//! Every approach ends when the tip is [`ActionGeometry::overshoot_m`] below the food point
-//! (the force threshold normally stops it earlier).
+//! VS and TV end when the tip is [`ActionGeometry::overshoot_m`] below the food point, TA
+//! half as far below it (the force threshold normally stops each earlier).
 //!
 //! # Variants, and what the arm can reach
 //!
@@ -264,7 +264,7 @@ pub struct ActionGeometry {
     pub ta_offset_vertical: f64,
     /// TA's descent: metres down per metre across (the lab's slope of -2 in z).
     pub ta_descent_slope: f64,
-    /// How far below the food's centre the approach path ends, m.
+    /// How far below the food point the VS and TV approach paths end, m.
     pub overshoot_m: f64,
 }
 
@@ -478,7 +478,16 @@ pub fn plan_action_variant(
     };
     let direction = Unit::new_normalize(direction);
     let start_point = Point3::from(p + offset);
-    let drop = offset.z + geometry.overshoot_m;
+    // VS and TV go on past the food point (the tine tips meet the plate under a thin
+    // food and the phase threshold ends the skewer); TA half as far: its tines lie 63 deg
+    // from vertical. In the plate benchmark, 1 cm past the food point ended 3 of 20
+    // random-action sessions (95 N while skewering, 2.1 Nm while lifting, an arm held up
+    // with 0.6 N on the sensor, all TA); ending at the food point, 14 of 16 TA tries never
+    // touched the food; 5 mm: on the same 4 plates no fault and 2 of 15 without contact.
+    let drop = match action.style() {
+        Style::Vs | Style::Tv => offset.z + geometry.overshoot_m,
+        Style::Ta => offset.z + geometry.overshoot_m / 2.0,
+    };
     let length = drop / -direction.z;
     let end_point = start_point + direction.into_inner() * length;
     Ok(ActionPlan {

@@ -211,9 +211,14 @@ fn approach_follows_the_lab_figures() {
             let start = plan.start.translation.vector;
             let end = plan.end.translation.vector;
             let d = plan.approach_direction.into_inner();
-            // The path ends 1 cm below the food's centre, along the approach direction.
+            // VS and TV end 1 cm below the food point, TA 5 mm, along the approach.
+            let below = if action.style() == Style::Ta {
+                0.005
+            } else {
+                0.01
+            };
             assert!(
-                (end.z - (p.z - 0.01)).abs() < 1e-12,
+                (end.z - (p.z - below)).abs() < 1e-12,
                 "{action}: end {end:?}"
             );
             assert!(((end - start) - d * plan.approach_length_m).norm() < 1e-12);
@@ -244,6 +249,11 @@ fn approach_follows_the_lab_figures() {
                         (start + d * t - p).norm() < 1e-12,
                         "{action}: the path misses the food point by {:?}",
                         start + d * t - p
+                    );
+                    let t_end = (end - start).dot(&d);
+                    assert!(
+                        (start + d * t_end - end).norm() < 1e-12 && t_end > t,
+                        "{action}: TA ends on that line, past the food point"
                     );
                     // Offset across the tine row, i.e. across the axis for TA0 and along it
                     // for TA90.

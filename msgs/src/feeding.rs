@@ -149,10 +149,30 @@ ros_message!(SelectTargetRequest, "feeding_msgs/srv/SelectTarget_Request");
 pub struct SelectTargetResponse {
     /// Whether a target was chosen.
     pub success: bool,
-    /// Why not, or what was chosen.
+    /// [`Self::OK`], or why nothing can be chosen (the constants below). Decisions read
+    /// this, never the message.
+    pub status: u8,
+    /// Why not, or what was chosen, in words.
     pub message: String,
     /// The chosen item and action.
     pub target: AcquisitionTarget,
+}
+
+impl SelectTargetResponse {
+    /// A target was chosen.
+    pub const OK: u8 = 0;
+    /// Every scored item was skipped for what it is: no food to acquire.
+    pub const NO_ITEM: u8 = 1;
+    /// No scored items yet, or the newest are too old.
+    pub const PERCEPTION_STALE: u8 = 2;
+    /// The requested item id is not among the newest scored items.
+    pub const ITEM_NOT_FOUND: u8 = 3;
+    /// The requested item cannot be chosen.
+    pub const ITEM_UNUSABLE: u8 = 4;
+    /// No joint state at the frame's stamp.
+    pub const NO_JOINT_STATE: u8 = 5;
+    /// The item's pose cannot be put in the base frame.
+    pub const POSE_UNUSABLE: u8 = 6;
 }
 ros_message!(
     SelectTargetResponse,

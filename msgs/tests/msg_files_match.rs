@@ -319,6 +319,41 @@ fn constants_match_their_definition_files() {
             fm::AcquisitionTarget::TA90 as i64,
         ),
         (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "OK",
+            fm::SelectTargetResponse::OK as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "NO_ITEM",
+            fm::SelectTargetResponse::NO_ITEM as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "PERCEPTION_STALE",
+            fm::SelectTargetResponse::PERCEPTION_STALE as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "ITEM_NOT_FOUND",
+            fm::SelectTargetResponse::ITEM_NOT_FOUND as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "ITEM_UNUSABLE",
+            fm::SelectTargetResponse::ITEM_UNUSABLE as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "NO_JOINT_STATE",
+            fm::SelectTargetResponse::NO_JOINT_STATE as i64,
+        ),
+        (
+            "feeding_msgs/srv/SelectTarget_Response",
+            "POSE_UNUSABLE",
+            fm::SelectTargetResponse::POSE_UNUSABLE as i64,
+        ),
+        (
             "feeding_msgs/action/AcquireFood_Result",
             "SUCCESS",
             fm::AcquireFoodResult::SUCCESS as i64,

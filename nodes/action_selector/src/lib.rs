@@ -15,7 +15,7 @@ use std::path::PathBuf;
 
 use state_file::StateFileError;
 
-use feeding_acquisition::selector::Observed;
+use feeding_acquisition::selector::{Observed, SelectError, SkipReason};
 use feeding_acquisition::{acquisition_target, CameraToBase, JointStateHistory, ScoredItem};
 use feeding_acquisition::{Selector, SelectorParams};
 use feeding_msgs::builtin_interfaces::Time;
@@ -210,15 +210,20 @@ impl SelectorCore {
         self.selector.params().policy.name()
     }
 
-    /// Answers a request at time `now`: the target, or `success = false` and why.
+    /// Answers a request at time `now`: the target, or `success = false`, the status that
+    /// says why and the reason in words.
     pub fn request(&mut self, item_id: &str, now: Time) -> SelectTargetResponse {
-        let fail = |message: String| SelectTargetResponse {
+        let fail = |status: u8, message: String| SelectTargetResponse {
             success: false,
+            status,
             message,
             ..SelectTargetResponse::default()
         };
         let Some(latest) = &self.latest else {
-            return fail("no scored items received yet".into());
+            return fail(
+                SelectTargetResponse::PERCEPTION_STALE,
+                "no scored items received yet".into(),
+            );
         };
         let stamp = latest.header.stamp;
         let items: Vec<ScoredItem> = latest
@@ -229,16 +234,26 @@ impl SelectorCore {
         let request = (!item_id.is_empty()).then_some(item_id);
         let selection = match self.selector.select(&items, now, request) {
             Ok(s) => s,
-            Err(e) => return fail(e.to_string()),
+            Err(e) => return fail(select_status(&e), e.to_string()),
         };
         let q = match self.joints.at(stamp) {
             Ok(q) => q,
-            Err(e) => return fail(format!("no joint state at the frame's stamp: {e}")),
+            Err(e) => {
+                return fail(
+                    SelectTargetResponse::NO_JOINT_STATE,
+                    format!("no joint state at the frame's stamp: {e}"),
+                )
+            }
         };
         let item = &items[selection.index].item;
         let pose = match self.camera.to_base(&item.pose, &q) {
             Ok(p) => p,
-            Err(e) => return fail(format!("item {:?}: pose not usable: {e}", item.id)),
+            Err(e) => {
+                return fail(
+                    SelectTargetResponse::POSE_UNUSABLE,
+                    format!("item {:?}: pose not usable: {e}", item.id),
+                )
+            }
         };
         let target = acquisition_target(&selection, &pose, stamp, &self.base_frame);
         let message = format!(
@@ -255,8 +270,32 @@ impl SelectorCore {
         );
         SelectTargetResponse {
             success: true,
+            status: SelectTargetResponse::OK,
             message,
             target,
         }
+    }
+}
+
+/// The status of a selection that found nothing: perception too old (some item was stale
+/// or from the future), the requested item missing or unusable, or no item to acquire (no
+/// items at all, or every item skipped for what it is).
+pub fn select_status(e: &SelectError) -> u8 {
+    match e {
+        SelectError::NoCandidates { skipped } => {
+            let old = skipped.iter().any(|s| {
+                matches!(
+                    s.reason,
+                    SkipReason::Stale { .. } | SkipReason::FromTheFuture { .. }
+                )
+            });
+            if old {
+                SelectTargetResponse::PERCEPTION_STALE
+            } else {
+                SelectTargetResponse::NO_ITEM
+            }
+        }
+        SelectError::ItemNotFound { .. } => SelectTargetResponse::ITEM_NOT_FOUND,
+        SelectError::ItemUnusable { .. } => SelectTargetResponse::ITEM_UNUSABLE,
     }
 }

@@ -11,7 +11,7 @@ use feeding_acquisition::{Policy, SelectorParams};
 use feeding_action_selector::state_file::StateFileError;
 use feeding_action_selector::{CoreConfig, SelectorCore, StartError};
 use feeding_msgs::builtin_interfaces::Time;
-use feeding_msgs::feeding::{AcquisitionTrial, FoodItem, FoodItemArray};
+use feeding_msgs::feeding::{AcquisitionTrial, FoodItem, FoodItemArray, SelectTargetResponse};
 use feeding_msgs::geometry_msgs::{Point, Pose, Quaternion};
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_robot_model::RobotModel;
@@ -129,6 +129,7 @@ fn stale_items_and_missing_joint_states_are_refused_with_a_reason() {
         "{}",
         r.message
     );
+    assert_eq!(r.status, SelectTargetResponse::NO_JOINT_STATE);
     core.on_joint_state(&joints(t(10, 0))).unwrap();
     let r = core.request("", t(12, 0));
     assert!(
@@ -136,6 +137,7 @@ fn stale_items_and_missing_joint_states_are_refused_with_a_reason() {
         "two-second-old rates must not be chosen: {}",
         r.message
     );
+    assert_eq!(r.status, SelectTargetResponse::PERCEPTION_STALE);
     // A joint state without the arm's joints is refused.
     let mut js = joints(t(10, 50));
     js.name = vec!["other".into()];
@@ -300,5 +302,73 @@ fn epsilon_greedy_continues_its_exploration_after_a_restart() {
     assert_ne!(
         replayed, after,
         "without the file the seed replays the first draws ({before:?})"
+    );
+}
+
+#[test]
+fn every_refusal_has_a_status_and_only_an_empty_plate_is_no_item() {
+    let mut core = SelectorCore::new(&cfg()).unwrap();
+    let r = core.request("", t(10, 0));
+    assert_eq!(
+        (r.success, r.status),
+        (false, SelectTargetResponse::PERCEPTION_STALE)
+    );
+    core.on_joint_state(&joints(t(10, 0))).unwrap();
+    core.on_scored(scored(t(10, 0)));
+    let r = core.request("", t(10, 100));
+    assert_eq!(
+        (r.success, r.status),
+        (true, SelectTargetResponse::OK),
+        "{}",
+        r.message
+    );
+    let r = core.request("zzz", t(10, 100));
+    assert_eq!(
+        r.status,
+        SelectTargetResponse::ITEM_NOT_FOUND,
+        "{}",
+        r.message
+    );
+    // Every item is a food the person leaves: nothing to acquire, whatever the message says.
+    let mut c = cfg();
+    c.selector.leave_labels = vec!["carrot".into(), "banana".into()];
+    let mut core = SelectorCore::new(&c).unwrap();
+    core.on_joint_state(&joints(t(10, 0))).unwrap();
+    core.on_scored(scored(t(10, 0)));
+    let r = core.request("", t(10, 100));
+    assert_eq!(
+        (r.success, r.status),
+        (false, SelectTargetResponse::NO_ITEM),
+        "{}",
+        r.message
+    );
+    let r = core.request("a", t(10, 100));
+    assert_eq!(
+        r.status,
+        SelectTargetResponse::ITEM_UNUSABLE,
+        "{}",
+        r.message
+    );
+    // An empty plate: nothing to acquire.
+    let mut empty = scored(t(11, 0));
+    empty.items.clear();
+    core.on_scored(empty);
+    let r = core.request("", t(11, 100));
+    assert_eq!(
+        (r.success, r.status),
+        (false, SelectTargetResponse::NO_ITEM),
+        "{}",
+        r.message
+    );
+    // Items too old: perception, not an empty plate.
+    let mut core = SelectorCore::new(&cfg()).unwrap();
+    core.on_joint_state(&joints(t(10, 0))).unwrap();
+    core.on_scored(scored(t(10, 0)));
+    let r = core.request("", t(13, 0));
+    assert_eq!(
+        r.status,
+        SelectTargetResponse::PERCEPTION_STALE,
+        "{}",
+        r.message
     );
 }

@@ -21,3 +21,44 @@ pub use controller::{
 };
 pub use safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
 pub use trajectory::{check_trajectory, hold, timed_path, Timing, TrajectoryError};
+
+use feeding_msgs::feeding::{AcquireFoodResult, SelectTargetResponse};
+
+/// The AcquireFood status of a goal the action selector found no target for, from the
+/// selector's status (never its message): NO_FOOD when no item is food to acquire, else
+/// PERCEPTION_FAILED (perception too old, the requested item missing or unusable, no joint
+/// state, no usable pose, or a status this node does not know).
+pub fn goal_status_of_no_target(select_status: u8) -> u8 {
+    match select_status {
+        SelectTargetResponse::NO_ITEM => AcquireFoodResult::NO_FOOD,
+        _ => AcquireFoodResult::PERCEPTION_FAILED,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_no_item_means_no_food() {
+        assert_eq!(
+            goal_status_of_no_target(SelectTargetResponse::NO_ITEM),
+            AcquireFoodResult::NO_FOOD
+        );
+        for s in [
+            SelectTargetResponse::OK,
+            SelectTargetResponse::PERCEPTION_STALE,
+            SelectTargetResponse::ITEM_NOT_FOUND,
+            SelectTargetResponse::ITEM_UNUSABLE,
+            SelectTargetResponse::NO_JOINT_STATE,
+            SelectTargetResponse::POSE_UNUSABLE,
+            200,
+        ] {
+            assert_eq!(
+                goal_status_of_no_target(s),
+                AcquireFoodResult::PERCEPTION_FAILED,
+                "{s}"
+            );
+        }
+    }
+}

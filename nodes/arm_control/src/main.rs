@@ -419,13 +419,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             } else if let Some(resp) = answer {
                 state = GoalState::Idle;
                 if !resp.success {
-                    let status = if resp.message.contains("no item can be chosen")
-                        && !resp.message.contains("old")
-                    {
-                        AcquireFoodResult::NO_FOOD
-                    } else {
-                        AcquireFoodResult::PERCEPTION_FAILED
-                    };
+                    let status = feeding_arm_control::goal_status_of_no_target(resp.status);
                     log::warn!(target: "feeding", "no target: {}", resp.message);
                     let result = AcquireFoodResult {
                         reason: format!("no target: {}", resp.message),

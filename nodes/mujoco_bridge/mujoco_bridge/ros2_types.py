@@ -375,6 +375,7 @@ class SelectTargetResponse(IdlStruct, typename="feeding_msgs::srv::dds_::SelectT
     client_guid: t.uint64 = 0
     sequence_number: t.int64 = 0
     success: bool = False
+    status: t.uint8 = 0
     message: str = ""
     target: AcquisitionTarget = field(default_factory=AcquisitionTarget)
 
