@@ -8,6 +8,8 @@ scripts/setup.sh
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
+echo "== the vendored RustDDS and ros2-client are their crates.io releases plus third_party/patches"
+scripts/vendor_patches.sh check
 echo "== cargo clippy -D warnings"
 cargo clippy --workspace --all-targets --quiet -- -D warnings
 echo "== cargo test"
