@@ -11,7 +11,9 @@
 #     success, outcome), a summary, out/demo/clear_plate.json and out/demo/plate.png (the
 #     plate with each attempt marked: green food on fork, red missed);
 #  4. `feeding bag record` records the session to out/demo/session.mcap (rosbag2 format),
-#     summarised by `feeding bag info` and decoded by Python's mcap-ros2-support.
+#     summarised by `feeding bag info` and decoded by Python's mcap-ros2-support;
+#  5. `feeding dataset export` turns it into training records (out/demo/dataset: one per
+#     attempt, with the crop SPANet saw; the frames with their boxes in COCO JSON).
 # All DDS traffic stays inside a loopback-only network namespace. About 3 minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,7 +26,7 @@ launch_scripts/netns_run.sh bash -c '
   set -euo pipefail
   export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42} MUJOCO_GL=osmesa
   target/release/feeding bag record -o out/demo/session.mcap --compression zstd --topics \
-    /camera/color/camera_info /feeding/food_items/scored /feeding/debug_image \
+    /camera/color/camera_info /feeding/rgbd /feeding/food_items/scored /feeding/debug_image \
     /feeding/acquisition/target /feeding/acquisition/trials /joint_states /wireless_ft/ftSensor3 \
     /jaco_arm_controller/joint_trajectory /diagnostics /sim/ground_truth /sim/skewer_attempts /clock \
     2>out/demo/record.log &
@@ -45,5 +47,9 @@ target/release/feeding bag info "$out/session.mcap"
 echo
 echo "What the graph published (decoded by Python's mcap-ros2-support):"
 (cd scripts && ../.venv/bin/python print_perception.py "../$out/session.mcap" "../$out/debug_image.png") | sed "s/^/  /"
+echo
+echo "Training records from the session (feeding dataset export):"
+rm -rf "$out/dataset"
+target/release/feeding dataset export "$out/session.mcap" -o "$out/dataset" | sed "s/^/  /"
 echo
 echo "The plate with the attempts marked: $out/plate.png; the session: $out/clear_plate.json, $out/session.mcap"

@@ -14,6 +14,18 @@ from dataclasses import dataclass
 import numpy as np
 
 
+def round_u8(x: np.ndarray) -> np.ndarray:
+    """node_shell::pixels::round_u8 on float32 values: 0 at or below 0 (and NaN), 255 from
+    255.5, else the integer part plus one when the fraction is at least 0.5."""
+    x = np.asarray(x, dtype=np.float32)
+    t = np.floor(np.clip(np.nan_to_num(x, nan=0.0), 0.0, 255.0))
+    up = (x - t) >= np.float32(0.5)
+    r = t + up
+    r = np.where(np.isnan(x) | (x <= 0), 0, r)
+    r = np.where(x >= 255.5, 255, r)
+    return np.clip(r, 0, 255).astype(np.uint8)
+
+
 class CropError(ValueError):
     """A box or setting that cannot give a crop (the message says which)."""
 
@@ -68,7 +80,9 @@ class Crop:
 
     def sample_rgb(self, rgb: np.ndarray, pad=(0, 0, 0)) -> np.ndarray:
         """The crop (input_size x input_size x 3 uint8) of an H x W x 3 uint8 image,
-        computed as crop.rs ``sample_rgb`` does (float64, round half away from zero)."""
+        computed as crop.rs ``sample_rgb_into`` does: sample positions and tap indices in
+        float64, the interpolation ``a + (b - a) * f`` in float32 (columns, then rows), and
+        node_shell's ``round_u8`` (half up, clamped to 0..255)."""
         rgb = np.asarray(rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3:
             raise CropError(f"expected an H x W x 3 image, got shape {rgb.shape}")
@@ -85,14 +99,15 @@ class Crop:
         v0 = np.clip(np.floor(vv), 0.0, h - 1.0)
         u1 = np.minimum(u0 + 1.0, w - 1.0)
         v1 = np.minimum(v0 + 1.0, h - 1.0)
-        fu = np.clip(uu - u0, 0.0, 1.0)[..., None]
-        fv = np.clip(vv - v0, 0.0, 1.0)[..., None]
+        fu = np.clip(uu - u0, 0.0, 1.0).astype(np.float32)[..., None]
+        fv = np.clip(vv - v0, 0.0, 1.0).astype(np.float32)[..., None]
         iu0, iu1, iv0, iv1 = (a.astype(np.int64) for a in (u0, u1, v0, v1))
-        img = rgb.astype(np.float64)
-        top = img[iv0, iu0] * (1.0 - fu) + img[iv0, iu1] * fu
-        bottom = img[iv1, iu0] * (1.0 - fu) + img[iv1, iu1] * fu
-        val = top * (1.0 - fv) + bottom * fv
-        # Rust's f64::round rounds half away from zero; the values are >= 0 here.
-        out = np.clip(np.floor(val + 0.5), 0.0, 255.0).astype(np.uint8)
+        img = rgb.astype(np.float32)
+        a, b = img[iv0, iu0], img[iv0, iu1]
+        d, e = img[iv1, iu0], img[iv1, iu1]
+        top = a + (b - a) * fu
+        bottom = d + (e - d) * fu
+        val = top + (bottom - top) * fv
+        out = round_u8(val)
         out[outside] = np.asarray(pad, dtype=np.uint8)
         return out

@@ -6,7 +6,7 @@
 //! perception stages in process and writes their outputs to an MCAP.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context as _};
@@ -47,6 +47,9 @@ enum Command {
     /// environment classifier, SPANet) in one process, deterministically; their outputs
     /// go to an MCAP.
     Replay(ReplayArgs),
+    /// Training data from recorded sessions.
+    #[command(subcommand)]
+    Dataset(DatasetCommand),
     /// Ask the action selector for a target (`/feeding/select_target`), as
     /// `ros2 service call` would; prints the response as JSON.
     /// Send one AcquireFood goal to `/feeding/acquire_food` (as `ros2 action send_goal`
@@ -126,6 +129,32 @@ struct ReplayArgs {
     /// Override a node's parameter: NODE:NAME:=VALUE (e.g. spanet:model_path:=m.onnx).
     #[arg(short = 'p', long = "param")]
     params: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// One record per attempt (attempts.jsonl): the chosen item's crop as feeding-spanet
+    /// made it (crops/), its box, label, environment, the action performed, the outcome
+    /// and the peak force; the attempts' frames (frames/) with every box in COCO JSON
+    /// (coco.json). The bags need /feeding/food_items/scored, /feeding/acquisition/target,
+    /// /feeding/acquisition/trials and /feeding/rgbd (or the RealSense colour, depth and
+    /// camera_info topics). Exit 0: exported (unmatched trials and cut bags listed); 1: an
+    /// error (a bag without those topics, a bad card, an output directory in use).
+    Export {
+        /// The recorded sessions (MCAP).
+        #[arg(required = true)]
+        bags: Vec<PathBuf>,
+        /// Output directory (created; must be new or empty).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// The model card whose crop the records hold (input size, margin, padding).
+        #[arg(long, default_value = "models/spanet.card.yaml")]
+        card: PathBuf,
+        /// Directory of the camera's parameter file (camera.yaml), for bags with the
+        /// RealSense topics.
+        #[arg(long, default_value = "config")]
+        config_dir: PathBuf,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -237,6 +266,12 @@ fn main() {
     let bag_command = match cli.command {
         Command::Analyze(a) => std::process::exit(analyze(&a)),
         Command::Replay(r) => std::process::exit(replay(&r)),
+        Command::Dataset(DatasetCommand::Export {
+            bags,
+            output,
+            card,
+            config_dir,
+        }) => std::process::exit(dataset_export(&bags, &output, &card, &config_dir)),
         Command::Acquire {
             item_id,
             timeout,
@@ -948,6 +983,38 @@ fn replay(a: &ReplayArgs) -> i32 {
         }
         Err(e) => {
             eprintln!("feeding replay: {e}");
+            1
+        }
+    }
+}
+
+/// `feeding dataset export`: exit 0 when exported, 1 on an error.
+fn dataset_export(bags: &[PathBuf], output: &Path, card: &Path, config_dir: &Path) -> i32 {
+    use feeding_cli::dataset;
+    use feeding_cli::replay::ReplayConfig;
+    let frames = ReplayConfig::from_config_dir(config_dir);
+    match dataset::export(bags, output, card, &frames) {
+        Ok(s) => {
+            println!(
+                "{} of {} trials exported ({} frames) to {}",
+                s.records,
+                s.trials,
+                s.frames,
+                output.display()
+            );
+            for u in &s.unmatched {
+                println!("  not exported: {u}");
+            }
+            for t in &s.truncated {
+                println!("  {t}");
+            }
+            for d in &s.undecodable {
+                println!("  undecodable: {d}");
+            }
+            0
+        }
+        Err(e) => {
+            eprintln!("feeding dataset export: {e}");
             1
         }
     }

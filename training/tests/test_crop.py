@@ -22,7 +22,9 @@ def rust_window(box, image_w, image_h, input_size, margin):
 
 
 def rust_sample(c: Crop, rgb, pad):
-    """crop.rs sample_rgb, pixel by pixel (slow; small crops only)."""
+    """crop.rs sample_rgb_into, pixel by pixel (slow; small crops only): positions in f64,
+    the interpolation in f32, node_shell's round_u8."""
+    f32 = np.float32
     h, w = rgb.shape[:2]
     n = c.input_size
     out = np.zeros((n, n, 3), np.uint8)
@@ -36,15 +38,21 @@ def rust_sample(c: Crop, rgb, pad):
             u0 = min(max(math.floor(u), 0.0), w - 1.0)
             v0 = min(max(math.floor(v), 0.0), h - 1.0)
             u1, v1 = min(u0 + 1.0, w - 1.0), min(v0 + 1.0, h - 1.0)
-            fu, fv = min(max(u - u0, 0.0), 1.0), min(max(v - v0, 0.0), 1.0)
+            fu, fv = f32(min(max(u - u0, 0.0), 1.0)), f32(min(max(v - v0, 0.0), 1.0))
             for ch in range(3):
-                at = lambda uu, vv: float(rgb[int(vv), int(uu), ch])  # noqa: E731
-                top = at(u0, v0) * (1.0 - fu) + at(u1, v0) * fu
-                bottom = at(u0, v1) * (1.0 - fu) + at(u1, v1) * fu
-                val = top * (1.0 - fv) + bottom * fv
-                # f64::round: half away from zero.
-                r = math.floor(val + 0.5) if val >= 0 else math.ceil(val - 0.5)
-                out[yy, xx, ch] = min(max(r, 0), 255)
+                at = lambda uu, vv: f32(rgb[int(vv), int(uu), ch])  # noqa: E731
+                a, b, d, e = at(u0, v0), at(u1, v0), at(u0, v1), at(u1, v1)
+                top = f32(a + f32((b - a) * fu))
+                bottom = f32(d + f32((e - d) * fu))
+                val = f32(top + f32((bottom - top) * fv))
+                if val <= 0:
+                    r = 0
+                elif val >= 255.5:
+                    r = 255
+                else:
+                    t = math.floor(val)
+                    r = t + (1 if f32(val - f32(t)) >= 0.5 else 0)
+                out[yy, xx, ch] = min(r, 255)
     return out
 
 

@@ -218,10 +218,7 @@ impl Spanet {
     }
 
     fn crop_spec(&self) -> CropSpec {
-        CropSpec {
-            input_size: self.card.input.size,
-            margin: self.card.input.crop_margin,
-        }
+        crop_spec(&self.card.input)
     }
 
     /// Scores every item of `items` (the classified items of `frame`, same stamp).
@@ -247,24 +244,7 @@ impl Spanet {
         frame: &RgbdFrame,
         items: &FoodItemArray,
     ) -> Result<Inference, SpanetError> {
-        let c = &frame.color;
-        let (w, h) = (c.width, c.height);
-        let need = (w as usize) * (h as usize) * 3;
-        if c.encoding != "rgb8"
-            || w == 0
-            || h == 0
-            || c.step as usize != w as usize * 3
-            || c.data.len() < need
-        {
-            return Err(SpanetError::Frame(format!(
-                "colour image {}x{} {:?} step {} with {} bytes is not tight rgb8",
-                w,
-                h,
-                c.encoding,
-                c.step,
-                c.data.len()
-            )));
-        }
+        let (rgb, w, h) = color_rgb8(frame)?;
         let n = items.items.len();
         let mut reports: Vec<ItemReport> = items
             .items
@@ -305,7 +285,7 @@ impl Spanet {
             }
         }
         for chunk in prepared.chunks(self.max_batch) {
-            let (rates, feats) = self.infer(&c.data, w, h, chunk)?;
+            let (rates, feats) = self.infer(rgb, w, h, chunk)?;
             for (k, p) in chunk.iter().enumerate() {
                 let row = &rates[k * 10..k * 10 + 10];
                 if row
@@ -604,6 +584,54 @@ impl Spanet {
 /// while a plate is cleared; padding costs at most twice the compute of the items.
 pub fn batch_bucket(m: usize, max_batch: usize) -> usize {
     m.max(1).next_power_of_two().min(max_batch.max(1))
+}
+
+/// The crop window and size of a model card's image input.
+pub fn crop_spec(input: &card::ImageInput) -> CropSpec {
+    CropSpec {
+        input_size: input.size,
+        margin: input.crop_margin,
+    }
+}
+
+/// The frame's colour image as tight rgb8 bytes and its size, or why it is not.
+pub fn color_rgb8(frame: &RgbdFrame) -> Result<(&[u8], u32, u32), SpanetError> {
+    let c = &frame.color;
+    let (w, h) = (c.width, c.height);
+    let need = (w as usize) * (h as usize) * 3;
+    if c.encoding != "rgb8"
+        || w == 0
+        || h == 0
+        || c.step as usize != w as usize * 3
+        || c.data.len() < need
+    {
+        return Err(SpanetError::Frame(format!(
+            "colour image {}x{} {:?} step {} with {} bytes is not tight rgb8",
+            w,
+            h,
+            c.encoding,
+            c.step,
+            c.data.len()
+        )));
+    }
+    Ok((&c.data[..need], w, h))
+}
+
+/// The crop SPANet sees of the box `bbox` in `frame`: `input.size`² RGB pixels, row
+/// major, made by the same code as [`Spanet::score`] (window, bilinear sampling, the
+/// card's padding colour), before the card's normalisation. `feeding dataset export`
+/// writes these as the training crops.
+pub fn item_crop_rgb(
+    input: &card::ImageInput,
+    frame: &RgbdFrame,
+    bbox: &feeding_msgs::sensor_msgs::RegionOfInterest,
+) -> Result<Vec<u8>, SpanetError> {
+    let (rgb, w, h) = color_rgb8(frame)?;
+    let crop = Crop::new(bbox, w, h, crop_spec(input))
+        .map_err(|e| SpanetError::Frame(format!("box {bbox:?}: {e}")))?;
+    let mut px = vec![0u8; (input.size as usize).pow(2) * 3];
+    crop.sample_rgb_into(rgb, w, h, input.pad_value, &mut px);
+    Ok(px)
 }
 
 /// A 16UC1 depth image, checked once: (width, height, reader of one pixel in mm).
