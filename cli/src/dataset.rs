@@ -150,14 +150,13 @@ pub fn export(
             let result = (|| -> Result<(), ExportError> {
                 let image_id = coco.images.len() + 1;
                 let frame_file = format!("frames/frame_{image_id:05}.png");
-                let c = &frame.color;
                 let (rgb, w, h) =
                     feeding_spanet::color_rgb8(&frame).map_err(|e| ExportError::Write {
                         path: out.join(&frame_file),
                         source: std::io::Error::other(e.to_string()),
                     })?;
                 write_png(&out.join(&frame_file), rgb, w, h)?;
-                coco.add_image(image_id, &frame_file, c.width, c.height);
+                coco.add_image(image_id, &frame_file, w, h);
                 for it in arrays.get(&(s.sec, s.nanosec)).into_iter().flatten() {
                     coco.add_box(image_id, it);
                 }
