@@ -92,7 +92,7 @@ def run(plate, policy, a, tmp, domain):
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "MUJOCO_GL": "osmesa"}
     log = tmp / f"graph_{tag}.log"
     sim_args = (f"{plate['sim']} --camera-rate {a.camera_rate} --outcome-seed {plate['seed']} "
-                f"--real-time-factor {a.real_time_factor}")
+                f"--real-time-factor {a.real_time_factor}" + (" --camera-when-still" if a.camera_when_still else ""))
     report = tmp / f"report_{tag}.json"
     t0 = time.monotonic()
     with open(log, "w") as lf:
@@ -346,6 +346,10 @@ def main():
     ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=POLICIES,
                     help="the policies run on the paper's plates")
     ap.add_argument("--camera-rate", type=float, default=2.0, help="simulated camera frames per simulated second")
+    ap.add_argument("--camera-all-frames", dest="camera_when_still", action="store_false",
+                    help="render camera frames while the arm moves too (by default the simulated camera renders "
+                         "only while the arm is at rest: no decision reads the others, and rendering is most of "
+                         "the simulator's time)")
     ap.add_argument("--settle-sim-s", type=float, default=2.5,
                     help="simulated seconds clear-plate waits after each try before it looks again")
     ap.add_argument("--out-of-class-model", default="models/spanet_out_of_class.onnx",

@@ -73,6 +73,28 @@ def test_cdr_matches_rosbags(typestore, ros_type, which):
     rt.assert_plain_equal(ros_type, plain, rt.to_plain(rt.TYPES[ros_type].deserialize(theirs)))
 
 
+@pytest.mark.parametrize("names", [[f"j2n6s200_joint_{k}" for k in range(1, 7)], ["a"], []])
+def test_hand_written_cdr_of_the_high_rate_streams_matches_rosbags(typestore, names):
+    """The bridge writes /joint_states, the F/T stream and /clock with its own encoders
+    (ros2_types.cdr_*): byte for byte what rosbags writes, padded to 4 as a DDS writer pads."""
+    pad = lambda b: b + b"\0" * (-len(b) % 4)  # noqa: E731
+    n = len(names)
+    js = {"header": {"stamp": {"sec": 17, "nanosec": 999_999_999}, "frame_id": ""}, "name": names,
+          "position": [0.1 * k - 1.0 for k in range(n)], "velocity": [1e-9 * k for k in range(n)], "effort": []}
+    theirs = bytes(typestore.serialize_cdr(rosbags_msg(typestore, "sensor_msgs/msg/JointState", js),
+                                           "sensor_msgs/msg/JointState"))
+    assert rt.cdr_joint_state(17, 999_999_999, names, js["position"], js["velocity"]) == pad(theirs)
+    frame = "forque_ft_sensor"[:max(1, 3 * n)]
+    ws = {"header": {"stamp": {"sec": -2, "nanosec": 5}, "frame_id": frame},
+          "wrench": {"force": {"x": 1.5, "y": -2.0, "z": 30.25}, "torque": {"x": 0.1, "y": 0.2, "z": -0.3}}}
+    theirs = bytes(typestore.serialize_cdr(rosbags_msg(typestore, "geometry_msgs/msg/WrenchStamped", ws),
+                                           "geometry_msgs/msg/WrenchStamped"))
+    assert rt.cdr_wrench_stamped(-2, 5, frame, [1.5, -2.0, 30.25, 0.1, 0.2, -0.3]) == pad(theirs)
+    theirs = bytes(typestore.serialize_cdr(rosbags_msg(typestore, "rosgraph_msgs/msg/Clock",
+                                                       {"clock": {"sec": 3, "nanosec": n}}), "rosgraph_msgs/msg/Clock"))
+    assert rt.cdr_clock(3, n) == pad(theirs)
+
+
 def test_types_are_complete(typestore):
     """Every field rosbags (ROS 2 Jazzy) knows is in our struct, in the same order."""
     for ros_type, cls in rt.TYPES.items():

@@ -399,8 +399,9 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             }
             Next::Any | Next::Item(_) => {}
         }
-        if session.attempts().is_empty() && view.first_image.is_none() {
-            // Wait a moment for the first debug image (the plate before any attempt).
+        if o.image.is_some() && session.attempts().is_empty() && view.first_image.is_none() {
+            // Wait a moment for the first debug image (the plate before any attempt), when
+            // the plate's picture was asked for.
             let until = Instant::now() + Duration::from_secs(2);
             while view.first_image.is_none() && Instant::now() < until {
                 wait(&mut view, &session, &mut debug_sub);

@@ -24,6 +24,8 @@ ROOT = Path(__file__).resolve().parents[3]
 
 # With --clock: the most simulated time stepped at once when the wall clock ran ahead (s).
 MAX_LAG_S = 0.04
+# --camera-when-still: the arm is at rest when no joint turns faster than this.
+STILL_RAD_S = 0.02
 
 
 def parse_args(argv):
@@ -39,6 +41,9 @@ def parse_args(argv):
     p.add_argument("--camera-rate", type=float, default=15.0, help="camera frames per second (0: none)")
     p.add_argument("--image-size", default="640x480",
                    help="camera image WIDTHxHEIGHT (the D415's field of view is kept: fx scales with the width)")
+    p.add_argument("--camera-when-still", action="store_true",
+                   help="render camera frames only while the arm is at rest (a faster simulation for "
+                        "benchmarks: no decision reads the frames taken while the arm moves)")
     p.add_argument("--wrench-rate", type=float, default=125.0)
     p.add_argument("--joint-rate", type=float, default=100.0)
     p.add_argument("--real-time-factor", type=float, default=1.0)
@@ -87,7 +92,10 @@ def home_pose(sim, height, plate_pixel=(300.0, 200.0)):
         pc = r.T @ (centre - pos)
         u = sim.intr.fx * pc[0] / pc[2] + sim.intr.cx
         v = sim.intr.fy * pc[1] / pc[2] + sim.intr.cy
-        err = np.array([plate_pixel[0] - u, plate_pixel[1] - v]) * pc[2] / sim.intr.fx
+        px = np.array([plate_pixel[0] - u, plate_pixel[1] - v])
+        if np.max(np.abs(px)) < 0.5:
+            break  # the plate centre is where it should be in the image
+        err = px * pc[2] / sim.intr.fx
         # Moving the camera by d (optical x, y) moves the image of a fixed point by -d.
         shift = -(r[:, 0] * err[0] + r[:, 1] * err[1])
         shift[2] = 0.0
@@ -170,9 +178,11 @@ def main(argv=None):
             return int(round(sim.time * 1e9))
         return epoch_ns + int(round((sim.time - sim0) / args.real_time_factor * 1e9))
 
-    def take_trajectories():
+    def take_trajectories(fjt=True):
         """Joint trajectory commands, checked between physics steps (a stop takes effect
-        on the next 2 ms step, whatever the render and publish rates)."""
+        on the next 2 ms step, whatever the render and publish rates); the
+        FollowJointTrajectory services too when ``fjt`` (every 10 ms: four reader takes on
+        every step were a tenth of the bridge's time)."""
         for msg in tx.trajectories():
             pts = [(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9, list(p.positions)) for p in msg.points]
             start = None
@@ -184,7 +194,8 @@ def main(argv=None):
                 sim.set_trajectory(list(msg.joint_names), pts, start)
             except BridgeError as e:
                 log("trajectory", f"trajectory refused, arm holds: {e}")
-        serve_trajectory_action()
+        if fjt:
+            serve_trajectory_action()
 
     def serve_trajectory_action():
         """FollowJointTrajectory requests, between physics steps like the topic's."""
@@ -248,7 +259,7 @@ def main(argv=None):
         steps = 0
         while sim.time < target and steps < 200:
             if steps:
-                take_trajectories()
+                take_trajectories(fjt=steps % 5 == 0)
             sim.step(1)
             after_step()
             steps += 1
@@ -264,7 +275,9 @@ def main(argv=None):
                 tx.publish_clock(now_ns())
                 due["clock"] += periods["clock"]
         if sim.time >= due["cam"]:
-            if not faults.drop_frame():
+            if args.camera_when_still and float(np.max(np.abs(sim.qd()))) > STILL_RAD_S:
+                pass  # the arm moves: no frame (--camera-when-still)
+            elif not faults.drop_frame():
                 rgb, mm = sim.render()
                 tx.publish_camera(now_ns(), rgb, mm, sim.intr)
                 frames += 1

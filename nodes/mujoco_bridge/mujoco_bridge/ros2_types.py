@@ -1144,3 +1144,121 @@ def take_all(rd) -> list:
         if not got:
             return out
         out += [s for s in got if not isinstance(s, InvalidSample)]
+
+
+# --- hand-written CDR for the bridge's high-rate streams ------------------------------------
+# The binding's generic serializer costs about 150 us per message in Python; /clock,
+# /joint_states and the F/T stream go out 325 times per simulated second, which was a
+# third of the bridge's time per simulated second. These encoders give the same bytes
+# as ``sample.serialize()`` (plain CDR, little endian; tests/test_sim.py compares them)
+# and go straight to the writer, as ``DataWriter.write`` does after serializing.
+
+_CDR_LE = b"\x00\x01\x00\x00"
+
+
+class _Layout:
+    """A message's plain CDR layout (little endian) as one ``struct`` format: the fixed
+    parts (names, frame ids) written in, the numbers left as fields. Alignment counts from
+    the end of the 4-byte encapsulation header."""
+
+    def __init__(self):
+        self.fmt = ["<4s"]
+        self.fixed = [_CDR_LE]  # values of the fixed fields, in order, None for a number
+        self.n = 0
+
+    def _align(self, k):
+        pad = -self.n % k
+        if pad:
+            self.fmt.append(f"{pad}x")
+            self.n += pad
+
+    def number(self, code, count=1):
+        size = {"i": 4, "I": 4, "d": 8}[code]
+        self._align(size)
+        self.fmt.append(f"{count}{code}")
+        self.fixed.extend([None] * count)
+        self.n += size * count
+
+    def uint(self, value):
+        self._align(4)
+        self.fmt.append("I")
+        self.fixed.append(value)
+        self.n += 4
+
+    def string(self, s):
+        b = s.encode() + b"\0"
+        self.uint(len(b))
+        self.fmt.append(f"{len(b)}s")
+        self.fixed.append(b)
+        self.n += len(b)
+
+    def done(self):
+        import struct
+
+        self.fmt.append(f"{-self.n % 4}x")  # the writer pads the payload to 4 bytes
+        packer = struct.Struct("".join(self.fmt))
+        slots = [k for k, v in enumerate(self.fixed) if v is None]
+        template = list(self.fixed)
+
+        def encode(*numbers):
+            vals = template[:]
+            for k, x in zip(slots, numbers):
+                vals[k] = x
+            return packer.pack(*vals)
+
+        return encode
+
+
+_LAYOUTS: dict = {}
+
+
+def _layout(key, build):
+    enc = _LAYOUTS.get(key)
+    if enc is None:
+        lay = _Layout()
+        build(lay)
+        enc = _LAYOUTS[key] = lay.done()
+    return enc
+
+
+def cdr_clock(sec, nanosec):
+    """rosgraph_msgs/Clock, serialized."""
+    return _layout(("clock",), lambda l: (l.number("i"), l.number("I")))(sec, nanosec)
+
+
+def cdr_wrench_stamped(sec, nanosec, frame_id, w6):
+    """geometry_msgs/WrenchStamped, serialized."""
+
+    def build(l):
+        l.number("i"), l.number("I"), l.string(frame_id), l.number("d", 6)
+
+    return _layout(("wrench", frame_id), build)(sec, nanosec, *map(float, w6))
+
+
+def cdr_joint_state(sec, nanosec, names, position, velocity):
+    """sensor_msgs/JointState with no effort, serialized."""
+    names = tuple(names)
+    n = len(names)
+
+    def build(l):
+        l.number("i"), l.number("I"), l.string("")
+        l.uint(n)
+        for name in names:
+            l.string(name)
+        for _ in range(2):
+            l.uint(n)
+            if n:
+                l.number("d", n)
+        l.uint(0)
+
+    return _layout(("joints", names), build)(sec, nanosec, *map(float, position), *map(float, velocity))
+
+
+def write_cdr(writer, data: bytes):
+    """Writes already serialized ``data`` (whole CDR with its encapsulation header)."""
+    from cyclonedds._clayer import ddspy_write
+    from cyclonedds.core import DDSException
+
+    ret = ddspy_write(writer._ref, data)
+    if ret < 0:
+        raise DDSException(ret, f"Occurred while writing sample in {writer!r}")

@@ -115,6 +115,11 @@ class Trajectory:
     points: np.ndarray  # (n, 6) in ARM_JOINTS order
     q0: np.ndarray  # command at the start
 
+    def __post_init__(self):
+        # The knots with the start, for the interpolation of every physics step.
+        self.knot_t = np.concatenate([[self.start], self.times])
+        self.knot_q = np.vstack([self.q0, self.points])
+
 
 def _sub(parent, tag, **attrs):
     e = ET.SubElement(parent, tag)
@@ -415,8 +420,7 @@ class Sim:
         t = self.time
         if t <= tr.start:
             return tr.q0
-        ts = np.concatenate([[tr.start], tr.times])
-        qs = np.vstack([tr.q0, tr.points])
+        ts, qs = tr.knot_t, tr.knot_q
         if t >= ts[-1]:
             return qs[-1]
         k = int(np.searchsorted(ts, t, side="right")) - 1

@@ -96,18 +96,17 @@ class Transport:
                                     step=w * 3, data=rgb.tobytes()))
 
     def publish_joints(self, t_ns: int, names, q, qd):
-        self.w_joints.write(rt.JointState(header=rt.Header(stamp=stamp(t_ns), frame_id=""), name=list(names),
-                                          position=[float(x) for x in q], velocity=[float(x) for x in qd],
-                                          effort=[]))
+        sec, ns = divmod(int(t_ns), 1_000_000_000)
+        rt.write_cdr(self.w_joints, rt.cdr_joint_state(sec, ns, names, q, qd))
 
     def publish_wrench(self, t_ns: int, w6, frame_id="forque_ft_sensor"):
-        self.w_wrench.write(rt.WrenchStamped(
-            header=rt.Header(stamp=stamp(t_ns), frame_id=frame_id),
-            wrench=rt.Wrench(force=rt.Vector3(*map(float, w6[:3])), torque=rt.Vector3(*map(float, w6[3:])))))
+        sec, ns = divmod(int(t_ns), 1_000_000_000)
+        rt.write_cdr(self.w_wrench, rt.cdr_wrench_stamped(sec, ns, frame_id, w6))
 
     def publish_clock(self, t_ns: int):
         if self.w_clock is not None:
-            self.w_clock.write(rt.Clock(clock=stamp(t_ns)))
+            sec, ns = divmod(int(t_ns), 1_000_000_000)
+            rt.write_cdr(self.w_clock, rt.cdr_clock(sec, ns))
 
     def publish_truth(self, doc: dict):
         self.w_truth.write(rt.String(data=json.dumps(doc)))

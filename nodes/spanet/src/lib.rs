@@ -697,10 +697,13 @@ pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
     Some(f64::from(*m) / 1000.0)
 }
 
-/// The points (optical frame) of the item's upper two thirds: the box's readings higher
-/// above the table plane than a third of the way from the box's floor (the 10th
-/// percentile of height over the whole box: plate, bed or neighbour around the item) to
-/// the item's top (the 90th percentile over the middle half). Empty when the item stands
+/// The points (optical frame) of the item's upper two thirds: the readings in the box,
+/// grown by a quarter on each side, higher above the table plane than a third of the way
+/// from the floor (the 10th percentile of height over that region: plate, bed or
+/// neighbour around the item) to the item's top (the 90th percentile over the box's
+/// middle half), and of those only the ones joined to the box centre (4-connected: the
+/// region of an item lying on a slant also holds the ends of its neighbours, which would
+/// turn the axis). Empty when the item stands
 /// less than 4 mm above its floor (a leaf lying flat: no shape to read). Two thirds, not
 /// the upper half: a floret's stem lies low and gives its axis; its crown alone is round.
 fn upper_surface(
@@ -712,25 +715,39 @@ fn upper_surface(
     let Some((w, h, read)) = depth_image(frame) else {
         return Vec::new();
     };
-    let (xs, ys) = box_range(&item.bbox, w, h, 0.0);
     let (mx, my) = box_range(&item.bbox, w, h, 0.25);
+    // The box grown by a quarter of its size on each side: a detector's box cut short
+    // of the item's ends leaves a squat surface with no axis to read.
+    let grow = |start: u32, len: u32, limit: usize| {
+        let (start, len) = (start as usize, len as usize);
+        let g = len / 4;
+        start.saturating_sub(g).min(limit)..(start + len + g).min(limit)
+    };
+    let xs = grow(item.bbox.x_offset, item.bbox.width, w);
+    let ys = grow(item.bbox.y_offset, item.bbox.height, h);
+    let (bw, bh) = (xs.len(), ys.len());
     let plane_depth =
         |u: f64, v: f64| f64::from(plane[0]) * u + f64::from(plane[1]) * v + f64::from(plane[2]);
-    // (height above the table along the ray, m; the point; in the middle half).
-    let mut readings = Vec::with_capacity(xs.len() * ys.len());
-    for y in ys {
-        for x in xs.clone() {
+    // Per box pixel, row-major: height above the table along the ray (m; NaN where the
+    // depth is missing).
+    let mut height = vec![f64::NAN; bw * bh];
+    let mut all = Vec::with_capacity(bw * bh);
+    let mut middle = Vec::with_capacity(mx.len() * my.len());
+    for (r, y) in ys.clone().enumerate() {
+        for (c, x) in xs.clone().enumerate() {
             let mm = read(x, y);
             if mm == 0 {
                 continue;
             }
-            let (u, v) = (x as f64, y as f64);
-            let z = f64::from(mm) / 1000.0;
-            let middle = mx.contains(&x) && my.contains(&y);
-            readings.push((plane_depth(u, v) - z, k.deproject(u, v, z), middle));
+            let hgt = plane_depth(x as f64, y as f64) - f64::from(mm) / 1000.0;
+            height[r * bw + c] = hgt;
+            all.push(hgt);
+            if mx.contains(&x) && my.contains(&y) {
+                middle.push(hgt);
+            }
         }
     }
-    let quantile = |mut hs: Vec<f64>, q: f64| {
+    let quantile = |hs: &mut Vec<f64>, q: f64| {
         if hs.is_empty() {
             return None;
         }
@@ -738,9 +755,7 @@ fn upper_surface(
         let (_, v, _) = hs.select_nth_unstable_by(i, f64::total_cmp);
         Some(*v)
     };
-    let floor = quantile(readings.iter().map(|r| r.0).collect(), 0.1);
-    let top = quantile(readings.iter().filter(|r| r.2).map(|r| r.0).collect(), 0.9);
-    let (Some(floor), Some(top)) = (floor, top) else {
+    let (Some(floor), Some(top)) = (quantile(&mut all, 0.1), quantile(&mut middle, 0.9)) else {
         return Vec::new();
     };
     // A non-finite plane gives NaN heights: no reading passes the cut below.
@@ -748,11 +763,49 @@ fn upper_surface(
         return Vec::new();
     }
     let cut = floor + (top - floor) * UPPER_FRACTION;
-    readings
-        .into_iter()
-        .filter(|r| r.0 >= cut)
-        .map(|r| r.1)
-        .collect()
+    let above = |i: usize| height[i] >= cut;
+    // The seed: the reading above the cut nearest the box centre.
+    let (cr, cc) = (
+        (my.start + my.end) as f64 / 2.0 - ys.start as f64,
+        (mx.start + mx.end) as f64 / 2.0 - xs.start as f64,
+    );
+    let seed = (0..bw * bh).filter(|&i| above(i)).min_by(|&a, &b| {
+        let d =
+            |i: usize| ((i / bw) as f64 + 0.5 - cr).powi(2) + ((i % bw) as f64 + 0.5 - cc).powi(2);
+        d(a).total_cmp(&d(b))
+    });
+    let Some(seed) = seed else {
+        return Vec::new();
+    };
+    let mut joined = vec![false; bw * bh];
+    joined[seed] = true;
+    let mut stack = vec![seed];
+    let mut points = Vec::new();
+    while let Some(i) = stack.pop() {
+        let (r, c) = (i / bw, i % bw);
+        let (x, y) = (xs.start + c, ys.start + r);
+        let z = f64::from(read(x, y)) / 1000.0;
+        points.push(k.deproject(x as f64, y as f64, z));
+        let mut visit = |j: usize| {
+            if !joined[j] && above(j) {
+                joined[j] = true;
+                stack.push(j);
+            }
+        };
+        if c > 0 {
+            visit(i - 1);
+        }
+        if c + 1 < bw {
+            visit(i + 1);
+        }
+        if r > 0 {
+            visit(i - bw);
+        }
+        if r + 1 < bh {
+            visit(i + bw);
+        }
+    }
+    points
 }
 
 /// The least number of upper-surface readings [`item_pose`] reads a shape axis from.

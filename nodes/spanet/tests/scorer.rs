@@ -575,3 +575,57 @@ fn a_plainly_long_item_takes_its_axis_from_its_shape_in_depth() {
     let p = &out.items.items[0].skewer_axis_px;
     assert!((p[0].x - (bx + 0.3 * 96.0)).abs() < 1e-3, "{p:?}");
 }
+
+/// Adds a 48 x 32 px block raised `raise_mm` at (cx, cy), turned `angle_deg`, to `f`.
+fn add_block(f: &mut RgbdFrame, cx: f64, cy: f64, angle_deg: f64, raise_mm: u16) {
+    let (c, s) = (angle_deg.to_radians().cos(), angle_deg.to_radians().sin());
+    let near = (420 - raise_mm).to_le_bytes();
+    for y in 0..480u32 {
+        for x in 0..640u32 {
+            let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
+            let (along, across) = (dx * c + dy * s, -dx * s + dy * c);
+            if along.abs() <= 24.0 && across.abs() <= 16.0 {
+                let i = ((y * 640 + x) * 2) as usize;
+                f.depth.data[i..i + 2].copy_from_slice(&near);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_shape_axis_reads_past_a_box_cut_short_and_ignores_a_neighbour_in_the_box() {
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let axis_angle = |out: &feeding_spanet::Scored| {
+        let p = &out.items.items[0].skewer_axis_px;
+        (p[1].y - p[0].y)
+            .atan2(p[1].x - p[0].x)
+            .to_degrees()
+            .rem_euclid(180.0)
+    };
+    // A block at 120 deg; the detector's box is a 36 px square on its middle, cut short of
+    // its ends: the part inside is only 1.33 times as long as wide, under the 1.35 that
+    // makes an axis plain (SPANet's test axis, 56 deg, would be taken).
+    let mut f = frame(&[], 420);
+    add_block(&mut f, 320.0, 240.0, 120.0, 20);
+    let mut tight = items(vec![item("block", 302, 222, 36, 36, FoodItem::ISOLATED)]);
+    tight.plate.found = true;
+    tight.plate.table_plane = [0.0, 0.0, 0.42];
+    let out = s.score(&f, tight).unwrap();
+    assert!(
+        (axis_angle(&out) - 120.0).abs() < 2.0,
+        "axis {:.1} deg",
+        axis_angle(&out)
+    );
+
+    // A block at 0 deg whose box also holds the end of a neighbour at 90 deg, apart from
+    // it: the neighbour's points would pull the axis round; they are not joined to it.
+    let mut f = frame(&[], 420);
+    add_block(&mut f, 300.0, 240.0, 0.0, 20);
+    add_block(&mut f, 352.0, 262.0, 90.0, 20);
+    let mut two = items(vec![item("block", 272, 220, 64, 48, FoodItem::ISOLATED)]);
+    two.plate.found = true;
+    two.plate.table_plane = [0.0, 0.0, 0.42];
+    let out = s.score(&f, two).unwrap();
+    let a = axis_angle(&out);
+    assert!(a.min(180.0 - a) < 2.0, "axis {a:.1} deg");
+}
