@@ -6,6 +6,7 @@
 
 use std::collections::VecDeque;
 
+use feeding_arm_control::command::Command;
 use feeding_arm_control::fjt::{Event, GoalTracker};
 use feeding_msgs::control_msgs::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
@@ -80,8 +81,11 @@ impl CommandSink {
         }
     }
 
-    /// Sends `cmd` at `now_ns` (monotonic ns, for the answer timeout).
-    pub fn send(&mut self, cmd: JointTrajectory, now_ns: u64, limiter: &mut RateLimiter) {
+    /// Sends `cmd` at `now_ns` (monotonic ns, for the answer timeout). Only a [`Command`]
+    /// can be sent: a trajectory the gate checked ([`feeding_arm_control::command`]).
+    pub fn send(&mut self, cmd: Command, now_ns: u64, limiter: &mut RateLimiter) {
+        let hold = cmd.is_hold();
+        let cmd = cmd.into_trajectory();
         match self {
             Self::Topic(p) => {
                 if let Err(e) = p.publish(cmd) {
@@ -92,7 +96,6 @@ impl CommandSink {
                 }
             }
             Self::Action { client, goals, ids } => {
-                let hold = cmd.points.len() == 1;
                 let goal = FollowJointTrajectoryGoal {
                     trajectory: cmd,
                     ..FollowJointTrajectoryGoal::default()

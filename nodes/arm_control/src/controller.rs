@@ -61,6 +61,7 @@
 //! ([`Outcome::food_on_fork`] says which; the AcquireFood result has no "missed" status),
 //! and carries the [`AcquisitionTrial`] to publish ([`Outcome::trial`]).
 
+use crate::command::{Command, CommandGate, Reach};
 use feeding_acquisition::actions::{plan_candidates, Action, ActionGeometry};
 use feeding_acquisition::frames::pose_to_isometry;
 use feeding_acquisition::ActionPlan;
@@ -71,7 +72,7 @@ use feeding_robot_model::{CartesianPathOptions, Chain, IkOptions, LimitPolicy};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use crate::safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
-use crate::trajectory::{hold, joint_delta, timed_path, Timing, TrajectoryError};
+use crate::trajectory::{joint_delta, timed_path, Timing, TrajectoryError};
 
 /// A box in the robot base frame (m): every target pose's tip must lie inside.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -333,7 +334,7 @@ pub struct Outcome {
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Output {
     /// Trajectories to send, in order (each replaces the one before).
-    pub commands: Vec<JointTrajectory>,
+    pub commands: Vec<Command>,
     /// Feedback to publish.
     pub feedback: Option<Feedback>,
     /// The goal is over.
@@ -473,6 +474,8 @@ impl Mean {
 #[derive(Debug, Clone)]
 pub struct Controller {
     chain: Chain,
+    /// Every command goes through it ([`crate::command`]).
+    gate: CommandGate,
     cfg: ControllerConfig,
     monitor: SafetyMonitor,
     state: State,
@@ -516,6 +519,7 @@ impl Controller {
     pub fn new(chain: Chain, cfg: ControllerConfig) -> Self {
         Self {
             monitor: SafetyMonitor::new(cfg.safety.clone()),
+            gate: CommandGate::new(chain.clone(), cfg.workspace),
             chain,
             cfg,
             state: State::Idle,
@@ -725,7 +729,7 @@ impl Controller {
 
     /// The joint-space move from `from` to `to` (continuous joints the short way round),
     /// refused when the tip dips more than `max_dip_m` below the lower of its two ends.
-    fn joint_move(&self, from: &[f64], to: &[f64]) -> Result<(JointTrajectory, f64), String> {
+    fn joint_move(&self, from: &[f64], to: &[f64]) -> Result<(Command, f64), String> {
         let limits = self.chain.limits();
         let deltas: Vec<f64> = limits
             .iter()
@@ -755,13 +759,20 @@ impl Controller {
                 ));
             }
         }
-        timed_path(
+        let (traj, d) = timed_path(
             &self.chain,
             &path,
             &self.timing(self.cfg.free_speed_m_s),
             self.cfg.limit_policy,
         )
-        .map_err(|e| e.to_string())
+        .map_err(|e| e.to_string())?;
+        // Between poses the arm was at or the plan checked: the dip rule above keeps the
+        // tip off the table; the box does not apply.
+        let cmd = self
+            .gate
+            .check(traj, Reach::Anywhere)
+            .map_err(|e| e.to_string())?;
+        Ok((cmd, d))
     }
 
     /// The Cartesian move from `from` to `to`, timed at `speed`.
@@ -770,7 +781,7 @@ impl Controller {
         from: &[f64],
         to: &Isometry3<f64>,
         speed: f64,
-    ) -> Result<(JointTrajectory, f64), String> {
+    ) -> Result<(Command, f64), String> {
         if !self.cfg.workspace.contains(&to.translation.vector) {
             let p = to.translation.vector;
             return Err(format!(
@@ -782,13 +793,18 @@ impl Controller {
             .chain
             .cartesian_path(from, to, &self.cfg.path)
             .map_err(|e| e.to_string())?;
-        timed_path(
+        let (traj, d) = timed_path(
             &self.chain,
             &path,
             &self.timing(speed),
             self.cfg.limit_policy,
         )
-        .map_err(|e: TrajectoryError| e.to_string())
+        .map_err(|e: TrajectoryError| e.to_string())?;
+        let cmd = self
+            .gate
+            .check(traj, Reach::InWorkspace)
+            .map_err(|e| e.to_string())?;
+        Ok((cmd, d))
     }
 
     /// The shell's answer to [`Output::tare_request`].
@@ -820,7 +836,8 @@ impl Controller {
     }
 
     /// Notes a command sent at `now_ns` (for [`Self::expected_position`]).
-    fn record(&mut self, now_ns: u64, traj: &JointTrajectory) {
+    fn record(&mut self, now_ns: u64, cmd: &Command) {
+        let traj = cmd.trajectory();
         let q_start = self
             .expected_position(now_ns)
             .or_else(|| self.q().map(|q| q.to_vec()))
@@ -841,7 +858,7 @@ impl Controller {
     /// arm), reached no sooner than `hold_s` and no faster than 90 % of the URDF speed
     /// limits from where the arm is estimated to be (the last command's position now, and
     /// the measured position moved on at the measured speed).
-    fn hold_command(&self, now_ns: u64) -> Option<JointTrajectory> {
+    fn hold_command(&self, now_ns: u64) -> Option<Command> {
         let js = self.joint.as_ref()?;
         let age_ns = now_ns.saturating_sub(js.stamp_ns);
         let expected = self.expected_position(now_ns);
@@ -873,7 +890,17 @@ impl Controller {
                 }
             }
         }
-        hold(&self.chain, &target, hold_s).ok()
+        self.gate.hold(&target, hold_s).ok()
+    }
+
+    /// The node is shutting down: while an attempt is under way, the hold to send (at the
+    /// measured joint values, as any stop); `None` when idle.
+    pub fn shutdown_hold(&self, now_ns: u64) -> Option<Command> {
+        if self.is_active() {
+            self.hold_command(now_ns)
+        } else {
+            None
+        }
     }
 
     /// Stops the arm (returns the hold command) and goes to `Stopping`.
@@ -883,7 +910,7 @@ impl Controller {
         status: u8,
         reason: String,
         back_away: bool,
-    ) -> Option<JointTrajectory> {
+    ) -> Option<Command> {
         self.state = State::Stopping {
             since_ns: now_ns,
             status,
@@ -898,7 +925,7 @@ impl Controller {
     /// `MOTION_FAILED` and `reason`, without backing away (the arm did not do what it was
     /// told, so no further motion is planned). Returns the hold to send; `None` when idle
     /// or already stopping (the hold is out).
-    pub fn command_failed(&mut self, now_ns: u64, reason: &str) -> Option<JointTrajectory> {
+    pub fn command_failed(&mut self, now_ns: u64, reason: &str) -> Option<Command> {
         if matches!(self.state, State::Idle | State::Stopping { .. }) {
             return None;
         }
@@ -917,7 +944,7 @@ impl Controller {
     /// A wrench sample (tared, sensor frame) arriving at `now_ns`: checked at once against
     /// the phase's limits. Returns the command to send now: the hold, when the sample trips
     /// the safety monitor or reaches the skewering force.
-    pub fn on_wrench(&mut self, now_ns: u64, w: [f64; 6]) -> Option<JointTrajectory> {
+    pub fn on_wrench(&mut self, now_ns: u64, w: [f64; 6]) -> Option<Command> {
         let cmd = self.wrench_sample(now_ns, w);
         if let Some(c) = &cmd {
             self.record(now_ns, c);
@@ -925,7 +952,7 @@ impl Controller {
         cmd
     }
 
-    fn wrench_sample(&mut self, now_ns: u64, w: [f64; 6]) -> Option<JointTrajectory> {
+    fn wrench_sample(&mut self, now_ns: u64, w: [f64; 6]) -> Option<Command> {
         let mut corrected = w;
         for (c, b) in corrected.iter_mut().zip(&self.baseline) {
             *c -= b;
@@ -1103,7 +1130,7 @@ impl Controller {
         out
     }
 
-    fn push(out: &mut Output, cmd: Option<JointTrajectory>) {
+    fn push(out: &mut Output, cmd: Option<Command>) {
         if let Some(c) = cmd {
             out.commands.push(c);
         }
@@ -1233,8 +1260,11 @@ impl Controller {
                         .unwrap_or_default();
                     match self.joint_move(&q, &q_above) {
                         Ok((traj, d)) => {
-                            self.state =
-                                State::MovingAbove(self.motion(now_ns, Self::final_q(&traj), d));
+                            self.state = State::MovingAbove(self.motion(
+                                now_ns,
+                                Self::final_q(traj.trajectory()),
+                                d,
+                            ));
                             out.commands.push(traj);
                         }
                         Err(e) => {
@@ -1285,8 +1315,11 @@ impl Controller {
                 };
                 match self.cartesian_move(&q, &end, self.cfg.approach_speed_m_s) {
                     Ok((traj, d)) => {
-                        self.state =
-                            State::Approaching(self.motion(now_ns, Self::final_q(&traj), d));
+                        self.state = State::Approaching(self.motion(
+                            now_ns,
+                            Self::final_q(traj.trajectory()),
+                            d,
+                        ));
                         out.commands.push(traj);
                     }
                     Err(e) => {
@@ -1354,8 +1387,11 @@ impl Controller {
                     }
                     Some(q_start) => match self.joint_move(&q, &q_start) {
                         Ok((traj, d)) => {
-                            self.state =
-                                State::Returning(self.motion(now_ns, Self::final_q(&traj), d));
+                            self.state = State::Returning(self.motion(
+                                now_ns,
+                                Self::final_q(traj.trajectory()),
+                                d,
+                            ));
                             out.commands.push(traj);
                         }
                         Err(e) => {
@@ -1406,7 +1442,7 @@ impl Controller {
                     .and_then(|to| self.cartesian_move(&q, &to, self.cfg.back_away_speed_m_s));
                 match planned {
                     Ok((traj, d)) => {
-                        let motion = self.motion(now_ns, Self::final_q(&traj), d);
+                        let motion = self.motion(now_ns, Self::final_q(traj.trajectory()), d);
                         self.state = State::BackingAway {
                             motion,
                             status,
@@ -1449,7 +1485,8 @@ impl Controller {
             .and_then(|to| self.cartesian_move(q, &to, self.cfg.lift_speed_m_s));
         match planned {
             Ok((traj, d)) => {
-                self.state = State::Lifting(self.motion(now_ns, Self::final_q(&traj), d));
+                self.state =
+                    State::Lifting(self.motion(now_ns, Self::final_q(traj.trajectory()), d));
                 out.commands.push(traj);
             }
             Err(e) => {

@@ -6,21 +6,25 @@
 //!   above, approach and skewer, lift, check food on fork; stops, cancel, back-away) that the
 //!   ROS shell drives at the control rate;
 //! - [`trajectory`]: joint trajectories as ros2_control takes them (timing, hold, checks);
+//! - [`command`]: the one gate every trajectory passes before it is sent ([`Command`] can
+//!   only be made there, from the URDF limits and the workspace box);
 //! - [`fjt`]: the goals of the controller's `FollowJointTrajectory` action in flight (which
 //!   answer is a failure the attempt stops on).
 
+pub mod command;
 pub mod controller;
 pub mod fjt;
 pub mod params;
 pub mod safety;
 pub mod trajectory;
 
+pub use command::{Command, CommandGate, GateError, Reach};
 pub use controller::{
     Controller, ControllerConfig, Feedback, JointStateSample, Outcome, Output, StartError, Target,
     TickInput, WorkspaceBounds, WrenchSample,
 };
 pub use safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
-pub use trajectory::{check_trajectory, hold, timed_path, Timing, TrajectoryError};
+pub use trajectory::{check_trajectory, timed_path, Timing, TrajectoryError};
 
 use feeding_msgs::feeding::{AcquireFoodResult, SelectTargetResponse};
 

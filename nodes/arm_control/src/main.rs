@@ -678,13 +678,8 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         }
     }
     // Leaving with the arm moving: hold where it is.
-    if ctl.is_active() {
-        if let Some(js) = &latest_js {
-            let hold = feeding_arm_control::trajectory::hold(&chain, &js.position, 0.05);
-            if let Ok(h) = hold {
-                commands.send(h, mono_ns(), &mut limiter);
-            }
-        }
+    if let Some(h) = ctl.shutdown_hold(clock.now_ns()) {
+        commands.send(h, mono_ns(), &mut limiter);
     }
     log::info!(target: "feeding", "shutting down: {stops} immediate stops");
     Ok(())

@@ -7,7 +7,8 @@
 //!   that the fork tip moves no faster than a Cartesian speed and every joint no faster
 //!   than a fraction of its URDF speed limit; velocities by central differences, zero at
 //!   the end.
-//! - [`hold`]: the stop command, one point at the given joint values.
+//! - `hold`: the stop command, one point at the given joint values (made only through
+//!   [`crate::command::CommandGate::hold`]).
 //! - [`check_trajectory`]: everything above, checked on a finished command.
 
 use feeding_msgs::builtin_interfaces::Duration;
@@ -65,7 +66,11 @@ pub fn joint_delta(limit: &PositionLimit, a: f64, b: f64) -> f64 {
 
 /// A one-point trajectory holding `q` (clamped into the position limits), reached
 /// `hold_s` after receipt, zero velocity: how the arm is stopped.
-pub fn hold(chain: &Chain, q: &[f64], hold_s: f64) -> Result<JointTrajectory, TrajectoryError> {
+pub(crate) fn hold(
+    chain: &Chain,
+    q: &[f64],
+    hold_s: f64,
+) -> Result<JointTrajectory, TrajectoryError> {
     let q = chain.check_positions(q, LimitPolicy::Clamp)?;
     let names = chain.joint_names().iter().map(|s| s.to_string()).collect();
     Ok(JointTrajectory {

@@ -10,7 +10,7 @@
 
 use std::time::Instant;
 
-use feeding_arm_control::{Controller, JointStateSample, Outcome, Phase, TickInput};
+use feeding_arm_control::{Command, Controller, JointStateSample, Outcome, Phase, TickInput};
 use feeding_msgs::trajectory_msgs::JointTrajectory;
 use feeding_robot_model::{Chain, IkOptions, RobotModel};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -270,6 +270,8 @@ pub struct Sent {
     pub q_arm: Vec<f64>,
     /// The command.
     pub traj: JointTrajectory,
+    /// Whether the gate made it as a hold.
+    pub hold: bool,
 }
 
 /// The simulated attempt.
@@ -353,8 +355,11 @@ impl Sim {
         }
     }
 
-    /// Sends `traj` to the fake arm now (`from_wrench`: sent on a wrench sample).
-    pub fn send(&mut self, traj: JointTrajectory, from_wrench: bool) {
+    /// Sends `cmd` to the fake arm now (`from_wrench`: sent on a wrench sample). Like the
+    /// node's command sink, the fake arm takes only a gated [`Command`].
+    pub fn send(&mut self, cmd: Command, from_wrench: bool) {
+        let hold = cmd.is_hold();
+        let traj = cmd.into_trajectory();
         let q_arm = self.arm.position(self.now_ns);
         self.arm.command(self.now_ns, &traj);
         self.sent.push(Sent {
@@ -362,6 +367,7 @@ impl Sim {
             from_wrench,
             q_arm,
             traj,
+            hold,
         });
     }
 
