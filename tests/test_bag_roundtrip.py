@@ -5,6 +5,7 @@ both bags; a second recorder captures the replay."""
 import statistics
 from collections import defaultdict
 
+import numpy as np
 import pytest
 from conftest import started_recording, wait_until
 from mcap.reader import make_reader
@@ -112,3 +113,55 @@ def test_truncated_bag_plays_every_complete_message(bin_path, launch, tmp_path):
     rec2.interrupt()
     assert len(read_bag(tmp_path / "again.mcap")["/camera/color/image_raw"]) == count
     assert "panicked" not in play.stderr() + info.stderr()
+
+
+def test_a_foreign_bag_of_any_message_length_replays_byte_for_byte(bin_path, launch, tmp_path):
+    """A rosbag2 MCAP written by `rosbags` (not our writer), with messages whose CDR length
+    is not a multiple of 4 (a 381-byte CameraInfo, strings of every length modulo 4): played by
+    `feeding bag play` and recorded by `feeding bag record`, each comes back with exactly
+    its bytes. RustDDS pads a payload to 4 bytes; the padding is declared in the
+    encapsulation options and stripped by the reader (third_party/patches/rustdds/0016)."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    T = ts.types
+    info_topic, chatter = "/camera/color/camera_info", "/chatter"
+    out = tmp_path / "foreign"
+    sizes = {}
+    with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        ci = w.add_connection(info_topic, "sensor_msgs/msg/CameraInfo", typestore=ts)
+        st = w.add_connection(chatter, "std_msgs/msg/String", typestore=ts)
+        for k in range(20):
+            stamp = T["builtin_interfaces/msg/Time"](sec=100 + k, nanosec=7)
+            roi = T["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+            info = T["sensor_msgs/msg/CameraInfo"](
+                header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="camera_color_optical_frame"),
+                height=480, width=640, distortion_model="plumb_bob" + "x" * (k % 4),
+                d=np.zeros(5), k=np.arange(9.0), r=np.eye(3).ravel(), p=np.arange(12.0),
+                binning_x=0, binning_y=0, roi=roi)
+            data = bytes(ts.serialize_cdr(info, "sensor_msgs/msg/CameraInfo"))
+            sizes.setdefault(info_topic, set()).add(len(data))
+            w.write(ci, 1_000_000_000 + k * 50_000_000, data)
+            text = T["std_msgs/msg/String"](data="x" * k)
+            data = bytes(ts.serialize_cdr(text, "std_msgs/msg/String"))
+            sizes.setdefault(chatter, set()).add(len(data))
+            w.write(st, 1_000_000_000 + k * 50_000_000 + 1_000_000, data)
+    (bag,) = out.glob("*.mcap")
+    assert sizes[info_topic] == {381} and {n % 4 for n in sizes[chatter]} == {0, 1, 2, 3}, sizes
+
+    feeding = bin_path("feeding")
+    replayed = tmp_path / "replayed.mcap"
+    rec = launch([feeding, "bag", "record", "-o", replayed, "--topics", info_topic, chatter], tag="rec")
+    play = launch([feeding, "bag", "play", bag, "--start-delay", "3"], tag="play")
+    wait_until(lambda: started_recording(rec, [info_topic, chatter]) or not rec.running(), timeout=15,
+               what="the recorder to subscribe")
+    wait_until(lambda: not play.running(), timeout=40, what="the replay to finish")
+    assert play.popen.returncode == 0, play.describe()
+    assert rec.interrupt() == 0, rec.describe()
+
+    a, b = read_bag(bag), read_bag(replayed)
+    for topic in (info_topic, chatter):
+        assert len(b[topic]) == len(a[topic]) == 20, f"{topic}: {len(b[topic])} of {len(a[topic])}"
+        for i, ((_, _, da), (_, _, db)) in enumerate(zip(a[topic], b[topic])):
+            assert db == da, f"{topic} message {i}: {len(da)} bytes written, {len(db)} came back"
