@@ -23,6 +23,17 @@ use feeding_msgs::feeding::{AcquisitionTrial, FoodItemArray, SelectTargetRespons
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_robot_model::RobotModel;
 
+/// Why a `/joint_states` message is not kept.
+#[derive(Debug, thiserror::Error)]
+pub enum JointStateError {
+    /// It lacks a joint of the chain, or its lists differ in length.
+    #[error(transparent)]
+    Joints(#[from] feeding_robot_model::ModelError),
+    /// A value is not finite, or its stamp is older than the history's newest.
+    #[error(transparent)]
+    History(#[from] feeding_acquisition::frames::FrameError),
+}
+
 /// Why the selector cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum StartError {
@@ -171,10 +182,12 @@ impl SelectorCore {
     }
 
     /// New age limit and epsilon (the node's dynamic parameters).
-    pub fn set_limits(&mut self, max_age_s: f64, epsilon: f64) -> Result<(), String> {
-        self.selector
-            .set_limits(max_age_s, epsilon)
-            .map_err(|e| e.to_string())
+    pub fn set_limits(
+        &mut self,
+        max_age_s: f64,
+        epsilon: f64,
+    ) -> Result<(), feeding_acquisition::selector::SelectorError> {
+        self.selector.set_limits(max_age_s, epsilon)
     }
 
     /// The newest scored items replace the previous ones.
@@ -183,15 +196,12 @@ impl SelectorCore {
     }
 
     /// A `/joint_states` message: kept in the chain's joint order (other joints ignored).
-    pub fn on_joint_state(&mut self, js: &JointState) -> Result<(), String> {
+    pub fn on_joint_state(&mut self, js: &JointState) -> Result<(), JointStateError> {
         let q = self
             .camera
             .chain()
-            .positions_from_named(&js.name, &js.position)
-            .map_err(|e| e.to_string())?;
-        self.joints
-            .push(js.header.stamp, q)
-            .map_err(|e| e.to_string())
+            .positions_from_named(&js.name, &js.position)?;
+        Ok(self.joints.push(js.header.stamp, q)?)
     }
 
     /// An attempt's outcome, for the learning policy; then the state file is written. A

@@ -61,14 +61,14 @@
 //! ([`Outcome::food_on_fork`] says which; the AcquireFood result has no "missed" status),
 //! and carries the [`AcquisitionTrial`] to publish ([`Outcome::trial`]).
 
-use crate::command::{Command, CommandGate, Reach};
+use crate::command::{Command, CommandGate, GateError, Reach};
 use feeding_acquisition::actions::{plan_candidates, Action, ActionGeometry};
 use feeding_acquisition::frames::pose_to_isometry;
 use feeding_acquisition::ActionPlan;
 use feeding_msgs::builtin_interfaces::Time;
 use feeding_msgs::feeding::{AcquireFoodResult, AcquisitionTarget, AcquisitionTrial};
 use feeding_msgs::trajectory_msgs::JointTrajectory;
-use feeding_robot_model::{CartesianPathOptions, Chain, IkOptions, LimitPolicy};
+use feeding_robot_model::{CartesianPathOptions, Chain, IkOptions, LimitPolicy, ModelError};
 use nalgebra::{Isometry3, Translation3, Vector3};
 
 use crate::safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
@@ -241,6 +241,55 @@ pub struct Target {
     pub perception_stamp_ns: u64,
 }
 
+/// Why a selector's `AcquisitionTarget` cannot be a [`Target`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TargetError {
+    /// The action index is not one of the six.
+    #[error("action index {0} is not 0..5")]
+    Action(u8),
+    /// The food pose is not a pose (non-finite, or not a rotation).
+    #[error(transparent)]
+    Pose(#[from] feeding_acquisition::frames::FrameError),
+    /// No plan can be made for the action at that pose.
+    #[error(transparent)]
+    Plan(#[from] feeding_acquisition::actions::ActionError),
+}
+
+/// Why a move cannot be planned (the attempt then stops, or the plan is not chosen).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MoveError {
+    /// Forward kinematics or the Cartesian path failed.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// The Cartesian path cannot be made (IK, joint jumps).
+    #[error(transparent)]
+    Path(#[from] feeding_robot_model::IkError),
+    /// A joint move would take the tip down towards the table.
+    #[error("the tip would dip to z = {z:.3} m (floor {floor:.3} m) on the way")]
+    Dip {
+        /// The lowest tip height on the way, m.
+        z: f64,
+        /// The floor, m.
+        floor: f64,
+    },
+    /// The move's end is outside the workspace box.
+    #[error("target ({x:.3}, {y:.3}, {z:.3}) m is outside the workspace")]
+    Workspace {
+        /// Base frame, m.
+        x: f64,
+        /// Base frame, m.
+        y: f64,
+        /// Base frame, m.
+        z: f64,
+    },
+    /// Timing the path failed.
+    #[error(transparent)]
+    Timing(#[from] TrajectoryError),
+    /// The gate refused the command.
+    #[error(transparent)]
+    Gate(#[from] GateError),
+}
+
 impl Target {
     /// A target from the selector's `AcquisitionTarget` (food pose in the base frame): the
     /// plans are every variant of its action ([`plan_candidates`]).
@@ -249,11 +298,10 @@ impl Target {
         food: &str,
         environment: u8,
         geometry: &ActionGeometry,
-    ) -> Result<Target, String> {
-        let action = Action::from_index(msg.action)
-            .ok_or_else(|| format!("action index {} is not 0..5", msg.action))?;
-        let pose = pose_to_isometry(&msg.food_pose).map_err(|e| e.to_string())?;
-        let candidates = plan_candidates(action, &pose, geometry).map_err(|e| e.to_string())?;
+    ) -> Result<Target, TargetError> {
+        let action = Action::from_index(msg.action).ok_or(TargetError::Action(msg.action))?;
+        let pose = pose_to_isometry(&msg.food_pose)?;
+        let candidates = plan_candidates(action, &pose, geometry)?;
         let force = f64::from(msg.skewer_force_n);
         Ok(Target {
             candidates,
@@ -729,7 +777,7 @@ impl Controller {
 
     /// The joint-space move from `from` to `to` (continuous joints the short way round),
     /// refused when the tip dips more than `max_dip_m` below the lower of its two ends.
-    fn joint_move(&self, from: &[f64], to: &[f64]) -> Result<(Command, f64), String> {
+    fn joint_move(&self, from: &[f64], to: &[f64]) -> Result<(Command, f64), MoveError> {
         let limits = self.chain.limits();
         let deltas: Vec<f64> = limits
             .iter()
@@ -748,15 +796,12 @@ impl Controller {
             self.chain
                 .forward_kinematics(q)
                 .map(|p| p.translation.vector.z)
-                .map_err(|e| e.to_string())
         };
         let floor = z(from)?.min(z(to)?) - self.cfg.max_dip_m;
         for q in &path {
             let zq = z(q)?;
             if zq < floor {
-                return Err(format!(
-                    "the tip would dip to z = {zq:.3} m (floor {floor:.3} m) on the way"
-                ));
+                return Err(MoveError::Dip { z: zq, floor });
             }
         }
         let (traj, d) = timed_path(
@@ -764,14 +809,10 @@ impl Controller {
             &path,
             &self.timing(self.cfg.free_speed_m_s),
             self.cfg.limit_policy,
-        )
-        .map_err(|e| e.to_string())?;
+        )?;
         // Between poses the arm was at or the plan checked: the dip rule above keeps the
         // tip off the table; the box does not apply.
-        let cmd = self
-            .gate
-            .check(traj, Reach::Anywhere)
-            .map_err(|e| e.to_string())?;
+        let cmd = self.gate.check(traj, Reach::Anywhere)?;
         Ok((cmd, d))
     }
 
@@ -781,29 +822,23 @@ impl Controller {
         from: &[f64],
         to: &Isometry3<f64>,
         speed: f64,
-    ) -> Result<(Command, f64), String> {
+    ) -> Result<(Command, f64), MoveError> {
         if !self.cfg.workspace.contains(&to.translation.vector) {
             let p = to.translation.vector;
-            return Err(format!(
-                "target ({:.3}, {:.3}, {:.3}) m is outside the workspace",
-                p.x, p.y, p.z
-            ));
+            return Err(MoveError::Workspace {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            });
         }
-        let path = self
-            .chain
-            .cartesian_path(from, to, &self.cfg.path)
-            .map_err(|e| e.to_string())?;
+        let path = self.chain.cartesian_path(from, to, &self.cfg.path)?;
         let (traj, d) = timed_path(
             &self.chain,
             &path,
             &self.timing(speed),
             self.cfg.limit_policy,
-        )
-        .map_err(|e: TrajectoryError| e.to_string())?;
-        let cmd = self
-            .gate
-            .check(traj, Reach::InWorkspace)
-            .map_err(|e| e.to_string())?;
+        )?;
+        let cmd = self.gate.check(traj, Reach::InWorkspace)?;
         Ok((cmd, d))
     }
 
@@ -1438,7 +1473,7 @@ impl Controller {
                     )
                 });
                 let planned = up
-                    .map_err(|e| e.to_string())
+                    .map_err(MoveError::from)
                     .and_then(|to| self.cartesian_move(&q, &to, self.cfg.back_away_speed_m_s));
                 match planned {
                     Ok((traj, d)) => {
@@ -1481,7 +1516,7 @@ impl Controller {
             )
         });
         let planned = up
-            .map_err(|e| e.to_string())
+            .map_err(MoveError::from)
             .and_then(|to| self.cartesian_move(q, &to, self.cfg.lift_speed_m_s));
         match planned {
             Ok((traj, d)) => {

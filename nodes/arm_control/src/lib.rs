@@ -20,8 +20,8 @@ pub mod trajectory;
 
 pub use command::{Command, CommandGate, GateError, Reach};
 pub use controller::{
-    Controller, ControllerConfig, Feedback, JointStateSample, Outcome, Output, StartError, Target,
-    TickInput, WorkspaceBounds, WrenchSample,
+    Controller, ControllerConfig, Feedback, JointStateSample, MoveError, Outcome, Output,
+    StartError, Target, TargetError, TickInput, WorkspaceBounds, WrenchSample,
 };
 pub use safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
 pub use trajectory::{check_trajectory, timed_path, Timing, TrajectoryError};

@@ -448,7 +448,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                             item.environment,
                             &geometry,
                         )
-                        .map_err(|e| (AcquireFoodResult::PLANNING_FAILED, e))
+                        .map_err(|e| (AcquireFoodResult::PLANNING_FAILED, e.to_string()))
                         .and_then(|t| {
                             ctl.start(t, clock.now_ns(), js)
                                 .map_err(|e| (e.status(), e.to_string()))
