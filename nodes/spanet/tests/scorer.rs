@@ -499,18 +499,7 @@ fn batches_are_padded_to_a_few_warmed_up_sizes() {
 /// 420 mm table, its long side at `angle_deg` from the image x axis, centred at (cx, cy).
 fn frame_with_block(cx: f64, cy: f64, angle_deg: f64, raise_mm: u16) -> RgbdFrame {
     let mut f = frame(&[], 420);
-    let (c, s) = (angle_deg.to_radians().cos(), angle_deg.to_radians().sin());
-    let near = (420 - raise_mm).to_le_bytes();
-    for y in 0..480u32 {
-        for x in 0..640u32 {
-            let (dx, dy) = (f64::from(x) - cx, f64::from(y) - cy);
-            let (along, across) = (dx * c + dy * s, -dx * s + dy * c);
-            if along.abs() <= 24.0 && across.abs() <= 16.0 {
-                let i = ((y * 640 + x) * 2) as usize;
-                f.depth.data[i..i + 2].copy_from_slice(&near);
-            }
-        }
-    }
+    add_block(&mut f, cx, cy, angle_deg, raise_mm);
     f
 }
 
