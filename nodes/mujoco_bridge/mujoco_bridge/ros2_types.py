@@ -1150,8 +1150,9 @@ def take_all(rd) -> list:
 # The binding's generic serializer costs about 150 us per message in Python; /clock,
 # /joint_states and the F/T stream go out 325 times per simulated second, which was a
 # third of the bridge's time per simulated second. These encoders give the same bytes
-# as ``sample.serialize()`` (plain CDR, little endian; tests/test_sim.py compares them)
-# and go straight to the writer, as ``DataWriter.write`` does after serializing.
+# as ``sample.serialize()`` (plain CDR, little endian; tests/test_cyclone_types.py compares
+# them with rosbags') and go straight to the writer, as ``DataWriter.write`` does after
+# serializing.
 
 _CDR_LE = b"\x00\x01\x00\x00"
 

@@ -655,7 +655,8 @@ fn depth_image(frame: &RgbdFrame) -> Option<(usize, usize, impl Fn(usize, usize)
 }
 
 /// The pixel ranges of the box clipped to a `w` x `h` image, shrunk by `inset` of its
-/// size on each side (0: the whole box, 0.25: its middle half).
+/// size on each side (0: the whole box, 0.25: its middle half), or grown by that much when
+/// `inset` is negative (-0.25: half as wide again).
 fn box_range(
     b: &feeding_msgs::sensor_msgs::RegionOfInterest,
     w: usize,
@@ -668,12 +669,17 @@ fn box_range(
         b.width as usize,
         b.height as usize,
     );
-    let (ix, iy) = ((bw as f64 * inset) as usize, (bh as f64 * inset) as usize);
-    let x0 = (bx + ix).min(w);
-    let x1 = (bx + bw).saturating_sub(ix).min(w).max(x0);
-    let y0 = (by + iy).min(h);
-    let y1 = (by + bh).saturating_sub(iy).min(h).max(y0);
-    (x0..x1, y0..y1)
+    let side = |start: usize, len: usize, limit: usize| {
+        let d = (len as f64 * inset.abs()) as usize;
+        let (lo, hi) = if inset >= 0.0 {
+            (start + d, (start + len).saturating_sub(d))
+        } else {
+            (start.saturating_sub(d), start + len + d)
+        };
+        let lo = lo.min(limit);
+        lo..hi.min(limit).max(lo)
+    };
+    (side(bx, bw, w), side(by, bh, h))
 }
 
 /// Median depth (m) of the valid readings in the middle half of the box.
@@ -718,13 +724,7 @@ fn upper_surface(
     let (mx, my) = box_range(&item.bbox, w, h, 0.25);
     // The box grown by a quarter of its size on each side: a detector's box cut short
     // of the item's ends leaves a squat surface with no axis to read.
-    let grow = |start: u32, len: u32, limit: usize| {
-        let (start, len) = (start as usize, len as usize);
-        let g = len / 4;
-        start.saturating_sub(g).min(limit)..(start + len + g).min(limit)
-    };
-    let xs = grow(item.bbox.x_offset, item.bbox.width, w);
-    let ys = grow(item.bbox.y_offset, item.bbox.height, h);
+    let (xs, ys) = box_range(&item.bbox, w, h, -0.25);
     let (bw, bh) = (xs.len(), ys.len());
     let plane_depth =
         |u: f64, v: f64| f64::from(plane[0]) * u + f64::from(plane[1]) * v + f64::from(plane[2]);
@@ -763,13 +763,12 @@ fn upper_surface(
         return Vec::new();
     }
     let cut = floor + (top - floor) * UPPER_FRACTION;
-    let above = |i: usize| height[i] >= cut;
     // The seed: the reading above the cut nearest the box centre.
     let (cr, cc) = (
         (my.start + my.end) as f64 / 2.0 - ys.start as f64,
         (mx.start + mx.end) as f64 / 2.0 - xs.start as f64,
     );
-    let seed = (0..bw * bh).filter(|&i| above(i)).min_by(|&a, &b| {
+    let seed = (0..bw * bh).filter(|&i| height[i] >= cut).min_by(|&a, &b| {
         let d =
             |i: usize| ((i / bw) as f64 + 0.5 - cr).powi(2) + ((i % bw) as f64 + 0.5 - cc).powi(2);
         d(a).total_cmp(&d(b))
@@ -777,8 +776,8 @@ fn upper_surface(
     let Some(seed) = seed else {
         return Vec::new();
     };
-    let mut joined = vec![false; bw * bh];
-    joined[seed] = true;
+    // A reading joined is marked by setting its height to NaN (no longer above the cut).
+    height[seed] = f64::NAN;
     let mut stack = vec![seed];
     let mut points = Vec::new();
     while let Some(i) = stack.pop() {
@@ -787,8 +786,8 @@ fn upper_surface(
         let z = f64::from(read(x, y)) / 1000.0;
         points.push(k.deproject(x as f64, y as f64, z));
         let mut visit = |j: usize| {
-            if !joined[j] && above(j) {
-                joined[j] = true;
+            if height[j] >= cut {
+                height[j] = f64::NAN;
                 stack.push(j);
             }
         };
