@@ -96,17 +96,17 @@ class Transport:
                                     step=w * 3, data=rgb.tobytes()))
 
     def publish_joints(self, t_ns: int, names, q, qd):
-        sec, ns = divmod(int(t_ns), 1_000_000_000)
-        rt.write_cdr(self.w_joints, rt.cdr_joint_state(sec, ns, names, q, qd))
+        t = stamp(t_ns)
+        rt.write_cdr(self.w_joints, rt.cdr_joint_state(t.sec, t.nanosec, names, q, qd))
 
     def publish_wrench(self, t_ns: int, w6, frame_id="forque_ft_sensor"):
-        sec, ns = divmod(int(t_ns), 1_000_000_000)
-        rt.write_cdr(self.w_wrench, rt.cdr_wrench_stamped(sec, ns, frame_id, w6))
+        t = stamp(t_ns)
+        rt.write_cdr(self.w_wrench, rt.cdr_wrench_stamped(t.sec, t.nanosec, frame_id, w6))
 
     def publish_clock(self, t_ns: int):
         if self.w_clock is not None:
-            sec, ns = divmod(int(t_ns), 1_000_000_000)
-            rt.write_cdr(self.w_clock, rt.cdr_clock(sec, ns))
+            t = stamp(t_ns)
+            rt.write_cdr(self.w_clock, rt.cdr_clock(t.sec, t.nanosec))
 
     def publish_truth(self, doc: dict):
         self.w_truth.write(rt.String(data=json.dumps(doc)))
