@@ -27,16 +27,19 @@ Seeds 300000 and up: training renders 0..2400, 100000.. and 200000..; the earlie
 bench/policies.py (which this replaces) and the tuning here used 11..13.
 """
 import argparse
+import concurrent.futures
 import datetime
 import json
 import math
 import os
 import platform
+import queue
 import re
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -103,12 +106,11 @@ def run(plate, policy, a, tmp, domain):
         while "action /feeding/acquire_food" not in log.read_text() and time.monotonic() < deadline:
             time.sleep(0.1)
         t_ready = time.monotonic()
-        # clear-plate waits in wall time: after each try, settle_sim_s of simulated time
-        # (the person's bite takes 1 s at the viewing pose) before it looks again.
-        settle = max(0.2, a.settle_sim_s / a.real_time_factor)
+        # After each try clear-plate waits settle_sim_s of simulated time (the person's
+        # bite takes 1 s at the viewing pose) on /clock, however fast the simulator runs.
         r = subprocess.run([BIN / "feeding", "clear-plate", "--report", report, "--timeout", str(a.session_s),
-                            "--settle", f"{settle:.2f}"], capture_output=True, text=True, cwd=ROOT, env=env,
-                           timeout=a.session_s + 120)
+                            "--settle", str(a.settle_sim_s), "--ros-args", "-p", "use_sim_time:=true"],
+                           capture_output=True, text=True, cwd=ROOT, env=env, timeout=a.session_s + 120)
         t_done = time.monotonic()
         graph.send_signal(2)
         try:
@@ -188,6 +190,9 @@ def summarise(runs):
         for t in no_contact:
             key = t["robot"]["outcome"] + (f": {t['robot']['reason'][:60]}" if t["robot"].get("reason") else "")
             why[key] = why.get(key, 0) + 1
+        # Contacts made with an earlier bite still on the fork (the try came before the
+        # person took it: the settle after each try was too short).
+        on_fork = [c for _, c in contacts if c.get("on_fork")]
         faults = [r for r in rs if r["exit"] == 4]
         env_agree = [t["robot"]["environment"] == c["environment"] for t, c in contacts]
         act_agree = [t["robot"]["action"] == c["action"] for t, c in contacts]
@@ -202,7 +207,7 @@ def summarise(runs):
             "plates_cleared": sum(1 for r in rs if r["exit"] == 0),
             "contacts": len(contacts), "performed": mean_ci(performed), "best": mean_ci(best),
             "regret": mean_ci(regret), "no_contact": len(no_contact), "no_contact_why": why,
-            "faults": len(faults), "fault_why": [r["ended"] for r in faults],
+            "with_food_on_fork": len(on_fork), "faults": len(faults), "fault_why": [r["ended"] for r in faults],
             "env_agree": statistics.mean(env_agree) if env_agree else math.nan,
             "action_agree": statistics.mean(act_agree) if act_agree else math.nan,
             "label_agree": statistics.mean(lab_agree) if lab_agree else math.nan,
@@ -300,6 +305,8 @@ def write(doc, a):
         for p, v in s.items():
             if v["no_contact_why"]:
                 lines.append(f"- {p}: tries with no contact: " + "; ".join(f"{k} ({n})" for k, n in v["no_contact_why"].items()))
+            if v.get("with_food_on_fork"):
+                lines.append(f"- {p}: contacts made with an earlier bite still on the fork: {v['with_food_on_fork']}")
             if v["fault_why"]:
                 lines.append(f"- {p}: sessions ended by a fault: " + "; ".join(v["fault_why"]))
         lines.append("")
@@ -357,6 +364,8 @@ def main():
     ap.add_argument("--real-time-factor", type=float, default=5.0,
                     help="simulated seconds per wall second asked of the bridge (it slows down when the machine "
                          "cannot keep up; the graph runs on the simulator's clock)")
+    ap.add_argument("--jobs", type=int, default=2,
+                    help="sessions run at once, each on its own ROS domain (the simulator is one thread)")
     ap.add_argument("--session-s", type=float, default=600.0, help="clear-plate's session limit (s)")
     ap.add_argument("--out", type=Path, default=None, help="results JSON (default bench/plates[_unknown].json)")
     ap.add_argument("--report-only", action="store_true", help="only the tables and the plot, from the JSON")
@@ -371,23 +380,39 @@ def main():
     runs = json.loads(out.read_text())["runs"] if a.resume and out.exists() else []
     done = {(r["policy"], r["plate"]) for r in runs}
     earlier_s = json.loads(out.read_text()).get("wall_s", 0.0) if a.resume and out.exists() else 0.0
-    domain = 70
     order = plates(a)
     if a.first == "fixed":
         order = [p for p in order if p["kind"] != "random"] + [p for p in order if p["kind"] == "random"]
-    for plate in order:
-        for policy in a.policies:
-            if plate["kind"].startswith("paper") and policy not in a.paper_policies:
-                continue
-            if (policy, plate["name"]) in done:
-                continue
-            runs.append(run(plate, policy, a, tmp, domain))
-            domain = 70 + (domain - 69) % 100
+    todo = [(plate, policy) for plate in order for policy in a.policies
+            if not (plate["kind"].startswith("paper") and policy not in a.paper_policies)
+            and (policy, plate["name"]) not in done]
+    # Sessions run `--jobs` at a time, each graph on its own ROS domain (70, 71, ...): the
+    # simulator is one Python thread, so one session leaves most of a second core idle.
+    # Every node and clear-plate's settle run on the simulator's clock, so a simulator
+    # slowed down by its neighbour changes no decision, only the wall time.
+    lock = threading.Lock()
+    free_domains = queue.Queue()
+    for k in range(max(1, a.jobs)):
+        free_domains.put(70 + k)
+
+    def one(job):
+        plate, policy = job
+        domain = free_domains.get()
+        try:
+            rec = run(plate, policy, a, tmp, domain)
+        finally:
+            free_domains.put(domain)
+        with lock:
+            runs.append(rec)
             doc = {"when": f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
-                   "command": "bench/plates.py " + " ".join(sys.argv[1:]),
+                   "command": "bench/plates.py " + " ".join(sys.argv[1:]), "jobs": a.jobs,
                    "wall_s": earlier_s + time.monotonic() - t0,
                    "unknown_labels": a.unknown_labels, "runs": runs}
             out.write_text(json.dumps(doc, indent=1))
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, a.jobs), thread_name_prefix="session") as pool:
+        for f in [pool.submit(one, job) for job in todo]:
+            f.result()
     print(f"logs in {tmp}", file=sys.stderr)
     write(json.loads(out.read_text()), a)
 

@@ -40,11 +40,16 @@ def test_the_graph_clears_a_plate_with_a_mislabelled_item_and_one_on_lettuce_at_
     params.write_text("detection:\n  ros__parameters:\n    class_names: " + json.dumps(shifted_class_names()) + "\n")
     # Outcome seed 25: every item's first draw is under 0.52 (the test is about clearing,
     # not about luck; bench/plates.py measures rates over many seeds).
-    graph = start_sim_graph(launch, SCENE, "--outcome-seed 25", ros_args=("--params-file", str(params)))
+    # Faster than real time, with frames only while the arm is at rest (no decision reads
+    # the others), as bench/plates.py runs it; every node and the settle after each try
+    # run on the simulator's clock.
+    graph = start_sim_graph(launch, SCENE, "--outcome-seed 25 --real-time-factor 3 --camera-when-still",
+                            ros_args=("--params-file", str(params)))
     report, image = tmp_path / "report.json", tmp_path / "plate.png"
     t0 = time.monotonic()
     r = subprocess.run([str(bin_path("feeding")), "clear-plate", "--report", str(report), "--image", str(image),
-                        "--timeout", "600"], capture_output=True, text=True, timeout=700, cwd=REPO_ROOT,
+                        "--timeout", "600", "--ros-args", "-p", "use_sim_time:=true"],
+                       capture_output=True, text=True, timeout=700, cwd=REPO_ROOT,
                        env={**os.environ, "ROS_DOMAIN_ID": str(domain_id)})
     wall = time.monotonic() - t0
     print(r.stdout)
@@ -75,6 +80,9 @@ def test_the_graph_clears_a_plate_with_a_mislabelled_item_and_one_on_lettuce_at_
     joined = [(a["food"], c["food"]) for a in rep["attempts"] for c in sim
               if a["wall_span_s"][0] - 0.2 <= c["wall_time"] <= a["wall_span_s"][1] + 0.2 and c["success"]]
     print("label -> food:", joined)
+    # The settle after each try (simulated seconds on /clock) let the person take the bite
+    # before the next try: the fork never came down with food still on it.
+    assert all(not c["on_fork"] for c in sim), [(c["item"], c["on_fork"]) for c in sim]
     assert len(joined) == 7, (joined, sim)
     assert sum(label != food for label, food in joined) >= 5, joined
     assert all(a["peak_force_n"] < 40.0 for a in rep["attempts"]), [a["peak_force_n"] for a in rep["attempts"]]

@@ -12,7 +12,9 @@ use feeding_cli::clear_plate::{
 use feeding_msgs::feeding::{
     AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, FoodItemArray,
 };
+use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::Image;
+use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::node::{Env, NodeConfig, WireActionClient};
 use feeding_node_shell::qos;
@@ -249,11 +251,13 @@ pub struct ClearPlateOptions {
     pub leave_labels: Vec<String>,
 }
 
-/// The newest scored items and debug image, with when they arrived.
+/// The newest scored items and debug image, with when they arrived, and the session's
+/// clock (simulated time from `/clock` when `use_sim_time` is set).
 struct View {
     scored: Option<(Instant, FoodItemArray)>,
     empty_run: usize,
     first_image: Option<Image>,
+    clock: NodeClock,
 }
 
 impl View {
@@ -261,8 +265,24 @@ impl View {
         &mut self,
         scored: &ros2_client::Subscription<FoodItemArray>,
         debug: &mut Option<ros2_client::Subscription<Image>>,
+        clock: Option<&ros2_client::Subscription<Clock>>,
         session: &PlateSession,
     ) {
+        if let Some(sub) = clock {
+            // Every sample, not a budget of them: /clock comes at 100 Hz of simulated time,
+            // and during a goal nothing reads it, so the reader holds a backlog whose
+            // oldest samples would make the settle after the goal start in the past.
+            for _ in 0..1_000_000 {
+                match sub.take() {
+                    Ok(Some((c, _))) => self.clock.on_clock(&c.clock),
+                    Ok(None) => break,
+                    Err(e) => {
+                        log::warn!(target: "feeding", "/clock does not decode: {e:?}");
+                        break;
+                    }
+                }
+            }
+        }
         for _ in 0..1000 {
             match scored.take() {
                 Ok(Some((items, _))) => {
@@ -337,6 +357,26 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
             return 1;
         }
     };
+    // In simulated time the settle after each try is simulated seconds from /clock: a
+    // simulator slowed down by a busy machine still gets the person's whole bite.
+    let use_sim_time = match shell.config.params.bool("use_sim_time") {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("feeding clear-plate: {e}");
+            return 2;
+        }
+    };
+    let clock_sub = if use_sim_time {
+        match shell.subscription::<Clock>("/clock", &qos::sensor_data()) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                eprintln!("feeding clear-plate: {e}");
+                return 1;
+            }
+        }
+    } else {
+        None
+    };
     let start = Instant::now();
     let end = start + Duration::from_secs_f64(o.timeout_s.max(1.0));
     let mut session = PlateSession::new(o.max_attempts_per_item, 0.025, &o.leave_labels);
@@ -344,6 +384,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
         scored: None,
         empty_run: 0,
         first_image: None,
+        clock: NodeClock::new(use_sim_time),
     };
     let mut look_after = start;
     let mut perception_bad_since: Option<Instant> = None;
@@ -351,7 +392,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
                 session: &PlateSession,
                 debug_sub: &mut Option<ros2_client::Subscription<Image>>| {
         std::thread::sleep(Duration::from_millis(20));
-        view.drain(&scored_sub, debug_sub, session);
+        view.drain(&scored_sub, debug_sub, clock_sub.as_ref(), session);
     };
     println!(
         "clearing the plate: up to {} tries per item",
@@ -483,8 +524,26 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
         }
         // The arm is back at its viewing pose; the person takes the bite; look again at
         // frames taken after that.
-        let settle = Instant::now() + Duration::from_secs_f64(o.settle_s);
-        while Instant::now() < settle && !shutdown.requested() {
+        if view.clock.is_simulated() && !view.clock.is_running() {
+            break (
+                3,
+                "use_sim_time is set but no /clock came: the settle cannot be timed".to_string(),
+            );
+        }
+        view.drain(&scored_sub, &mut debug_sub, clock_sub.as_ref(), &session);
+        let settle_wall = Instant::now() + Duration::from_secs_f64(o.settle_s);
+        let settle_sim_ns = view
+            .clock
+            .now_ns()
+            .saturating_add((o.settle_s.max(0.0) * 1e9) as u64);
+        let settled = |view: &View| {
+            if view.clock.is_simulated() {
+                view.clock.now_ns() >= settle_sim_ns
+            } else {
+                Instant::now() >= settle_wall
+            }
+        };
+        while !settled(&view) && Instant::now() < end && !shutdown.requested() {
             wait(&mut view, &session, &mut debug_sub);
         }
         look_after = Instant::now();

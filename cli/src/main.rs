@@ -84,7 +84,8 @@ enum Command {
         #[arg(long, default_value_t = 90.0)]
         goal_timeout: f64,
         /// After each attempt, wait this long (the person takes the bite) before choosing
-        /// again from frames taken after it, s.
+        /// again from frames taken after it, s (simulated seconds from /clock with
+        /// `--ros-args -p use_sim_time:=true`).
         #[arg(long, default_value_t = 2.5)]
         settle: f64,
         /// The plate is clear after this many scored frames in a row with no item.
@@ -304,7 +305,13 @@ fn main() {
             image,
             leave,
         } => {
-            let config = match NodeConfig::from_parts("clear_plate", &[], ros, own) {
+            let decls = [feeding_node_shell::ParamDecl::new(
+                "use_sim_time",
+                feeding_node_shell::ParamValue::Bool(false),
+                "ROS 2's standard parameter: the settle after each try is timed on /clock \
+                 (simulated seconds) instead of the system clock",
+            )];
+            let config = match NodeConfig::from_parts("clear_plate", &decls, ros, own) {
                 Ok(c) => c,
                 Err(e) => {
                     eprintln!("feeding: {e}");

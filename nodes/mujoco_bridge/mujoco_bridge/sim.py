@@ -106,6 +106,9 @@ class Attempt:
     best_rate: float = 0.0  # the best action's rate for this food in this environment
     best_action: str = ""
     placement: str = ""  # what the scene file says
+    # Items still on the fork when it touched this one (the person had not taken the last
+    # bite yet: the next try came too soon).
+    on_fork: list = field(default_factory=list)
 
 
 @dataclass
@@ -607,7 +610,8 @@ class Sim:
         self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force,
                                      environment_now=self.measure_environment(item), wall_time=time.time(),
                                      best_rate=self.table[food][env][best_action], best_action=best_action,
-                                     placement=self.scene.items[item].placement))
+                                     placement=self.scene.items[item].placement,
+                                     on_fork=sorted(i for i in self.attached if i != item and not self.is_eaten(i))))
         if success:
             self.attach(item)
         else:
