@@ -1108,6 +1108,8 @@ impl Controller {
                     action: attempt.plan.action.index(),
                     success: food_on_fork,
                     peak_force_n: attempt.peak_force_n as f32,
+                    item_id: attempt.target.item_id.clone(),
+                    decided_by: AcquisitionTrial::DECIDED_BY_FORCE_CHECK,
                 }
             });
         Some(Outcome {
@@ -1508,17 +1510,29 @@ impl Controller {
         }
     }
 
+    /// The lift from `q` (where the skewer ended): `lift_height_m` straight up at the lift
+    /// speed; when the straight line cannot be followed within the path's tolerances (the
+    /// fork ends the skewer wherever the food stopped it), a joint-space move to the same
+    /// pose above, which may not dip. A lift never leaves the fork in the food for want of
+    /// a straight line; the error is the straight line's when neither can be made.
+    pub fn lift_plan(&self, q: &[f64]) -> Result<(Command, f64), MoveError> {
+        let p = self.chain.forward_kinematics(q)?;
+        let to = Isometry3::from_parts(
+            Translation3::from(p.translation.vector + Vector3::z() * self.cfg.lift_height_m),
+            p.rotation,
+        );
+        self.cartesian_move(q, &to, self.cfg.lift_speed_m_s)
+            .or_else(|straight| {
+                let ik = self
+                    .chain
+                    .inverse_kinematics(&to, q, &self.cfg.ik)
+                    .map_err(|_| straight.clone())?;
+                self.joint_move(q, &ik.q).map_err(|_| straight)
+            })
+    }
+
     fn start_lift(&mut self, now_ns: u64, q: &[f64], out: &mut Output) {
-        let up = self.chain.forward_kinematics(q).map(|p| {
-            Isometry3::from_parts(
-                Translation3::from(p.translation.vector + Vector3::z() * self.cfg.lift_height_m),
-                p.rotation,
-            )
-        });
-        let planned = up
-            .map_err(MoveError::from)
-            .and_then(|to| self.cartesian_move(q, &to, self.cfg.lift_speed_m_s));
-        match planned {
+        match self.lift_plan(q) {
             Ok((traj, d)) => {
                 self.state =
                     State::Lifting(self.motion(now_ns, Self::final_q(traj.trajectory()), d));

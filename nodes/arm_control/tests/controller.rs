@@ -13,6 +13,7 @@ use feeding_arm_control::{
 };
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem};
 use feeding_msgs::trajectory_msgs::JointTrajectory;
+use feeding_robot_model::IkOptions;
 use support::{chain, food_pose, home_q, FoodScene, Sim, MS};
 
 const T0: u64 = 1_000 * MS;
@@ -771,4 +772,54 @@ fn a_force_over_the_ceiling_while_skewering_is_a_safety_stop() {
         "{}",
         out.reason
     );
+}
+
+#[test]
+fn a_lift_that_cannot_go_straight_up_goes_up_in_joint_space() {
+    let ch = chain().unwrap();
+    let home = home_q(&ch).unwrap();
+    // The fork 12 cm lower than the viewing pose, as deep in the food as a skewer ends.
+    let mut low = ch.forward_kinematics(&home).unwrap();
+    low.translation.vector.z -= 0.12;
+    let q = ch
+        .inverse_kinematics(&low, &home, &IkOptions::default())
+        .unwrap()
+        .q;
+    let z_after = |cmd: &feeding_arm_control::Command| {
+        let last = cmd.trajectory().points.last().unwrap().positions.clone();
+        ch.forward_kinematics(&last).unwrap().translation.vector.z
+    };
+    let cfg = config();
+    let lift = cfg.lift_height_m;
+    let (straight, _) = Controller::new(ch.clone(), cfg.clone())
+        .lift_plan(&q)
+        .unwrap();
+    // No straight-line waypoint can be solved: the joint-space move lifts all the same.
+    let mut stiff = cfg.clone();
+    stiff.path.ik.max_iterations = 0;
+    let mut above = low;
+    above.translation.vector.z += lift;
+    assert!(
+        ch.cartesian_path(&q, &above, &stiff.path).is_err(),
+        "the straight line must be impossible here"
+    );
+    let (joint, d) = Controller::new(ch.clone(), stiff).lift_plan(&q).unwrap();
+    for cmd in [&straight, &joint] {
+        let dz = z_after(cmd) - low.translation.vector.z;
+        assert!((dz - lift).abs() < 1e-3, "lifted {dz} m of {lift}");
+    }
+    assert!(d > 0.0);
+    // Every point of the joint-space lift stays above where it started.
+    for p in &joint.trajectory().points {
+        let z = ch
+            .forward_kinematics(&p.positions)
+            .unwrap()
+            .translation
+            .vector
+            .z;
+        assert!(
+            z >= low.translation.vector.z - 0.005,
+            "the lift dips to {z}"
+        );
+    }
 }
