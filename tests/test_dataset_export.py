@@ -35,6 +35,8 @@ GOLDEN = REPO_ROOT / "tests" / "golden" / "plate_demo.mcap"
 CARD = yaml.safe_load((REPO_ROOT / "models" / "spanet.card.yaml").read_text())["input"]
 # (index of the scored frame the target was chosen on, action code, success, peak force)
 ATTEMPTS = [(1, 1, True, 12.5), (3, 2, False, 3.25), (5, 4, True, 7.0)]
+# The attempt (index in ATTEMPTS) the person judged otherwise than the force check did.
+PERSON_JUDGED = 1
 
 
 def decoded(path):
@@ -88,11 +90,18 @@ def session(bin_path, tmp_path):
         trial_stamp = T["builtin_interfaces/msg/Time"](sec=array.header.stamp.sec + 2, nanosec=0)
         trial = T["feeding_msgs/msg/AcquisitionTrial"](
             stamp=trial_stamp, food=item.label, environment=item.environment, action=action,
-            success=success, peak_force_n=force)
+            success=success, peak_force_n=force, item_id=item.id, decided_by=0)
         messages.append((log_time + 1_000_000, "/feeding/acquisition/target", "feeding_msgs/msg/AcquisitionTarget",
                          bytes(ts.serialize_cdr(target, "feeding_msgs/msg/AcquisitionTarget"))))
         messages.append((log_time + 2_000_000, "/feeding/acquisition/trials", "feeding_msgs/msg/AcquisitionTrial",
                          bytes(ts.serialize_cdr(trial, "feeding_msgs/msg/AcquisitionTrial"))))
+        if k == PERSON_JUDGED:
+            # The person said otherwise on the web page: the same trial, decided by them.
+            verdict = T["feeding_msgs/msg/AcquisitionTrial"](
+                stamp=trial_stamp, food=item.label, environment=item.environment, action=action,
+                success=not success, peak_force_n=force, item_id=item.id, decided_by=1)
+            messages.append((log_time + 3_000_000, "/feeding/acquisition/trials", "feeding_msgs/msg/AcquisitionTrial",
+                             bytes(ts.serialize_cdr(verdict, "feeding_msgs/msg/AcquisitionTrial"))))
         targets.append((array, item))
     messages.sort(key=lambda m: m[0])
     out = tmp / "session"
@@ -128,12 +137,15 @@ def test_each_attempt_is_a_record_with_the_crop_spanet_saw(session, bin_path, tm
     records = [json.loads(line) for line in (tmp_path / "out" / "attempts.jsonl").read_text().splitlines()]
     assert len(records) == 3
     frames = frames_by_stamp(bag)
-    for rec, (array, item), (_, action, success, force) in zip(records, targets, ATTEMPTS):
+    for k, (rec, (array, item), (_, action, success, force)) in enumerate(zip(records, targets, ATTEMPTS)):
         assert rec["item_id"] == item.id and rec["label"] == item.label
         assert rec["box"] == [item.box.x_offset, item.box.y_offset, item.box.width, item.box.height]
-        assert rec["action_code"] == action and rec["success"] is success
+        assert rec["action_code"] == action and rec["force_check_success"] is success
         assert rec["peak_force_n"] == pytest.approx(force)
-        assert rec["decided_by"] == "force check"
+        if k == PERSON_JUDGED:
+            assert rec["decided_by"] == "person" and rec["success"] is (not success), rec
+        else:
+            assert rec["decided_by"] == "force check" and rec["success"] is success, rec
         assert rec["frame_stamp"] == [array.header.stamp.sec, array.header.stamp.nanosec]
         assert len(rec["success_rates"]) == 6
         # The crop, cut again by crop.py from the frame as mcap-ros2-support decodes it.

@@ -1,8 +1,11 @@
 """The bite-choice page end to end: the whole graph in the simulator with feeding-web-ui,
 driven in headless Chromium (Debian's chromium, through Playwright) on a phone-sized
 screen. The person taps an item, the arm acquires it, the page shows progress and the
-outcome, then skip and done; a second browser that sends a goal at the same moment is told
-it lost; requests without the token get 401.
+outcome; the person says the force check was wrong, and their verdict reaches
+/feeding/acquisition/trials (read by a Cyclone DDS peer) as the same trial decided by the
+person; then skip and done. A second browser that sends a goal at the same moment is told
+it lost; requests without the token get 401; every percentage stays on one line on the
+phone-sized screen.
 
 Screenshots go to $FEEDING_SCREENSHOTS (a directory) when it is set.
 """
@@ -18,6 +21,7 @@ from pathlib import Path
 import pytest
 
 from conftest import REPO_ROOT, start_sim_graph, wait_until
+from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
 CHROMIUM = "/usr/bin/chromium"
@@ -42,7 +46,7 @@ def status_of(url):
         return e.code
 
 
-def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_path):
+def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_path, participant):
     if not Path(CHROMIUM).exists():
         pytest.fail(f"{CHROMIUM} is missing: scripts/setup.sh installs Debian's chromium")
     from playwright.sync_api import sync_playwright
@@ -52,6 +56,8 @@ def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_p
     params = tmp_path / "web_ui.yaml"
     params.write_text(f"web_ui:\n  ros__parameters:\n    port: 0\n    bind: 127.0.0.1\n    token: {token}\n"
                       "    image_rate_hz: 4.0\n")
+    trials = rt.reader(participant, "feeding_msgs/msg/AcquisitionTrial", "/feeding/acquisition/trials",
+                       rt.qos(depth=50))
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 3", ros_args=["--params-file", str(params)])
     wait_until(lambda: re.search(r"page on http://127\.0\.0\.1:(\d+)/", graph.stderr()), timeout=30,
                what="the page's URL in the log")
@@ -77,6 +83,12 @@ def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_p
             first = items.first.inner_text()
             print("first item button:", first.replace("\n", " "))
             assert "%" in first and "skewer" in first, first
+            # Each figure on one line: the rate's box is one line high, never "99" over "%".
+            rates = a.evaluate("""[...document.querySelectorAll('#items .item .rate')].map(e => {
+                const r = e.getBoundingClientRect();
+                return [e.textContent, r.height, parseFloat(getComputedStyle(e).lineHeight) ||
+                        1.3 * parseFloat(getComputedStyle(e).fontSize)]; })""")
+            assert rates and all(h < 1.5 * line for _, h, line in rates), rates
             shot(a, "1_plate")
 
             # Two screens send a goal at the same moment: exactly one is accepted, the other is told.
@@ -109,10 +121,37 @@ def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_p
             assert any("skewering" in p for p in phases), phases
             assert f"Item {target}" in outcome, outcome
             assert re.search(r"acquired|missed", outcome), outcome
-            assert re.search(r"\((VS|TV|TA)(0|90), predicted \d+ %\)", outcome), outcome
-            for button in ("#retry", "#skip", "#done"):
+            assert re.search(r"\((VS|TV|TA)(0|90), predicted \d+\xa0%\)", outcome), outcome  # a figure never wraps from its unit
+            for button in ("#retry", "#skip", "#done", "#on-fork", "#missed"):
                 assert a.locator(button).is_visible(), button
+            assert "decided by the force check" in outcome, outcome
             shot(a, "3_outcome")
+
+            # The person says the force check was wrong.
+            force_said_on_fork = "acquired" in outcome
+            seen = []
+
+            def trials_came(n):
+                seen.extend(rt.take_all(trials))
+                return len(seen) >= n
+
+            wait_until(lambda: trials_came(1), timeout=20, what="arm control's trial of the try")
+            a.locator("#missed" if force_said_on_fork else "#on-fork").click()
+            wait_until(lambda: "decided by the person" in a.locator("#outcome").inner_text(), timeout=20,
+                       what="the outcome as the person said it")
+            judged = a.locator("#outcome").inner_text()
+            print("after the verdict:", judged)
+            assert ("missed" if force_said_on_fork else "acquired") in judged, judged
+            assert "decided by the person" in b.locator("#outcome").inner_text(), "both screens show it"
+            wait_until(lambda: trials_came(2), timeout=20, what="the person's verdict on /feeding/acquisition/trials")
+            force, person = seen[0], seen[1]
+            print("trials:", force, person)
+            assert force.decided_by == 0, "DECIDED_BY_FORCE_CHECK"
+            assert force.item_id == target and force.success is force_said_on_fork
+            assert person.decided_by == 1 and person.success is (not force_said_on_fork)
+            assert (person.stamp.sec, person.stamp.nanosec, person.item_id, person.action) == (
+                force.stamp.sec, force.stamp.nanosec, force.item_id, force.action), "the same trial, judged"
+            shot(a, "3b_verdict")
 
             # Skip that item: it is marked on both screens; done ends the session.
             a.locator("#skip").click()

@@ -42,10 +42,14 @@
 //! shifts after 1 failure. The tests run the scripted stream with the prescribed defaults and
 //! report the count, and with λ = 10.
 //!
-//! Outcomes arrive as `feeding_msgs/AcquisitionTrial` (food, environment, action, success),
-//! which carries no context: the selector remembers the context of each of its recent
-//! selections and [`Selector::observe`] matches a trial to the newest pending selection of
-//! the same food, environment and action.
+//! Outcomes arrive as `feeding_msgs/AcquisitionTrial` (item id, environment, action,
+//! success), which carries no context: the selector remembers the context of each of its
+//! recent selections and [`Selector::observe`] matches a trial to the newest pending
+//! selection of the same item, environment and action (of the same food label only for a
+//! trial without an item id, as older recordings have). A person's verdict
+//! (`decided_by` PERSON, the stamp of the trial it overrides) replaces the force check's
+//! outcome in what was learnt: the reward of that context is swapped, the design matrix
+//! is unchanged.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -447,9 +451,14 @@ pub enum Observed {
     Learnt,
     /// The policy does not learn; the matching selection was forgotten.
     NotLearning,
-    /// No remembered selection matches the trial's food, environment and action (the
-    /// attempt was not chosen by this selector, or too long ago): nothing learnt.
+    /// No remembered selection matches the trial's item, environment and action (the
+    /// attempt was not chosen by this selector, or too long ago), or no trial learnt from
+    /// matches a person's verdict: nothing learnt.
     NoMatchingSelection,
+    /// A person's verdict agreed with the force check learnt from: nothing changed.
+    Confirmed,
+    /// A person's verdict disagreed with the force check: its reward was replaced.
+    Corrected,
 }
 
 /// One action's ridge regression.
@@ -568,6 +577,19 @@ impl LinUcb {
         true
     }
 
+    /// Replaces the reward `old` learnt for `action` in context `x` by `new` (a person's
+    /// verdict overriding the force check): the design matrix stays, `b` moves by
+    /// `(new - old) x`. A context of the wrong length or not finite is ignored (false).
+    pub fn replace_reward(&mut self, action: Action, x: &[f64], old: f64, new: f64) -> bool {
+        if x.len() != self.dim || !x.iter().all(|v| v.is_finite()) || !(old - new).is_finite() {
+            return false;
+        }
+        let arm = &mut self.arms[action as usize];
+        arm.b += DVector::from_column_slice(x) * (new - old);
+        arm.theta = &arm.a_inv * &arm.b;
+        true
+    }
+
     /// Outcomes learnt for `action`.
     pub fn trials(&self, action: Action) -> usize {
         self.arms[action as usize].trials
@@ -652,10 +674,21 @@ impl LinUcb {
 /// A selection remembered until its outcome arrives.
 #[derive(Debug, Clone)]
 struct Pending {
+    item_id: String,
     food: String,
     environment: u8,
     action: Action,
     context: Vec<f64>,
+}
+
+/// A trial learnt from, kept so that a person's verdict on it can replace its reward.
+#[derive(Debug, Clone)]
+struct Learnt {
+    stamp: Time,
+    item_id: String,
+    action: Action,
+    context: Vec<f64>,
+    reward: f64,
 }
 
 /// A valid candidate item.
@@ -673,6 +706,7 @@ pub struct Selector {
     rng: Pcg32,
     bandit: Option<LinUcb>,
     pending: VecDeque<Pending>,
+    learnt: VecDeque<Learnt>,
 }
 
 impl Selector {
@@ -701,6 +735,7 @@ impl Selector {
             params,
             bandit,
             pending: VecDeque::new(),
+            learnt: VecDeque::new(),
         })
     }
 
@@ -836,25 +871,69 @@ impl Selector {
     /// Matches an attempt's outcome to the newest remembered selection of the same food,
     /// environment and action, and (LinUCB) learns from it.
     pub fn observe(&mut self, trial: &AcquisitionTrial) -> Observed {
+        if trial.decided_by == AcquisitionTrial::DECIDED_BY_PERSON {
+            return self.observe_verdict(trial);
+        }
         let Some(action) = Action::from_index(trial.action) else {
             return Observed::NoMatchingSelection;
         };
         let food = normalise_food(&trial.food);
         let Some(at) = self.pending.iter().rposition(|p| {
-            p.action == action && p.environment == trial.environment && p.food == food
+            p.action == action
+                && p.environment == trial.environment
+                && if trial.item_id.is_empty() {
+                    p.food == food
+                } else {
+                    p.item_id == trial.item_id
+                }
         }) else {
             return Observed::NoMatchingSelection;
         };
         let Some(p) = self.pending.remove(at) else {
             return Observed::NoMatchingSelection;
         };
+        let reward = if trial.success { 1.0 } else { 0.0 };
         match self.bandit.as_mut() {
             Some(b) => {
-                b.update(action, &p.context, if trial.success { 1.0 } else { 0.0 });
+                b.update(action, &p.context, reward);
+                self.learnt.push_back(Learnt {
+                    stamp: trial.stamp,
+                    item_id: trial.item_id.clone(),
+                    action,
+                    context: p.context,
+                    reward,
+                });
+                while self.learnt.len() > self.params.max_pending.max(1) {
+                    self.learnt.pop_front();
+                }
                 Observed::Learnt
             }
             None => Observed::NotLearning,
         }
+    }
+
+    /// A person's verdict on a trial learnt from (same stamp and item): its reward is
+    /// replaced by the verdict's.
+    fn observe_verdict(&mut self, verdict: &AcquisitionTrial) -> Observed {
+        let Some(bandit) = self.bandit.as_mut() else {
+            return Observed::NotLearning;
+        };
+        let Some(l) = self.learnt.iter_mut().rev().find(|l| {
+            l.stamp == verdict.stamp
+                && l.item_id == verdict.item_id
+                && Action::from_index(verdict.action) == Some(l.action)
+        }) else {
+            return Observed::NoMatchingSelection;
+        };
+        let reward = if verdict.success { 1.0 } else { 0.0 };
+        if reward == l.reward {
+            return Observed::Confirmed;
+        }
+        if !bandit.replace_reward(l.action, &l.context, l.reward, reward) {
+            return Observed::NoMatchingSelection;
+        }
+        l.reward = reward;
+        Observed::Corrected
     }
 
     /// Learns directly from an outcome in a known context (LinUCB; false otherwise).
@@ -996,6 +1075,7 @@ impl Selector {
 
     fn remember(&mut self, c: &Candidate, action: Action) {
         self.pending.push_back(Pending {
+            item_id: c.item.item.id.clone(),
             food: normalise_food(&c.item.item.label),
             environment: c.item.item.environment,
             action,

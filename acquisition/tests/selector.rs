@@ -327,7 +327,71 @@ fn trial(food: &str, action: Action, success: bool) -> AcquisitionTrial {
         action: action.index(),
         success,
         peak_force_n: 8.0,
+        item_id: String::new(),
+        decided_by: AcquisitionTrial::DECIDED_BY_FORCE_CHECK,
     }
+}
+
+#[test]
+fn trials_match_selections_by_item_and_a_persons_verdict_replaces_the_force_check() {
+    let mut s = selector(Policy::LinUcb(LinUcbParams {
+        lambda: 10.0,
+        ..LinUcbParams::default()
+    }));
+    let piece = item("item-7", "unknown", [0.3, 0.6, 0.2, 0.2, 0.2, 0.2], NOW_MS);
+    let sel = s
+        .select(std::slice::from_ref(&piece), t(NOW_MS), None)
+        .unwrap();
+    assert_eq!(sel.action, Action::Vs90);
+    let x = s.context(&piece).unwrap();
+    let force_check = AcquisitionTrial {
+        item_id: "item-7".into(),
+        ..trial("unknown", Action::Vs90, true)
+    };
+    // Another item's trial matches nothing, whatever its label says.
+    assert_eq!(
+        s.observe(&AcquisitionTrial {
+            item_id: "item-8".into(),
+            ..force_check.clone()
+        }),
+        Observed::NoMatchingSelection
+    );
+    assert_eq!(s.observe(&force_check), Observed::Learnt);
+    let after_force_check = s.bandit().unwrap().estimate(Action::Vs90, &x);
+    let verdict = |success| AcquisitionTrial {
+        success,
+        decided_by: AcquisitionTrial::DECIDED_BY_PERSON,
+        ..force_check.clone()
+    };
+    assert_eq!(s.observe(&verdict(true)), Observed::Confirmed);
+    assert_eq!(
+        s.observe(&AcquisitionTrial {
+            stamp: t(NOW_MS + 1),
+            ..verdict(false)
+        }),
+        Observed::NoMatchingSelection,
+        "a verdict on a trial not learnt from"
+    );
+    assert_eq!(s.observe(&verdict(false)), Observed::Corrected);
+    // What is learnt now is what a failure would have taught, and the trial counts once.
+    let mut direct = selector(Policy::LinUcb(LinUcbParams {
+        lambda: 10.0,
+        ..LinUcbParams::default()
+    }));
+    direct.learn(Action::Vs90, &x, false);
+    let b = s.bandit().unwrap();
+    assert!(
+        (b.estimate(Action::Vs90, &x) - direct.bandit().unwrap().estimate(Action::Vs90, &x)).abs()
+            < 1e-12
+    );
+    assert!(b.estimate(Action::Vs90, &x) < after_force_check);
+    assert_eq!(b.trials(Action::Vs90), 1);
+    // The person changes their mind back: the success is learnt again.
+    assert_eq!(s.observe(&verdict(true)), Observed::Corrected);
+    assert!((s.bandit().unwrap().estimate(Action::Vs90, &x) - after_force_check).abs() < 1e-12);
+    // Greedy learns nothing from a verdict.
+    let mut g = selector(Policy::Greedy);
+    assert_eq!(g.observe(&verdict(false)), Observed::NotLearning);
 }
 
 /// Scripted stream: one banana keeps failing with whatever the first choice was (the

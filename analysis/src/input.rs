@@ -62,6 +62,12 @@ pub enum ProblemKind {
     /// A message whose CDR could not be decoded.
     #[error("cannot decode the CDR: {0}")]
     Decode(String),
+    /// A person's verdict on a trial that is not among the messages before it.
+    #[error("a person's verdict on item {item_id:?}: no earlier trial with its stamp")]
+    UnmatchedVerdict {
+        /// The item it judges.
+        item_id: String,
+    },
 }
 
 /// One record that was not used, and where it was.

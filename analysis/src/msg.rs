@@ -1,7 +1,9 @@
 //! Trials from `feeding_msgs/msg/AcquisitionTrial` messages, as a bag stores them: CDR with
 //! its 4-byte encapsulation header (little- or big-endian plain CDR), decoded into
 //! [`feeding_msgs::feeding::AcquisitionTrial`] by `feeding_msgs::cdr`, then checked (food name,
-//! environment and action constants) like a CSV line.
+//! environment and action constants) like a CSV line. A person's verdict (`decided_by`
+//! PERSON, the stamp and item of the trial it judges) replaces that trial's outcome; it is
+//! no trial of its own.
 
 use feeding_msgs::feeding::AcquisitionTrial;
 
@@ -13,8 +15,7 @@ pub const TRIAL_TYPE: &str = "feeding_msgs/msg/AcquisitionTrial";
 
 /// Decodes one serialized message (encapsulation header + CDR).
 pub fn decode_trial(data: &[u8]) -> Result<AcquisitionTrial, ProblemKind> {
-    feeding_msgs::cdr::decode::<AcquisitionTrial>(data)
-        .map_err(|e| ProblemKind::Decode(e.to_string()))
+    AcquisitionTrial::decode_any_version(data).map_err(|e| ProblemKind::Decode(e.to_string()))
 }
 
 /// Turns a decoded message into a trial (or says why it cannot be one). `Ok(None)` for a
@@ -45,6 +46,9 @@ pub fn trial_from_msg(
 pub struct TrialCollector {
     loaded: Loaded,
     count: u64,
+    /// Index in `loaded.trials` of each force-check trial, by stamp and item id.
+    by_stamp: std::collections::HashMap<(i32, u32, String), usize>,
+    overridden: u64,
 }
 
 impl TrialCollector {
@@ -57,7 +61,32 @@ impl TrialCollector {
     pub fn add_cdr(&mut self, data: &[u8]) {
         self.count += 1;
         let source = Source::Message(self.count);
-        let result = decode_trial(data).and_then(|m| {
+        let decoded = decode_trial(data);
+        if let Ok(m) = &decoded {
+            if m.decided_by == AcquisitionTrial::DECIDED_BY_PERSON {
+                let key = (m.stamp.sec, m.stamp.nanosec, m.item_id.clone());
+                match self.by_stamp.get(&key) {
+                    Some(&i) => {
+                        if let Some(t) = self.loaded.trials.get_mut(i) {
+                            t.success = m.success;
+                            self.overridden += 1;
+                        }
+                    }
+                    None => self.loaded.problems.push(Problem {
+                        at: source,
+                        kind: ProblemKind::UnmatchedVerdict {
+                            item_id: m.item_id.clone(),
+                        },
+                    }),
+                }
+                return;
+            }
+        }
+        let key = decoded
+            .as_ref()
+            .ok()
+            .map(|m| (m.stamp.sec, m.stamp.nanosec, m.item_id.clone()));
+        let result = decoded.and_then(|m| {
             let extra = match Food::parse(&m.food) {
                 FoodName::Extra(name) => Some(name),
                 _ => None,
@@ -65,7 +94,12 @@ impl TrialCollector {
             trial_from_msg(&m, source).map(|t| (t, extra))
         });
         match result {
-            Ok((Some(t), _)) => self.loaded.trials.push(t),
+            Ok((Some(t), _)) => {
+                if let Some(k) = key {
+                    self.by_stamp.insert(k, self.loaded.trials.len());
+                }
+                self.loaded.trials.push(t)
+            }
             Ok((None, extra)) => {
                 *self
                     .loaded
@@ -75,6 +109,11 @@ impl TrialCollector {
             }
             Err(kind) => self.loaded.problems.push(Problem { at: source, kind }),
         }
+    }
+
+    /// Trials whose outcome a person's verdict replaced.
+    pub fn overridden(&self) -> u64 {
+        self.overridden
     }
 
     /// Messages added so far.
@@ -107,7 +146,36 @@ mod tests {
             action,
             success,
             peak_force_n: 9.5,
+            item_id: "item-3".into(),
+            decided_by: AcquisitionTrial::DECIDED_BY_FORCE_CHECK,
         }
+    }
+
+    #[test]
+    fn a_persons_verdict_replaces_the_outcome_of_its_trial_and_is_no_trial_itself() {
+        let mut c = TrialCollector::new();
+        c.add_cdr(&cdr(&msg("carrot", 1, 0, true)));
+        let verdict = AcquisitionTrial {
+            success: false,
+            decided_by: AcquisitionTrial::DECIDED_BY_PERSON,
+            ..msg("carrot", 1, 0, true)
+        };
+        c.add_cdr(&cdr(&verdict));
+        // A verdict on a trial that is not there (another stamp).
+        c.add_cdr(&cdr(&AcquisitionTrial {
+            stamp: Time { sec: 6, nanosec: 0 },
+            ..verdict
+        }));
+        assert_eq!(c.overridden(), 1);
+        let l = c.finish();
+        assert_eq!(l.trials.len(), 1, "verdicts are not trials");
+        assert!(!l.trials[0].success, "the person said missed");
+        assert_eq!(l.problems.len(), 1);
+        assert!(
+            l.problems[0].to_string().contains("no earlier trial"),
+            "{}",
+            l.problems[0]
+        );
     }
 
     #[test]

@@ -95,7 +95,10 @@ pub struct ExportSummary {
 /// One attempt as the bag tells it, before its frame is found.
 #[derive(Debug, Clone)]
 struct Attempt {
+    /// The trial, its outcome the person's verdict when there was one.
     trial: AcquisitionTrial,
+    /// Arm control's force check's outcome.
+    force_check_success: bool,
     trial_log_time: u64,
     target: AcquisitionTarget,
     item: FoodItem,
@@ -269,7 +272,7 @@ fn attempts_of(bag: &Path, summary: &mut ExportSummary) -> Result<BagAttempts, E
                 Ok(t) => targets.push((m.log_time, t)),
                 Err(e) => undecodable(TARGET_TOPIC, m.sequence, &e),
             },
-            TRIALS_TOPIC => match cdr::decode::<AcquisitionTrial>(&m.data) {
+            TRIALS_TOPIC => match AcquisitionTrial::decode_any_version(&m.data) {
                 Ok(t) => trials.push((m.log_time, t)),
                 Err(e) => undecodable(TRIALS_TOPIC, m.sequence, &e),
             },
@@ -285,10 +288,33 @@ fn attempts_of(bag: &Path, summary: &mut ExportSummary) -> Result<BagAttempts, E
             bag.display()
         ));
     }
+    // A person's verdict (the web page) repeats the stamp and item of the trial it judges
+    // and overrides its outcome; the last verdict on a trial counts.
+    let (verdicts, trials): (Vec<_>, Vec<_>) = trials
+        .into_iter()
+        .partition(|(_, t)| t.decided_by == AcquisitionTrial::DECIDED_BY_PERSON);
+    for (log_time, v) in &verdicts {
+        if !trials
+            .iter()
+            .any(|(_, t)| t.stamp == v.stamp && t.item_id == v.item_id)
+        {
+            summary.unmatched.push(format!(
+                "{}: the person's verdict at {log_time} on item {:?}: no trial stamped {} in the bag",
+                bag.display(),
+                v.item_id,
+                stamp_text(v.stamp)
+            ));
+        }
+    }
     summary.trials += trials.len();
     let mut out = Vec::new();
     let mut previous_trial = 0u64;
     for (log_time, trial) in trials {
+        let verdict = verdicts
+            .iter()
+            .rev()
+            .find(|(_, v)| v.stamp == trial.stamp && v.item_id == trial.item_id)
+            .map(|(_, v)| v.success);
         // The target chosen for this trial: the last one since the previous trial.
         let target = targets
             .iter()
@@ -317,7 +343,16 @@ fn attempts_of(bag: &Path, summary: &mut ExportSummary) -> Result<BagAttempts, E
             continue;
         };
         out.push(Attempt {
-            trial,
+            force_check_success: trial.success,
+            trial: AcquisitionTrial {
+                success: verdict.unwrap_or(trial.success),
+                decided_by: if verdict.is_some() {
+                    AcquisitionTrial::DECIDED_BY_PERSON
+                } else {
+                    trial.decided_by
+                },
+                ..trial
+            },
             trial_log_time: log_time,
             target,
             item,
@@ -377,7 +412,12 @@ fn record(
         "expected_success": a.target.expected_success,
         "success_rates": a.item.success_rates,
         "success": a.trial.success,
-        "decided_by": "force check",
+        "decided_by": if a.trial.decided_by == AcquisitionTrial::DECIDED_BY_PERSON {
+            "person"
+        } else {
+            "force check"
+        },
+        "force_check_success": a.force_check_success,
         "peak_force_n": a.trial.peak_force_n,
         "crop": crop_file,
         "crop_size": crop_size,

@@ -8,7 +8,9 @@ use feeding_analysis::trials::{Environment, Food};
 use feeding_cli::analyze::{detect, load, InputError, InputKind};
 use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
 
-/// feeding_msgs/msg/AcquisitionTrial as little-endian plain CDR, with its header.
+/// feeding_msgs/msg/AcquisitionTrial as first defined (before `item_id` and
+/// `decided_by`: bags recorded then are still read) as little-endian plain CDR, with its
+/// header.
 fn trial_cdr(food: &str, environment: u8, action: u8, success: bool) -> Vec<u8> {
     let mut b = Vec::new();
     b.extend(17i32.to_le_bytes()); // stamp.sec
@@ -23,6 +25,23 @@ fn trial_cdr(food: &str, environment: u8, action: u8, success: bool) -> Vec<u8> 
     b.extend(12.5f32.to_le_bytes());
     let mut out = vec![0x00, 0x01, 0x00, 0x00];
     out.extend(b);
+    out
+}
+
+/// The same in today's definition, with `item_id` and `decided_by`.
+fn trial_cdr_v2(
+    food: &str,
+    environment: u8,
+    action: u8,
+    success: bool,
+    item_id: &str,
+    decided_by: u8,
+) -> Vec<u8> {
+    let mut out = trial_cdr(food, environment, action, success);
+    out.extend((item_id.len() as u32 + 1).to_le_bytes());
+    out.extend(item_id.as_bytes());
+    out.push(0);
+    out.push(decided_by);
     out
 }
 
@@ -47,8 +66,10 @@ fn bag_of_trials_is_read_by_content() {
         trial_cdr("bell pepper", 2, 3, true),
         trial_cdr("kale", 3, 0, false),
         trial_cdr("durian", 1, 0, true),
-        trial_cdr("apple", 1, 4, true),
+        trial_cdr_v2("apple", 1, 4, true, "item-4", 0),
         vec![0x00, 0x01, 0x00],
+        // The person said the apple was missed: its outcome changes, no trial is added.
+        trial_cdr_v2("apple", 1, 4, false, "item-4", 1),
     ];
     for (i, m) in msgs.iter().enumerate() {
         w.write(trials, 1000 + i as u64, 1000 + i as u64, m)
@@ -70,6 +91,10 @@ fn bag_of_trials_is_read_by_content() {
     assert_eq!(l.trials[1].environment, Environment::Stack);
     assert!(!l.trials[1].success);
     assert_eq!(l.trials[2].action.name(), "TA0");
+    assert!(
+        !l.trials[2].success,
+        "the person's verdict replaced the force check's"
+    );
     let problems: Vec<String> = l.problems.iter().map(|p| p.to_string()).collect();
     assert_eq!(
         problems[0], "trial message 3: unknown food \"durian\"",
@@ -80,7 +105,7 @@ fn bag_of_trials_is_read_by_content() {
         input
             .remarks
             .iter()
-            .any(|r| r.contains("5 message(s) of other types ignored")),
+            .any(|r| r.contains("6 message(s) of other types ignored")),
         "{:?}",
         input.remarks
     );

@@ -86,6 +86,8 @@ fn trial(food: &str, env: u8, action: u8, success: bool) -> AcquisitionTrial {
         action,
         success,
         peak_force_n: 9.5,
+        item_id: "item-3".into(),
+        decided_by: AcquisitionTrial::DECIDED_BY_FORCE_CHECK,
     }
 }
 

@@ -7,3 +7,11 @@ uint8 environment
 uint8 action
 bool success
 float32 peak_force_n
+# The item the attempt went for (AcquisitionTarget.item_id).
+string item_id
+# Who decided `success`: arm control's food-on-fork weight check, or the person (the web
+# page's "on the fork / missed"). A person's verdict repeats the stamp of the trial it
+# overrides, and overrides it for learning.
+uint8 DECIDED_BY_FORCE_CHECK=0
+uint8 DECIDED_BY_PERSON=1
+uint8 decided_by

@@ -133,8 +133,52 @@ pub struct AcquisitionTrial {
     pub success: bool,
     /// Peak force during the skewer (N).
     pub peak_force_n: f32,
+    /// The item the attempt went for (`AcquisitionTarget::item_id`).
+    pub item_id: String,
+    /// Who decided `success`: [`Self::DECIDED_BY_FORCE_CHECK`] or
+    /// [`Self::DECIDED_BY_PERSON`] (which repeats the stamp of the trial it overrides).
+    pub decided_by: u8,
 }
 ros_message!(AcquisitionTrial, "feeding_msgs/msg/AcquisitionTrial");
+
+impl AcquisitionTrial {
+    /// `decided_by`: arm control's food-on-fork weight check.
+    pub const DECIDED_BY_FORCE_CHECK: u8 = 0;
+    /// `decided_by`: the person (the web page's verdict), overriding the force check.
+    pub const DECIDED_BY_PERSON: u8 = 1;
+
+    /// Decodes a serialized trial (encapsulation header + CDR) of this definition or of
+    /// the first one, which bags recorded before `item_id` and `decided_by` hold (read as
+    /// no item id, decided by the force check): old recordings are read, not lost. The
+    /// error is the one of this definition.
+    pub fn decode_any_version(data: &[u8]) -> Result<Self, crate::cdr::CdrError> {
+        crate::cdr::decode::<Self>(data).or_else(|e| {
+            crate::cdr::decode::<AcquisitionTrialV1>(data)
+                .map(|v| Self {
+                    stamp: v.stamp,
+                    food: v.food,
+                    environment: v.environment,
+                    action: v.action,
+                    success: v.success,
+                    peak_force_n: v.peak_force_n,
+                    item_id: String::new(),
+                    decided_by: Self::DECIDED_BY_FORCE_CHECK,
+                })
+                .map_err(|_| e)
+        })
+    }
+}
+
+/// `AcquisitionTrial` as first defined (six fields), for [`AcquisitionTrial::decode_any_version`].
+#[derive(Deserialize)]
+struct AcquisitionTrialV1 {
+    stamp: Time,
+    food: String,
+    environment: u8,
+    action: u8,
+    success: bool,
+    peak_force_n: f32,
+}
 
 /// Request of `feeding_msgs/srv/SelectTarget`.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]

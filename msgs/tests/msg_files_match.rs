@@ -269,6 +269,16 @@ fn constants_match_their_definition_files() {
             cm::FollowJointTrajectoryResult::GOAL_TOLERANCE_VIOLATED as i64,
         ),
         (
+            "feeding_msgs/msg/AcquisitionTrial",
+            "DECIDED_BY_FORCE_CHECK",
+            i64::from(fm::AcquisitionTrial::DECIDED_BY_FORCE_CHECK),
+        ),
+        (
+            "feeding_msgs/msg/AcquisitionTrial",
+            "DECIDED_BY_PERSON",
+            i64::from(fm::AcquisitionTrial::DECIDED_BY_PERSON),
+        ),
+        (
             "feeding_msgs/msg/FoodItem",
             "UNKNOWN",
             fm::FoodItem::UNKNOWN as i64,

@@ -278,6 +278,10 @@ FEEDING_MSG_DEFS: dict[str, str] = {
         "uint8 action\n"
         "bool success\n"
         "float32 peak_force_n\n"
+        "string item_id\n"
+        "uint8 DECIDED_BY_FORCE_CHECK=0\n"
+        "uint8 DECIDED_BY_PERSON=1\n"
+        "uint8 decided_by\n"
     ),
 }
 
@@ -336,6 +340,8 @@ class AcquisitionTrial(IdlStruct, typename=_ros("feeding_msgs", "AcquisitionTria
     action: t.uint8 = 0
     success: bool = False
     peak_force_n: t.float32 = 0.0
+    item_id: str = ""
+    decided_by: t.uint8 = 0
 
 
 @dataclass
@@ -1081,7 +1087,7 @@ _SAMPLES = {
         "expected_success": 0.625, "food_pose": _pose(1.5), "skewer_force_n": 5.5},
     "feeding_msgs/msg/AcquisitionTrial": lambda: {
         "stamp": {"sec": 1_700_000_500, "nanosec": 42}, "food": "banana", "environment": 1,
-        "action": 3, "success": True, "peak_force_n": 7.25},
+        "action": 3, "success": True, "peak_force_n": 7.25, "item_id": "item-12", "decided_by": 1},
 }
 assert set(_SAMPLES) == set(TYPES)
 

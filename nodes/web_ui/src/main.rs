@@ -3,7 +3,10 @@
 //! Subscribes `/feeding/debug_image` (the annotated plate, sent to the screens as JPEG at
 //! most `image_rate_hz` times a second) and `/feeding/food_items/scored`; sends goals to
 //! the `/feeding/acquire_food` action (`feeding_msgs/action/AcquireFood`), one at a time
-//! for every screen together. Without a `token` parameter the node makes a random one and
+//! for every screen together. After a try the person may say "on the fork" or "missed": the
+//! verdict goes out on `/feeding/acquisition/trials` as an `AcquisitionTrial` decided by the
+//! person (arm control's trial of that try, read from the same topic, with the person's
+//! outcome). Without a `token` parameter the node makes a random one and
 //! logs the URL; every request without it gets 401, so nobody else on the network can move
 //! the arm. Parameters: `port`, `bind`, `token`, `image_rate_hz`, `jpeg_quality`,
 //! `goal_timeout_s`.
@@ -15,7 +18,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use feeding_msgs::feeding::{
-    AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, FoodItemArray,
+    AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, AcquisitionTrial, FoodItemArray,
 };
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::logging::RateLimiter;
@@ -118,6 +121,12 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut images = shell.subscription::<Image>("/feeding/debug_image", &qos::reliable(2))?;
     let mut scored =
         shell.subscription::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())?;
+    // Arm control's trials (to be judged by the person) and the person's verdicts, on the
+    // same topic (reliable, as arm control publishes it).
+    let trials_sub = shell
+        .subscription::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
+    let trials_pub =
+        shell.publisher::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
     let client: Client =
         shell.action_client("/feeding/acquire_food", "feeding_msgs/action/AcquireFood")?;
     let mut poll = Poll::new()?;
@@ -198,6 +207,16 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 ),
             }
         }
+        for _ in 0..100 {
+            match trials_sub.take() {
+                Ok(Some((t, _))) => session.on_trial(&t),
+                Ok(None) => break,
+                Err(e) => limiter.warn(
+                    "trials",
+                    format_args!("acquisition trial does not decode, dropped: {e:?}"),
+                ),
+            }
+        }
         // Screens' commands. A refusal is told after the view is published below, so a
         // screen always shows the goal that caused it before it shows the refusal.
         let mut refusals: Vec<(ClientId, String)> = Vec::new();
@@ -222,6 +241,17 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                         }
                         Err(e) => session
                             .on_failed("failed", format!("the goal could not be sent: {e:?}")),
+                    }
+                }
+                Ok(Some(Action::PublishTrial(t))) => {
+                    log::info!(target: "feeding", "web: the person says item {:?} is {}",
+                        t.item_id, if t.success { "on the fork" } else { "missed" });
+                    if let Err(e) = trials_pub.publish(t) {
+                        log::error!(target: "feeding", "web: the person's verdict was not published: {e:?}");
+                        refusals.push((
+                            screen,
+                            refusal_json(&format!("your verdict could not be sent: {e:?}")),
+                        ));
                     }
                 }
                 Ok(Some(Action::CancelGoal)) => match &mut goal {

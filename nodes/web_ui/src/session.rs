@@ -5,10 +5,17 @@
 //! One goal at a time, for the whole robot: a second screen's tap while a goal runs is
 //! refused with a message naming why, and so is a tap on an item that is no longer on the
 //! plate or after the person said they are done.
+//!
+//! After a try the person may say whether the bite is on the fork or missed: the verdict
+//! becomes an `AcquisitionTrial` decided by the person, a copy of arm control's trial of
+//! that try (same stamp) with the person's outcome, which overrides the force check for
+//! learning (the action selector, `feeding dataset export`).
 
 use std::collections::BTreeSet;
 
-use feeding_msgs::feeding::{AcquireFoodResult, AcquisitionTarget, FoodItem, FoodItemArray};
+use feeding_msgs::feeding::{
+    AcquireFoodResult, AcquisitionTarget, AcquisitionTrial, FoodItem, FoodItemArray,
+};
 use serde::{Deserialize, Serialize};
 
 /// A connected screen.
@@ -85,15 +92,22 @@ pub enum Command {
     Done,
     /// Start again (skips forgotten).
     NewPlate,
+    /// The person's verdict on the last try: the bite is on the fork (true) or missed.
+    Verdict {
+        /// On the fork.
+        on_fork: bool,
+    },
 }
 
 /// What the node must do for a command.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     /// Send an AcquireFood goal for this item id (empty: the selector chooses).
     SendGoal(String),
     /// Cancel the running goal.
     CancelGoal,
+    /// Publish this trial (the person's verdict) on `/feeding/acquisition/trials`.
+    PublishTrial(AcquisitionTrial),
 }
 
 /// Where the robot's one goal is.
@@ -137,6 +151,11 @@ pub struct Outcome {
     pub action: Option<&'static str>,
     /// Its predicted success, if one was chosen.
     pub expected_success: Option<f32>,
+    /// A try the person may judge ("on the fork / missed"): the fork went down and came
+    /// back, and arm control's force check decided it.
+    pub verdict_open: bool,
+    /// Who decided `result` for a judged try: `force check` or `person`.
+    pub decided_by: Option<&'static str>,
 }
 
 /// The whole state the page renders.
@@ -148,7 +167,13 @@ pub struct Session {
     skipped: BTreeSet<String>,
     done: bool,
     version: u64,
+    /// Arm control's trials (force check) of the latest tries, newest last.
+    trials: Vec<AcquisitionTrial>,
 }
+
+/// Trials kept to be matched with a result (a few: the result and its trial arrive close
+/// together, in either order).
+const KEPT_TRIALS: usize = 8;
 
 impl Session {
     /// A fresh session (no items yet).
@@ -280,6 +305,36 @@ impl Session {
                 self.changed();
                 Ok(None)
             }
+            Command::Verdict { on_fork } => {
+                let Some(o) = self.outcome.as_mut().filter(|o| o.verdict_open) else {
+                    return Err("there is no try to judge: the last one was not a skewer".into());
+                };
+                let Some(trial) = self
+                    .trials
+                    .iter()
+                    .rev()
+                    .find(|t| t.item_id == o.item_id)
+                    .cloned()
+                else {
+                    return Err(
+                        "arm control's record of this try has not come yet: try again in a moment"
+                            .into(),
+                    );
+                };
+                o.result = if on_fork { "acquired" } else { "missed" };
+                o.message = if on_fork {
+                    "you said the bite is on the fork".to_owned()
+                } else {
+                    "you said the fork missed".to_owned()
+                };
+                o.decided_by = Some("person");
+                self.changed();
+                Ok(Some(Action::PublishTrial(AcquisitionTrial {
+                    success: on_fork,
+                    decided_by: AcquisitionTrial::DECIDED_BY_PERSON,
+                    ..trial
+                })))
+            }
             Command::NewPlate => {
                 self.done = false;
                 self.skipped.clear();
@@ -305,6 +360,18 @@ impl Session {
             .max_by(|a, b| a.success.total_cmp(&b.success))
             .map(|i| i.id.clone())
             .ok_or_else(|| "every item on the plate is skipped".into())
+    }
+
+    /// A trial on `/feeding/acquisition/trials`: arm control's (force check) are kept to
+    /// be judged; a person's (this page's or another screen's node) is not.
+    pub fn on_trial(&mut self, t: &AcquisitionTrial) {
+        if t.decided_by != AcquisitionTrial::DECIDED_BY_FORCE_CHECK {
+            return;
+        }
+        self.trials.push(t.clone());
+        if self.trials.len() > KEPT_TRIALS {
+            self.trials.remove(0);
+        }
     }
 
     /// The server accepted the goal.
@@ -349,6 +416,8 @@ impl Session {
             message,
             action: None,
             expected_success: None,
+            verdict_open: false,
+            decided_by: None,
         });
         self.goal = None;
         self.changed();
@@ -384,12 +453,17 @@ impl Session {
             ),
             other => ("failed", format!("ended with status {other}")),
         };
+        // A skewer that was carried out: arm control's force check decided it, and the
+        // person may say otherwise.
+        let judged = !canceled && r.status == AcquireFoodResult::SUCCESS && chosen;
         self.outcome = Some(Outcome {
             item_id,
             result,
             message,
             action: chosen.then(|| action_code(r.target.action)),
             expected_success: chosen.then_some(r.target.expected_success),
+            verdict_open: judged,
+            decided_by: judged.then_some("force check"),
         });
         self.goal = None;
         self.changed();
@@ -629,6 +703,90 @@ mod tests {
             v.contains("\"result\":\"acquired\"") && v.contains("\"action\":\"TA0\""),
             "{v}"
         );
+    }
+
+    #[test]
+    fn the_persons_verdict_overrides_the_force_check_of_the_last_try() {
+        let mut s = Session::new();
+        s.on_items(&items(&[("a", [0.5; 6])]));
+        assert!(
+            s.command(1, Command::Verdict { on_fork: true })
+                .unwrap_err()
+                .contains("no try"),
+            "nothing tried yet"
+        );
+        s.command(
+            1,
+            Command::Acquire {
+                item_id: "a".into(),
+            },
+        )
+        .unwrap();
+        s.on_accepted();
+        let mut r = AcquireFoodResult {
+            status: AcquireFoodResult::SUCCESS,
+            food_on_fork: true,
+            ..Default::default()
+        };
+        r.target.item_id = "a".into();
+        r.target.action = 2;
+        s.on_result(&r, false);
+        assert!(s.view_json().contains("\"decided_by\":\"force check\""));
+        assert!(
+            s.command(1, Command::Verdict { on_fork: false })
+                .unwrap_err()
+                .contains("has not come yet"),
+            "arm control's trial of the try is needed first"
+        );
+        let force_check = AcquisitionTrial {
+            stamp: feeding_msgs::builtin_interfaces::Time {
+                sec: 12,
+                nanosec: 5,
+            },
+            food: "carrot".into(),
+            environment: FoodItem::WALL,
+            action: 2,
+            success: true,
+            peak_force_n: 9.5,
+            item_id: "a".into(),
+            decided_by: AcquisitionTrial::DECIDED_BY_FORCE_CHECK,
+        };
+        // Another try's trial and a person's verdict from elsewhere are not this try's.
+        s.on_trial(&AcquisitionTrial {
+            item_id: "b".into(),
+            ..force_check.clone()
+        });
+        s.on_trial(&force_check);
+        s.on_trial(&AcquisitionTrial {
+            decided_by: AcquisitionTrial::DECIDED_BY_PERSON,
+            success: true,
+            stamp: feeding_msgs::builtin_interfaces::Time {
+                sec: 99,
+                nanosec: 0,
+            },
+            ..force_check.clone()
+        });
+        let Ok(Some(Action::PublishTrial(t))) = s.command(2, Command::Verdict { on_fork: false })
+        else {
+            panic!("the verdict is published as a trial");
+        };
+        assert_eq!(
+            t,
+            AcquisitionTrial {
+                success: false,
+                decided_by: AcquisitionTrial::DECIDED_BY_PERSON,
+                ..force_check
+            },
+            "the force check's trial, same stamp, with the person's outcome"
+        );
+        let v = s.view_json();
+        assert!(
+            v.contains("\"result\":\"missed\"") && v.contains("\"decided_by\":\"person\""),
+            "{v}"
+        );
+        // A failed goal is no try to judge.
+        s.on_failed("failed", "x".into());
+        assert!(s.command(1, Command::Verdict { on_fork: true }).is_err());
     }
 
     #[test]

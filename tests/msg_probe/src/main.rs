@@ -376,7 +376,9 @@ macro_rules! for_each_type {
                 environment: FoodItem::STACK,
                 action: AcquisitionTarget::VS90,
                 success: true,
-                peak_force_n: 21.5
+                peak_force_n: 21.5,
+                item_id: "item-3".into(),
+                decided_by: AcquisitionTrial::DECIDED_BY_PERSON
             }
         );
     };
