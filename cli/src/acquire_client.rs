@@ -15,6 +15,7 @@ use feeding_msgs::feeding::{
 use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::clock::NodeClock;
+use feeding_node_shell::drain::drain;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::node::{Env, NodeConfig, WireActionClient};
 use feeding_node_shell::qos;
@@ -269,37 +270,29 @@ impl View {
         session: &PlateSession,
     ) {
         if let Some(sub) = clock {
-            // Every sample, not a budget of them: /clock comes at 100 Hz of simulated time,
-            // and during a goal nothing reads it, so the reader holds a backlog whose
+            // Every sample, not a small budget of them: /clock comes at 100 Hz of simulated
+            // time, and during a goal nothing reads it, so the reader holds a backlog whose
             // oldest samples would make the settle after the goal start in the past.
-            for _ in 0..1_000_000 {
-                match sub.take() {
-                    Ok(Some((c, _))) => self.clock.on_clock(&c.clock),
-                    Ok(None) => break,
-                    Err(e) => {
-                        log::warn!(target: "feeding", "/clock does not decode: {e:?}");
-                        break;
-                    }
-                }
-            }
+            drain(
+                sub,
+                1_000_000,
+                |c| self.clock.on_clock(&c.clock),
+                |e| log::warn!(target: "feeding", "/clock does not decode: {e:?}"),
+            );
         }
-        for _ in 0..1000 {
-            match scored.take() {
-                Ok(Some((items, _))) => {
-                    self.empty_run = if session.to_acquire(&items).items.is_empty() {
-                        self.empty_run + 1
-                    } else {
-                        0
-                    };
-                    self.scored = Some((Instant::now(), items));
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    log::warn!(target: "feeding", "scored items do not decode: {e:?}");
-                    break;
-                }
-            }
-        }
+        drain(
+            scored,
+            1000,
+            |items| {
+                self.empty_run = if session.to_acquire(&items).items.is_empty() {
+                    self.empty_run + 1
+                } else {
+                    0
+                };
+                self.scored = Some((Instant::now(), items));
+            },
+            |e| log::warn!(target: "feeding", "scored items do not decode: {e:?}"),
+        );
         // Only the first debug image is kept (the plate before any attempt); then the
         // reader goes, so the 1 MB stream is not received for nothing.
         if let Some(sub) = debug.as_ref() {

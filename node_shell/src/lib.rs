@@ -14,10 +14,17 @@
 //!   the node leave;
 //! - [`raw`]: topics as raw CDR bytes (recording and replay);
 //! - [`security`]: ROS 2 security (SROS2 keystore and enclave from `ROS_SECURITY_*`);
-//! - [`stamp_match`]: exact-stamp matching of item lists to the RGB-D frames they came from.
+//! - [`stamp_match`]: exact-stamp matching of item lists to the RGB-D frames they came from;
+//! - [`drain`]: every sample waiting on a subscription, up to a budget, one way of
+//!   reporting the ones that do not decode;
+//! - [`clock`]: the node's clock, system or simulated (`use_sim_time`, `/clock`);
+//! - [`flow`]: flow control through the perception chain (frames in flight);
+//! - [`input_watch`]: input liveness (a stream that stops, and comes back);
+//! - [`pixels`]: pixel arithmetic the image nodes share.
 
 pub mod args;
 pub mod clock;
+pub mod drain;
 pub mod flow;
 pub mod input_watch;
 pub mod logging;

@@ -255,6 +255,24 @@ pub enum TargetError {
     Plan(#[from] feeding_acquisition::actions::ActionError),
 }
 
+/// The tolerances of a lift's straight line when the path's own cannot be met
+/// ([`Controller::lift_plan`]).
+pub struct LiftTolerance {
+    /// Largest tip position error of a waypoint, m.
+    pub position_m: f64,
+    /// Largest tip orientation error of a waypoint, rad.
+    pub orientation_rad: f64,
+    /// Iteration cap of a waypoint's IK.
+    pub max_iterations: usize,
+}
+
+/// 1 mm and 20 mrad (1.1°) off the straight line up, 200 iterations a waypoint.
+pub const LIFT_TOLERANCE: LiftTolerance = LiftTolerance {
+    position_m: 1e-3,
+    orientation_rad: 0.02,
+    max_iterations: 200,
+};
+
 /// Why a move cannot be planned (the attempt then stops, or the plan is not chosen).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum MoveError {
@@ -823,6 +841,16 @@ impl Controller {
         to: &Isometry3<f64>,
         speed: f64,
     ) -> Result<(Command, f64), MoveError> {
+        self.cartesian_move_with(from, to, speed, &self.cfg.path)
+    }
+
+    fn cartesian_move_with(
+        &self,
+        from: &[f64],
+        to: &Isometry3<f64>,
+        speed: f64,
+        options: &CartesianPathOptions,
+    ) -> Result<(Command, f64), MoveError> {
         if !self.cfg.workspace.contains(&to.translation.vector) {
             let p = to.translation.vector;
             return Err(MoveError::Workspace {
@@ -831,7 +859,7 @@ impl Controller {
                 z: p.z,
             });
         }
-        let path = self.chain.cartesian_path(from, to, &self.cfg.path)?;
+        let path = self.chain.cartesian_path(from, to, options)?;
         let (traj, d) = timed_path(
             &self.chain,
             &path,
@@ -1511,10 +1539,13 @@ impl Controller {
     }
 
     /// The lift from `q` (where the skewer ended): `lift_height_m` straight up at the lift
-    /// speed; when the straight line cannot be followed within the path's tolerances (the
-    /// fork ends the skewer wherever the food stopped it), a joint-space move to the same
-    /// pose above, which may not dip. A lift never leaves the fork in the food for want of
-    /// a straight line; the error is the straight line's when neither can be made.
+    /// speed. When the straight line cannot be followed within the path's tolerances (the
+    /// fork ends the skewer wherever the food stopped it, and a waypoint can miss the
+    /// orientation by a milliradian), the same straight line within the looser
+    /// [`LIFT_TOLERANCE`]: a fork coming up out of food need not hold its angle to 0.06°,
+    /// and a lift that is not planned leaves it in the food. Never a joint-space move: its
+    /// tines would sweep sideways through the food and the plate. The error is the strict
+    /// line's when neither can be made.
     pub fn lift_plan(&self, q: &[f64]) -> Result<(Command, f64), MoveError> {
         let p = self.chain.forward_kinematics(q)?;
         let to = Isometry3::from_parts(
@@ -1522,12 +1553,15 @@ impl Controller {
             p.rotation,
         );
         self.cartesian_move(q, &to, self.cfg.lift_speed_m_s)
-            .or_else(|straight| {
-                let ik = self
-                    .chain
-                    .inverse_kinematics(&to, q, &self.cfg.ik)
-                    .map_err(|_| straight.clone())?;
-                self.joint_move(q, &ik.q).map_err(|_| straight)
+            .or_else(|strict| {
+                let mut loose = self.cfg.path.clone();
+                let ik = &mut loose.ik;
+                ik.position_tolerance = ik.position_tolerance.max(LIFT_TOLERANCE.position_m);
+                ik.orientation_tolerance =
+                    ik.orientation_tolerance.max(LIFT_TOLERANCE.orientation_rad);
+                ik.max_iterations = ik.max_iterations.max(LIFT_TOLERANCE.max_iterations);
+                self.cartesian_move_with(q, &to, self.cfg.lift_speed_m_s, &loose)
+                    .map_err(|_| strict)
             })
     }
 

@@ -20,8 +20,9 @@ pub mod trajectory;
 
 pub use command::{Command, CommandGate, GateError, Reach};
 pub use controller::{
-    Controller, ControllerConfig, Feedback, JointStateSample, MoveError, Outcome, Output,
-    StartError, Target, TargetError, TickInput, WorkspaceBounds, WrenchSample,
+    Controller, ControllerConfig, Feedback, JointStateSample, LiftTolerance, MoveError, Outcome,
+    Output, StartError, Target, TargetError, TickInput, WorkspaceBounds, WrenchSample,
+    LIFT_TOLERANCE,
 };
 pub use safety::{Phase, SafetyConfig, SafetyMonitor, StopReason};
 pub use trajectory::{check_trajectory, timed_path, Timing, TrajectoryError};

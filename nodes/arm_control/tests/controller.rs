@@ -10,6 +10,7 @@ mod support;
 use feeding_acquisition::actions::{plan_candidates, Action, ActionGeometry};
 use feeding_arm_control::{
     check_trajectory, Controller, ControllerConfig, Phase, StartError, StopReason, Target,
+    LIFT_TOLERANCE,
 };
 use feeding_msgs::feeding::{AcquireFoodResult, FoodItem};
 use feeding_msgs::trajectory_msgs::JointTrajectory;
@@ -775,7 +776,7 @@ fn a_force_over_the_ceiling_while_skewering_is_a_safety_stop() {
 }
 
 #[test]
-fn a_lift_that_cannot_go_straight_up_goes_up_in_joint_space() {
+fn a_lift_whose_straight_line_misses_the_strict_tolerance_still_goes_straight_up() {
     let ch = chain().unwrap();
     let home = home_q(&ch).unwrap();
     // The fork 12 cm lower than the viewing pose, as deep in the food as a skewer ends.
@@ -785,41 +786,40 @@ fn a_lift_that_cannot_go_straight_up_goes_up_in_joint_space() {
         .inverse_kinematics(&low, &home, &IkOptions::default())
         .unwrap()
         .q;
-    let z_after = |cmd: &feeding_arm_control::Command| {
-        let last = cmd.trajectory().points.last().unwrap().positions.clone();
-        ch.forward_kinematics(&last).unwrap().translation.vector.z
-    };
     let cfg = config();
     let lift = cfg.lift_height_m;
-    let (straight, _) = Controller::new(ch.clone(), cfg.clone())
+    let (strict, _) = Controller::new(ch.clone(), cfg.clone())
         .lift_plan(&q)
         .unwrap();
-    // No straight-line waypoint can be solved: the joint-space move lifts all the same.
+    // No waypoint converges within the path's own settings (no iterations at all): the
+    // looser lift tolerance (with iterations) lifts all the same, on the same line.
     let mut stiff = cfg.clone();
     stiff.path.ik.max_iterations = 0;
     let mut above = low;
     above.translation.vector.z += lift;
     assert!(
         ch.cartesian_path(&q, &above, &stiff.path).is_err(),
-        "the straight line must be impossible here"
+        "the strict line must be impossible here"
     );
-    let (joint, d) = Controller::new(ch.clone(), stiff).lift_plan(&q).unwrap();
-    for cmd in [&straight, &joint] {
-        let dz = z_after(cmd) - low.translation.vector.z;
-        assert!((dz - lift).abs() < 1e-3, "lifted {dz} m of {lift}");
-    }
+    let (loose, d) = Controller::new(ch.clone(), stiff).lift_plan(&q).unwrap();
     assert!(d > 0.0);
-    // Every point of the joint-space lift stays above where it started.
-    for p in &joint.trajectory().points {
-        let z = ch
-            .forward_kinematics(&p.positions)
-            .unwrap()
-            .translation
-            .vector
-            .z;
-        assert!(
-            z >= low.translation.vector.z - 0.005,
-            "the lift dips to {z}"
-        );
+    for cmd in [&strict, &loose] {
+        let mut z_prev = low.translation.vector.z - 1e-4;
+        for p in &cmd.trajectory().points {
+            let at = ch
+                .forward_kinematics(&p.positions)
+                .unwrap()
+                .translation
+                .vector;
+            let off = (at.xy() - low.translation.vector.xy()).norm();
+            assert!(
+                off < LIFT_TOLERANCE.position_m + 1e-4,
+                "{off} m off the line up"
+            );
+            assert!(at.z >= z_prev - 1e-4, "the lift goes down to {}", at.z);
+            z_prev = at.z;
+        }
+        let dz = z_prev - low.translation.vector.z;
+        assert!((dz - lift).abs() < 2e-3, "lifted {dz} m of {lift}");
     }
 }

@@ -21,6 +21,7 @@ use feeding_msgs::feeding::{
     AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, AcquisitionTrial, FoodItemArray,
 };
 use feeding_msgs::sensor_msgs::Image;
+use feeding_node_shell::drain::drain;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::{Wire, WireActionClient};
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -175,16 +176,17 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         }
         // The newest annotated image, at most image_rate_hz.
         let mut newest: Option<Image> = None;
-        for _ in 0..100 {
-            match images.take() {
-                Ok(Some((img, _))) => newest = Some(img),
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+        drain(
+            &images,
+            100,
+            |img| newest = Some(img),
+            |e| {
+                limiter.warn(
                     "image",
                     format_args!("debug image does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         if let Some(img) = newest {
             if last_image.is_none_or(|t| t.elapsed() >= image_period) && hub.clients() > 0 {
                 match feeding_debug_image::encode_jpeg(&img, jpeg_quality) {
@@ -197,26 +199,28 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 }
             }
         }
-        for _ in 0..100 {
-            match scored.take() {
-                Ok(Some((items, _))) => session.on_items(&items),
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+        drain(
+            &scored,
+            100,
+            |items| session.on_items(&items),
+            |e| {
+                limiter.warn(
                     "items",
                     format_args!("scored items do not decode, dropped: {e:?}"),
-                ),
-            }
-        }
-        for _ in 0..100 {
-            match trials_sub.take() {
-                Ok(Some((t, _))) => session.on_trial(&t),
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+                )
+            },
+        );
+        drain(
+            &trials_sub,
+            100,
+            |t| session.on_trial(&t),
+            |e| {
+                limiter.warn(
                     "trials",
                     format_args!("acquisition trial does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         // Screens' commands. A refusal is told after the view is published below, so a
         // screen always shows the goal that caused it before it shows the refusal.
         let mut refusals: Vec<(ClientId, String)> = Vec::new();
