@@ -52,6 +52,9 @@ ACTIONS = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"]
 RANDOM_FOODS = "apple,banana,bell_pepper,broccoli,cantaloupe,carrot,cauliflower,celery,cherry_tomato,grape," \
                "honeydew,kale,kiwi,spinach,strawberry"
 NODES = "camera,detection,env_classifier,spanet,action_selector,arm_control"
+# The code a session ran (a resumed run can hold sessions of several commits).
+COMMIT = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                        cwd=ROOT).stdout.strip() or "?"
 SIM_ATTEMPT = re.compile(r"sim_attempt (\{.*\})")
 PLACED = re.compile(r"(\d+) items on the plate \(([^)]*)\)")
 
@@ -131,7 +134,7 @@ def run(plate, policy, a, tmp, domain):
         mine = [k for k, c in enumerate(contacts) if lo - 0.2 <= c["wall_time"] <= hi + 0.2 and k not in used]
         used.update(mine)
         tries.append({"robot": at, "sim": [contacts[k] for k in mine]})
-    rec = {"policy": policy, "plate": plate["name"], "kind": plate["kind"], "seed": plate["seed"],
+    rec = {"policy": policy, "plate": plate["name"], "kind": plate["kind"], "seed": plate["seed"], "commit": COMMIT,
            "exit": rep.get("exit_code", r.returncode), "ended": rep.get("ended", r.stdout[-300:]),
            "items": int(placed.group(1)) if placed else None, "placed": placed.group(2) if placed else "?",
            "tries": tries, "unmatched_contacts": [c for k, c in enumerate(contacts) if k not in used],
@@ -283,7 +286,10 @@ def write(doc, a):
                          text=True).stdout.strip()
     lines = ["# The plate benchmark", "",
              f"Run {doc['when']} on {os.cpu_count()} cores ({cpu}), Linux {platform.release()}: "
-             f"{doc['wall_s'] / 60:.0f} min. Command: `{doc['command']}`. "
+             f"{doc['wall_s'] / 60:.0f} min of running, resumed runs added. Command: `{doc['command']}`. "
+             + "Sessions by commit: " + ", ".join(f"{c} ({n})" for c, n in sorted(
+                 {c: sum(1 for r in runs if r.get("commit", "not recorded") == c)
+                  for c in {r.get("commit", "not recorded") for r in runs}}.items())) + ". "
              + ("**Every detector label but lettuce replaced by \"unknown\".** " if doc.get("unknown_labels") else "")
              + "Each policy cleared the same plates with the same outcome seeds (`feeding clear-plate`, up to 3 "
                "tries per item, the lettuce base left on the plate). The rates are the simulator's "
