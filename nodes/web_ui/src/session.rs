@@ -677,10 +677,8 @@ mod tests {
         );
     }
 
-    #[test]
-    fn results_read_as_the_person_would_say_them() {
-        let mut s = Session::new();
-        s.on_items(&items(&[("a", [0.5; 6])]));
+    /// Screen 1 asks for item `a`, and the arm brings it back on the fork with `action`.
+    fn tried(s: &mut Session, action: u8) {
         s.command(
             1,
             Command::Acquire {
@@ -695,9 +693,16 @@ mod tests {
             ..Default::default()
         };
         r.target.item_id = "a".into();
-        r.target.action = 4;
+        r.target.action = action;
         r.target.expected_success = 0.8;
         s.on_result(&r, false);
+    }
+
+    #[test]
+    fn results_read_as_the_person_would_say_them() {
+        let mut s = Session::new();
+        s.on_items(&items(&[("a", [0.5; 6])]));
+        tried(&mut s, 4);
         let v = s.view_json();
         assert!(
             v.contains("\"result\":\"acquired\"") && v.contains("\"action\":\"TA0\""),
@@ -715,22 +720,7 @@ mod tests {
                 .contains("no try"),
             "nothing tried yet"
         );
-        s.command(
-            1,
-            Command::Acquire {
-                item_id: "a".into(),
-            },
-        )
-        .unwrap();
-        s.on_accepted();
-        let mut r = AcquireFoodResult {
-            status: AcquireFoodResult::SUCCESS,
-            food_on_fork: true,
-            ..Default::default()
-        };
-        r.target.item_id = "a".into();
-        r.target.action = 2;
-        s.on_result(&r, false);
+        tried(&mut s, 2);
         assert!(s.view_json().contains("\"decided_by\":\"force check\""));
         assert!(
             s.command(1, Command::Verdict { on_fork: false })
