@@ -305,6 +305,60 @@ def skewered_celery(table):
     pytest.fail("no successful attempt in 20 tries")
 
 
+def test_the_joint_limits_are_the_urdfs_to_the_bit_and_a_point_on_one_is_accepted(table):
+    """Arm control plans to the URDF's limits; a simulator whose limits are rounded (MuJoCo
+    writes 6 digits) refused a lift with joint 3 exactly on its lower limit, and the arm
+    stayed in the food (plate 300019)."""
+    import xml.etree.ElementTree as ET
+
+    urdf = {j.get("name"): j.find("limit") for j in ET.parse(URDF).getroot().iter("joint")}
+    sim = make_sim(table)
+    checked = 0
+    for k, name in enumerate(ARM_JOINTS):
+        lim = urdf[name]
+        if not sim.limited[k]:
+            continue
+        assert (sim.lower[k], sim.upper[k]) == (float(lim.get("lower")), float(lim.get("upper"))), name
+        checked += 1
+    assert checked >= 2
+    j3 = ARM_JOINTS.index("j2n6s200_joint_3")
+    q = sim.q()
+    q[j3] = float(urdf["j2n6s200_joint_3"].get("lower"))
+    sim.set_trajectory(ARM_JOINTS, [(1.0, list(q))])  # raises BridgeError if refused
+    with pytest.raises(BridgeError, match="outside the joint limits"):
+        q[j3] -= 1e-6
+        sim.set_trajectory(ARM_JOINTS, [(1.0, list(q))])
+
+
+def test_a_fork_held_on_an_item_it_did_not_skewer_draws_once(table):
+    """One touch, one attempt: the fork stays pressed on a piece that cannot move away (the
+    push is cancelled, as for a piece pinned at the rim); no second draw comes while the
+    touch lasts, and one does when the fork touches it anew."""
+    never = {food: {env: {a: 0.0 for a in acts} for env, acts in envs.items()} for food, envs in table.items()}
+    sim = make_sim(never, items=[("cantaloupe", 0.0, 0.0, 0.0, "isolated")])
+    p, _ = sim.body_pose(sim.item_body[0])
+    assert press_on(sim, p[:2], p[2] - 0.03, stop=lambda s: len(s.attempts) == 1, max_s=4.0)
+    sim.set_trajectory(ARM_JOINTS, [(0.01, list(sim.cmd))])  # the arm stops where it is
+    adr = sim.model.jnt_dofadr[sim.model.body_jntadr[sim.item_body[0]]]
+    touching = 0
+    for _ in range(int(3.0 / sim.model.opt.timestep)):
+        sim.data.qvel[adr:adr + 6] = 0.0
+        sim.step(1)
+        touching += 0 in sim.press
+        if 0 not in sim.press:
+            break
+    assert touching * sim.model.opt.timestep > 2.0, "the fork did not stay on the item"
+    assert len(sim.attempts) == 1, [(a.time, a.success) for a in sim.attempts]
+    # Lift off, then press again: a new touch, a new draw.
+    q_up, _, _ = sim.ik(sim.body_pose(sim.tip_body)[0] + np.array([0, 0, 0.06]),
+                        sim.data.xmat[sim.tip_body].reshape(3, 3), q0=sim.q())
+    sim.set_trajectory(ARM_JOINTS, [(1.0, list(q_up))])
+    sim.step(int(1.5 / sim.model.opt.timestep))
+    assert 0 not in sim.press
+    p, _ = sim.body_pose(sim.item_body[0])
+    assert press_on(sim, p[:2], p[2] - 0.03, stop=lambda s: len(s.attempts) == 2, max_s=4.0)
+
+
 def test_a_skewered_item_lifts_with_the_fork(table):
     sim = skewered_celery(table)
     z0 = sim.body_pose(sim.item_body[0])[0][2]

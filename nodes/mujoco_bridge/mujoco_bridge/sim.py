@@ -7,7 +7,8 @@ that food's skewering force, the attempt is decided: the fork's actual tilt and 
 against the item's axis at contact are mapped to the nearest of the six actions, the
 item's actual environment is measured from the scene geometry, and success is drawn from
 the measured success rate of (food, environment, action). Success welds the item to the
-fork (it lifts with it); failure pushes it aside.
+fork (it lifts with it); failure pushes it aside. One touch is one attempt: an item is
+decided again only after the fork has left it and touched it anew.
 
 The environment an attempt draws from is the one the item was in just before the fork
 touched it: every item's environment is measured at rest (every ``ENV_PERIOD_S`` while the
@@ -190,6 +191,7 @@ class Sim:
         self._item_alpha = {g: float(m.geom_rgba[g][3]) for g in self.geom_item}
         self._still_since: float | None = None
         self.decided: dict[int, float] = {}  # item -> time of its last decision
+        self.decided_this_touch: set[int] = set()  # items decided since the fork last touched them
         self.attempts: list[Attempt] = []
         self.press: dict[int, float] = {}  # item -> fork contact normal force this step
         self.contact_since: dict[int, float] = {}  # item -> when the fork first touched it
@@ -212,6 +214,15 @@ class Sim:
             p = Path(d) / "arm.xml"
             mujoco.mj_saveLastXML(str(p), base)
             root = ET.fromstring(p.read_text())
+        # MuJoCo writes its XML with 6 significant digits: joint_3's lower limit
+        # 0.3316125578789226 comes back as 0.331613, 0.44 urad inside the URDF's. Arm
+        # control plans to the URDF's limits (IK clamps a joint exactly onto one), so the
+        # rounded range refused its trajectories ("outside the joint limits") and the arm
+        # held where it was. The ranges are the URDF's, to the bit.
+        for name, (lo, hi) in self._urdf_position_limits(urdf).items():
+            for j in root.iter("joint"):
+                if j.get("name") == name and j.get("range") is not None:
+                    j.set("range", f"{lo!r} {hi!r}")
         for tag in ("option", "visual"):
             for e in root.findall(tag):
                 root.remove(e)
@@ -332,6 +343,16 @@ class Sim:
             m.qpos0[adr + 2] += shift
             d.qpos[adr + 2] += shift
         mujoco.mj_forward(m, d)
+
+    @staticmethod
+    def _urdf_position_limits(urdf: Path) -> dict:
+        """Each limited (revolute) joint's URDF lower and upper limit, rad, as written."""
+        out = {}
+        for j in ET.parse(urdf).getroot().iter("joint"):
+            lim = j.find("limit")
+            if j.get("type") == "revolute" and lim is not None and lim.get("lower") is not None:
+                out[j.get("name")] = (float(lim.get("lower")), float(lim.get("upper")))
+        return out
 
     @staticmethod
     def _urdf_velocity_limits(urdf: Path) -> list:
@@ -471,8 +492,11 @@ class Sim:
             if item not in press:
                 del self.contact_since[item]
                 self.touch_env.pop(item, None)
+                self.decided_this_touch.discard(item)
         for item, force in press.items():
-            if item in self.attached:
+            # One touch, one draw: a fork held against an item it failed to skewer (a
+            # stopped arm, a piece pinned at the rim) does not draw again every second.
+            if item in self.attached or item in self.decided_this_touch:
                 continue
             if item not in self.contact_since:
                 self.contact_since[item] = self.time
@@ -606,6 +630,7 @@ class Sim:
         draw = np.random.default_rng([self.seed, item, nth])
         success = bool(draw.random() < rate)
         self.decided[item] = self.time
+        self.decided_this_touch.add(item)
         best_action = max(ACTIONS, key=lambda a: self.table[food][env][a])
         self.attempts.append(Attempt(self.time, item, food, env, action, tilt, roll, rate, success, force,
                                      environment_now=self.measure_environment(item), wall_time=time.time(),
@@ -701,6 +726,7 @@ class Sim:
         self.eaten.clear()
         self.attached.clear()
         self.decided.clear()
+        self.decided_this_touch.clear()
         self.contact_since.clear()
         self.touch_env.clear()
         self.rest_env.clear()
