@@ -359,6 +359,35 @@ def test_a_fork_held_on_an_item_it_did_not_skewer_draws_once(table):
     assert press_on(sim, p[:2], p[2] - 0.03, stop=lambda s: len(s.attempts) == 2, max_s=4.0)
 
 
+def test_a_leaf_on_its_bed_pressed_until_the_arm_stops_is_an_attempt(table):
+    """Arm control ends a skewer at its force threshold. On a spinach leaf on lettuce the
+    tines go through the leaf onto the bed: the force reaches 25 N within a few
+    milliseconds, while the leaf itself takes 3 N. That touch is an attempt, decided by
+    the force through the leaf, not a try "with no contact" (plate 300018)."""
+    sim = make_sim(table, items=[("spinach", 0.0, 0.0, 0.0, "stack")])
+    sim.step(1000)
+    p, _ = sim.body_pose(sim.item_body[0])
+    tine, row = ACTION_POSES["TV0"]
+
+    def total_fork_force(s):
+        return np.linalg.norm(fork_contact_force_in_sensor_frame(s))
+
+    assert press_on(sim, p[:2], p[2] - 0.02, tine=tine, row=row, speed=0.05, max_s=3.0,
+                    stop=lambda s: total_fork_force(s) >= 25.0 or len(s.attempts) > 0)
+    # Arm control lifts at once, straight up.
+    tip, rot = sim.body_pose(sim.tip_body)
+    q_up, _, _ = sim.ik(tip + np.array([0, 0, 0.03]), rot, q0=sim.q())
+    sim.set_trajectory(ARM_JOINTS, [(0.6, list(q_up))])
+    sim.step(int(0.8 / sim.model.opt.timestep))
+    assert 0 not in sim.press, "the fork did not leave the leaf"
+    assert len(sim.attempts) == 1, "the touch was not decided"
+    a = sim.attempts[0]
+    assert (a.food, a.environment, a.action) == ("spinach", "stack", "TV0"), a
+    # Decided by the force through the leaf (without it: by the 0.15 s fallback at 2 N,
+    # or, with the tip never below the leaf's top as on plate 300018, not at all).
+    assert a.force_n >= sim.items[0].kind.skewer_force_n, a.force_n
+
+
 def test_a_skewered_item_lifts_with_the_fork(table):
     sim = skewered_celery(table)
     z0 = sim.body_pose(sim.item_body[0])[0][2]

@@ -475,18 +475,21 @@ class Sim:
     def _check_skewer(self) -> None:
         m, d = self.model, self.data
         press: dict[int, float] = {}
+        # The fork pressing down on a support (the plate, a lettuce bed): (height, force).
+        down: list[tuple[float, float]] = []
         f6 = np.zeros(6)
         for c in range(d.ncon):
             con = d.contact[c]
             g1, g2 = con.geom1, con.geom2
-            if g1 in self.fork_geoms and g2 in self.geom_item:
-                item = self.geom_item[g2]
-            elif g2 in self.fork_geoms and g1 in self.geom_item:
-                item = self.geom_item[g1]
-            else:
+            if (g1 in self.fork_geoms) == (g2 in self.fork_geoms):
                 continue
+            other = g2 if g1 in self.fork_geoms else g1
             mujoco.mj_contactForce(m, d, c, f6)
-            press[item] = press.get(item, 0.0) + abs(f6[0])
+            if other in self.geom_item:
+                item = self.geom_item[other]
+                press[item] = press.get(item, 0.0) + abs(f6[0])
+            elif abs(con.frame[2]) > 0.7:
+                down.append((float(con.pos[2]), abs(f6[0])))
         self.press = press
         for item in list(self.contact_since):
             if item not in press:
@@ -504,6 +507,14 @@ class Sim:
             last = self.decided.get(item)
             if last is not None and self.time - last < 1.0:
                 continue
+            if down and self._tip_inside(item, top_margin=None):
+                # A fork on a thin piece (a leaf on its bed) also presses on what lies
+                # under the piece, and that force goes through the piece. Without it a
+                # fork stopped at 25 N on a spinach leaf had pressed the leaf itself with
+                # 1.5 N and the bed with 17 N, its tip never below the leaf's top, and
+                # the try was "no contact" (plate 300018, three times).
+                z_item = self.body_pose(self.item_body[item])[0][2]
+                force += sum(f for z, f in down if z < z_item)
             if force >= self.items[item].kind.skewer_force_n:
                 self._decide(item, force)
             elif self.time - self.contact_since[item] >= 0.15 and self._tip_inside(item):
@@ -511,13 +522,15 @@ class Sim:
                 # attempt is decided once the tines have moved into its volume.
                 self._decide(item, force)
 
-    def _tip_inside(self, item: int) -> bool:
-        """Whether the fork tip lies within the item's footprint and below its top."""
+    def _tip_inside(self, item: int, top_margin: float | None = 0.0) -> bool:
+        """Whether the fork tip lies within the item's footprint and at most
+        ``top_margin`` above its top (None: at any height over the footprint)."""
         hx, hy, hz = self.items[item].half_extents
         p_item, r_item = self.body_pose(self.item_body[item])
         p_tip, _ = self.body_pose(self.tip_body)
         local = r_item.T @ (p_tip - p_item)
-        return abs(local[0]) <= hx + 0.005 and abs(local[1]) <= hy + 0.005 and local[2] <= hz
+        over = abs(local[0]) <= hx + 0.005 and abs(local[1]) <= hy + 0.005
+        return over and (top_margin is None or local[2] <= hz + top_margin)
 
     # --- skewering -----------------------------------------------------------------------
 
