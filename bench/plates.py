@@ -35,6 +35,7 @@ import os
 import platform
 import queue
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -46,6 +47,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(os.environ.get("FEEDING_BIN_DIR") or ROOT / "target" / "release")
 POLICIES = ["greedy", "random_action", "oracle", "linucb"]
+# The learning loop's exploration (bench/loop.py): not in the default set.
+ALL_POLICIES = POLICIES + ["epsilon_greedy"]
+# What `feeding dataset export` reads (`--record`).
+RECORD_TOPICS = ["/camera/color/camera_info", "/feeding/rgbd", "/feeding/food_items/scored",
+                 "/feeding/acquisition/target", "/feeding/acquisition/trials"]
 ACTIONS = ["VS0", "VS90", "TV0", "TV90", "TA0", "TA90"]
 # Random plates draw from every food but lettuce: lettuce is the base the paper's plates
 # stand on, which the person leaves (leave_labels), not a piece to acquire.
@@ -61,7 +67,7 @@ PLACED = re.compile(r"(\d+) items on the plate \(([^)]*)\)")
 
 def plates(a):
     out = [{"name": f"random {s}", "kind": "random", "seed": s,
-            "sim": f"--seed {s} --items {4 + (s % 5)} --foods {RANDOM_FOODS}"} for s in a.seeds]
+            "sim": f"--seed {s} --items {4 + (s % 5)} --foods {a.foods}"} for s in a.seeds]
     if not a.no_demo:
         out.append({"name": "demo", "kind": "demo", "seed": 1, "sim": "--scene config/scenes/demo_plate.yaml"})
     if not a.no_paper:
@@ -92,8 +98,13 @@ def run(plate, policy, a, tmp, domain):
     lines = ["action_selector:", "  ros__parameters:", f"    policy: {policy}"]
     if a.unknown_labels:
         lines += ["detection:", "  ros__parameters:", f"    class_names: {json.dumps(class_names_unknown())}"]
-    if plate.get("spanet_model"):
-        lines += ["spanet:", "  ros__parameters:", f"    model_path: {plate['spanet_model']}"]
+    if a.epsilon is not None:
+        lines += [f"    epsilon: {a.epsilon}"]
+    if a.state_file:
+        lines += [f"    state_file: {Path(a.state_file).resolve()}"]
+    model = a.spanet_model or plate.get("spanet_model")
+    if model:
+        lines += ["spanet:", "  ros__parameters:", f"    model_path: {model}"]
     params.write_text("\n".join(lines) + "\n")
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "MUJOCO_GL": "osmesa"}
     log = tmp / f"graph_{tag}.log"
@@ -109,17 +120,38 @@ def run(plate, policy, a, tmp, domain):
         while "action /feeding/acquire_food" not in log.read_text() and time.monotonic() < deadline:
             time.sleep(0.1)
         t_ready = time.monotonic()
+        rec_proc = None
+        if a.record:
+            a.record.mkdir(parents=True, exist_ok=True)
+            bag = a.record / f"{tag}.mcap"
+            bag.unlink(missing_ok=True)
+            rec_proc = subprocess.Popen([BIN / "feeding", "bag", "record", "-o", bag, "--topics", *RECORD_TOPICS],
+                                        stderr=lf, stdout=lf, cwd=ROOT, env=env)
+            time.sleep(1.0)  # the recorder's readers matched before the first try
         # After each try clear-plate waits settle_sim_s of simulated time (the person's
         # bite takes 1 s at the viewing pose) on /clock, however fast the simulator runs.
         r = subprocess.run([BIN / "feeding", "clear-plate", "--report", report, "--timeout", str(a.session_s),
                             "--settle", str(a.settle_sim_s), "--ros-args", "-p", "use_sim_time:=true"],
                            capture_output=True, text=True, cwd=ROOT, env=env, timeout=a.session_s + 120)
         t_done = time.monotonic()
+        if rec_proc is not None:
+            rec_proc.send_signal(2)
+            try:
+                rec_proc.wait(20)
+            except subprocess.TimeoutExpired:
+                rec_proc.kill()
         graph.send_signal(2)
         try:
             graph.wait(20)
         except subprocess.TimeoutExpired:
             graph.kill()
+    if a.record:
+        ds = a.record / f"dataset_{tag}"
+        shutil.rmtree(ds, ignore_errors=True)
+        x = subprocess.run([BIN / "feeding", "dataset", "export", a.record / f"{tag}.mcap", "-o", ds],
+                           capture_output=True, text=True, cwd=ROOT, timeout=300)
+        if x.returncode != 0:
+            print(f"{tag}: dataset export failed: {x.stderr.strip()}", file=sys.stderr, flush=True)
     wall = time.monotonic() - t0
     # Where the session's wall time went: the graph starting, clear-plate, the graph stopping.
     phases = {"start": t_ready - t0, "clear_plate": t_done - t_ready, "stop": time.monotonic() - t_done}
@@ -351,12 +383,20 @@ def main():
     ap.add_argument("--seeds", type=int, nargs="*", default=list(range(300001, 300021)))
     ap.add_argument("--first", choices=["random", "fixed"], default="random",
                     help="run the random plates first, or the demo and the paper's plates first")
-    ap.add_argument("--policies", nargs="+", default=POLICIES, choices=POLICIES)
+    ap.add_argument("--policies", nargs="+", default=POLICIES, choices=ALL_POLICIES)
+    ap.add_argument("--foods", default=RANDOM_FOODS,
+                    help="the kinds random plates draw from (a kind named twice comes twice as often)")
+    ap.add_argument("--epsilon", type=float, default=None, help="epsilon_greedy's exploration rate")
+    ap.add_argument("--spanet-model", default=None, help="SPANet ONNX for every plate (default: the node's)")
+    ap.add_argument("--state-file", default=None,
+                    help="the selector's state file, carried from session to session (run with --jobs 1)")
+    ap.add_argument("--record", type=Path, default=None,
+                    help="record each session to DIR/<session>.mcap and export it to DIR/dataset_<session>")
     ap.add_argument("--no-demo", action="store_true")
     ap.add_argument("--no-paper", action="store_true")
     ap.add_argument("--unknown-labels", action="store_true",
                     help="every detector class name but lettuce becomes \"unknown\"")
-    ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=POLICIES,
+    ap.add_argument("--paper-policies", nargs="+", default=["greedy", "oracle"], choices=ALL_POLICIES,
                     help="the policies run on the paper's plates")
     ap.add_argument("--camera-rate", type=float, default=2.0, help="simulated camera frames per simulated second")
     ap.add_argument("--camera-all-frames", dest="camera_when_still", action="store_false",

@@ -683,7 +683,7 @@ struct Pending {
 
 /// A trial learnt from, kept so that a person's verdict on it can replace its reward.
 #[derive(Debug, Clone)]
-struct Learnt {
+struct Judgeable {
     stamp: Time,
     item_id: String,
     action: Action,
@@ -706,7 +706,8 @@ pub struct Selector {
     rng: Pcg32,
     bandit: Option<LinUcb>,
     pending: VecDeque<Pending>,
-    learnt: VecDeque<Learnt>,
+    /// The latest trials learnt from, which a person's verdict may still correct.
+    judgeable: VecDeque<Judgeable>,
 }
 
 impl Selector {
@@ -735,7 +736,7 @@ impl Selector {
             params,
             bandit,
             pending: VecDeque::new(),
-            learnt: VecDeque::new(),
+            judgeable: VecDeque::new(),
         })
     }
 
@@ -896,15 +897,15 @@ impl Selector {
         match self.bandit.as_mut() {
             Some(b) => {
                 b.update(action, &p.context, reward);
-                self.learnt.push_back(Learnt {
+                self.judgeable.push_back(Judgeable {
                     stamp: trial.stamp,
                     item_id: trial.item_id.clone(),
                     action,
                     context: p.context,
                     reward,
                 });
-                while self.learnt.len() > self.params.max_pending.max(1) {
-                    self.learnt.pop_front();
+                while self.judgeable.len() > self.params.max_pending.max(1) {
+                    self.judgeable.pop_front();
                 }
                 Observed::Learnt
             }
@@ -918,7 +919,7 @@ impl Selector {
         let Some(bandit) = self.bandit.as_mut() else {
             return Observed::NotLearning;
         };
-        let Some(l) = self.learnt.iter_mut().rev().find(|l| {
+        let Some(l) = self.judgeable.iter_mut().rev().find(|l| {
             l.stamp == verdict.stamp
                 && l.item_id == verdict.item_id
                 && Action::from_index(verdict.action) == Some(l.action)

@@ -35,7 +35,8 @@ def parse_args(argv):
     g.add_argument("--seed", type=int, help="generate a random plate with this seed")
     p.add_argument("--items", type=int, default=None, help="items on a random plate (default 3..8)")
     p.add_argument("--foods", default=None,
-                   help="comma-separated food kinds a random plate draws from (default: every kind)")
+                   help="comma-separated food kinds a random plate draws from, a kind named k times k times "
+                        "as often (default: every kind, once)")
     p.add_argument("--urdf", type=Path, default=ROOT / "urdf" / "jaco_forque.urdf")
     p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
     p.add_argument("--camera-rate", type=float, default=15.0, help="camera frames per second (0: none)")
@@ -124,7 +125,8 @@ def main(argv=None):
                 from . import foods as foods_mod
 
                 try:
-                    names = sorted({foods_mod.kind(f).name for f in args.foods.split(",") if f.strip()})
+                    # A kind named twice is drawn twice as often (a plate rich in some foods).
+                    names = sorted(foods_mod.kind(f).name for f in args.foods.split(",") if f.strip())
                 except foods_mod.UnknownFood as e:
                     raise scene_mod.SceneError(f"--foods: {e}") from None
             scene = scene_mod.random_scene(args.seed if args.seed is not None else 0, args.items, food_names=names)

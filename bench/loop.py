@@ -1,0 +1,252 @@
+"""The learning loop, measured on the simulator (issue 26, outside CI).
+
+Starts from the SPANet trained without carrot, celery and bell pepper (the paper's
+out-of-class setting, models/spanet_out_of_class.onnx) and:
+
+1. explores: ``--explore`` seeded plates rich in those three foods, cleared with
+   epsilon-greedy, each session recorded and exported (`feeding dataset export`);
+2. fine-tunes SPANet on those records (training/finetune.py, the performed action's
+   outcome only: what a robot learns from its own tries);
+3. clears ``--fresh`` new plates (other seeds, same mix) greedily with the starting model
+   and with the fine-tuned one;
+4. runs LinUCB with its state kept in one file over the same sequence (the exploration
+   plates, then the fresh ones), as a robot that learns online would.
+
+Every session is a real graph over DDS with the MuJoCo bridge (bench/plates.py). The
+figures are the simulator's own record of each contact: regret is the best rate for the
+item's food in its environment minus the true rate of the action performed, over all
+contacts and over the contacts on the three held-out foods; success per attempt is the
+robot's. Writes bench/LOOP.md, bench/loop.json and bench/loop.png. Each step is skipped
+when its output exists in ``--work`` (delete it to run the step again).
+
+    launch_scripts/netns_run.sh .venv/bin/python bench/loop.py
+"""
+
+import argparse
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "bench"))
+import plates  # noqa: E402
+
+HELD_OUT = ("carrot", "celery", "bell_pepper")
+# Each held-out food three times among eight others: 9 of 17 draws, about half the items.
+FOODS = ",".join([*HELD_OUT, *HELD_OUT, *HELD_OUT, "apple", "banana", "broccoli", "cantaloupe", "cherry_tomato", "grape",
+                  "kiwi", "strawberry"])
+START_MODEL = ROOT / "models" / "spanet_out_of_class.onnx"
+
+
+def sh(cmd, log):
+    print("$ " + " ".join(map(str, cmd)), file=sys.stderr, flush=True)
+    with open(log, "a") as f:
+        r = subprocess.run(list(map(str, cmd)), cwd=ROOT, stderr=f, stdout=f)
+    if r.returncode != 0:
+        sys.exit(f"loop: {cmd[1] if len(cmd) > 1 else cmd[0]} failed (exit {r.returncode}); see {log}")
+
+
+def run_plates(a, name, policy, seeds, model, extra=()):
+    out = a.work / f"{name}.json"
+    if out.exists():
+        print(f"loop: {out} exists, kept", file=sys.stderr)
+        return json.loads(out.read_text())
+    t0 = time.monotonic()
+    sh([sys.executable, ROOT / "bench" / "plates.py", "--first", "fixed", "--no-demo", "--no-paper",
+        "--policies", policy, "--seeds", *seeds, "--foods", a.foods, "--spanet-model", model,
+        "--out", out.with_suffix(".tmp.json"), *extra], a.work / "loop.log")
+    doc = json.loads(out.with_suffix(".tmp.json").read_text())
+    doc["loop_wall_s"] = time.monotonic() - t0
+    out.write_text(json.dumps(doc, indent=1))
+    out.with_suffix(".tmp.json").unlink()
+    return doc
+
+
+def contacts(runs, foods=None):
+    """(sim contact, robot try) of every try that touched food, optionally only of ``foods``."""
+    return [c for r in runs for t in r["tries"] if t["robot"]["status"] != 4 for c in t["sim"]
+            if foods is None or c["food"] in foods]
+
+
+def figures(runs):
+    tries = [t for r in runs for t in r["tries"] if t["robot"]["status"] != 4]
+    k = sum(1 for t in tries if t["robot"]["food_on_fork"])
+    reg = [c["best_rate"] - c["rate"] for c in contacts(runs)]
+    reg_out = [c["best_rate"] - c["rate"] for c in contacts(runs, HELD_OUT)]
+    return {"sessions": len(runs), "tries": len(tries), "acquired": k,
+            "success": k / len(tries) if tries else math.nan, "success_ci": plates.wilson(k, len(tries)),
+            "contacts": len(reg), "regret": plates.mean_ci(reg),
+            "held_out_contacts": len(reg_out), "held_out_regret": plates.mean_ci(reg_out),
+            "faults": sum(1 for r in runs if r["exit"] == 4),
+            "no_contact": sum(1 for t in tries if not t["sim"])}
+
+
+def bootstrap_ratio(new, old, n=4000, seed=0):
+    """95 % interval of mean(new) / mean(old), resampling the contacts of each."""
+    import random
+
+    rng = random.Random(seed)
+    out = []
+    for _ in range(n):
+        a = [rng.choice(new) for _ in new]
+        b = [rng.choice(old) for _ in old]
+        mb = sum(b) / len(b)
+        if mb > 0:
+            out.append(sum(a) / len(a) / mb)
+    out.sort()
+    return (out[int(0.025 * len(out))], out[int(0.975 * len(out)) - 1]) if out else (math.nan, math.nan)
+
+
+def report(a, docs, ft):
+    f2 = plates.f2
+    rows = {"exploration (epsilon-greedy, starting model)": docs["explore"]["runs"],
+            "fresh plates, greedy, starting model": docs["fresh_old"]["runs"],
+            "fresh plates, greedy, fine-tuned model": docs["fresh_new"]["runs"]}
+    n_ex = len(a.explore_seeds)
+    lin = docs["linucb"]["runs"]
+    lin_by_seed = {r["seed"]: r for r in lin}
+    rows["LinUCB, state kept, on the exploration plates"] = [lin_by_seed[s] for s in a.explore_seeds if s in lin_by_seed]
+    rows["LinUCB, state kept, then on the fresh plates"] = [lin_by_seed[s] for s in a.fresh_seeds if s in lin_by_seed]
+    figs = {k: figures(v) for k, v in rows.items()}
+    old = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_old"]["runs"], HELD_OUT)]
+    new = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_new"]["runs"], HELD_OUT)]
+    ratio = (sum(new) / len(new)) / (sum(old) / len(old)) if old and new and sum(old) > 0 else math.nan
+    ratio_ci = bootstrap_ratio(new, old) if old and new else (math.nan, math.nan)
+    two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
+                                    figs["fresh plates, greedy, fine-tuned model"]["tries"],
+                                    figs["fresh plates, greedy, starting model"]["acquired"],
+                                    figs["fresh plates, greedy, starting model"]["tries"])
+    wall = sum(d.get("loop_wall_s", 0) for d in docs.values()) + ft.get("minutes", 0) * 60
+    lines = [
+        "# The learning loop on the simulator",
+        "",
+        f"Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {os.cpu_count()} cores, Linux {platform.release()}, "
+        f"{wall / 60:.0f} min of running. Command: `bench/loop.py {' '.join(sys.argv[1:])}` (commit {plates.COMMIT}). "
+        f"Start: `{START_MODEL.relative_to(ROOT)}`, trained without {', '.join(HELD_OUT)}. Plates: random, "
+        f"drawn from {a.foods} (each held-out food three times: about half the items). Exploration seeds "
+        f"{a.explore_seeds[0]}..{a.explore_seeds[-1]} ({n_ex} plates, epsilon-greedy, epsilon {a.epsilon}); "
+        f"fresh seeds {a.fresh_seeds[0]}..{a.fresh_seeds[-1]} ({len(a.fresh_seeds)} plates). "
+        "Rates are the simulator's (config/food_success_rates.yaml, from the paper's trials) for the item's "
+        "food in the environment it was in before the fork touched it; regret is best rate minus the true rate "
+        "of the action performed, per contact; *held-out* counts only the contacts on carrot, celery and bell pepper.",
+        "",
+        "| run | sessions | tries | success per attempt [95 % Wilson] | regret, all contacts [95 %] | "
+        "held-out contacts | held-out regret [95 %] | no contact | fault ends |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for k, s in figs.items():
+        lo, hi = s["success_ci"]
+        r, h = s["regret"], s["held_out_regret"]
+        lines.append(f"| {k} | {s['sessions']} | {s['tries']} | {f2(s['success'])} [{f2(lo)}, {f2(hi)}] | "
+                     f"{f2(r[0])} [{f2(r[1])}, {f2(r[2])}] | {s['held_out_contacts']} | "
+                     f"{f2(h[0])} [{f2(h[1])}, {f2(h[2])}] | {s['no_contact']} | {s['faults']} |")
+    c = ft["comparison"]
+    lines += [
+        "",
+        f"- **Held-out regret on the fresh plates, fine-tuned over starting model: {f2(ratio)}** "
+        f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
+        f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
+        f"- Fine-tuning (`{ft['command']}`): {ft['train_attempts']} attempts from {ft['train_bags']} sessions, "
+        f"{ft['held_out_attempts']} from {ft['held_out_bags']} held out; {ft['minutes']} min. On the held-out "
+        f"attempts the performed action's predicted rate against its outcome: Brier "
+        f"{c['held_out']['before']['brier']:.3f} -> {c['held_out']['after']['brier']:.3f}, log loss "
+        f"{c['held_out']['before']['log_loss']:.3f} -> {c['held_out']['after']['log_loss']:.3f}."
+        if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
+        "",
+        "![Success per attempt and regret per run, with 95 % intervals](loop.png)",
+        "",
+    ]
+    out = a.report_dir
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "LOOP.md").write_text("\n".join(lines))
+    (out / "loop.json").write_text(json.dumps({"figures": figs, "held_out_regret_ratio": ratio,
+                                               "held_out_regret_ratio_ci": ratio_ci, "success_p": two_p,
+                                               "finetune": ft, "command": "bench/loop.py " + " ".join(sys.argv[1:]),
+                                               "commit": plates.COMMIT}, indent=1))
+    plot(figs, out / "loop.png")
+    print("\n".join(lines))
+
+
+def plot(figs, path):
+    from plotting import canvas
+
+    w, h, left, bottom, top = 900, 400, 60, 70, 40
+    img, d, font = canvas(w, h, 12)
+    y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
+    for k in range(6):
+        v = k / 5
+        d.line([(left, y(v)), (w - 10, y(v))], fill=(225, 225, 225))
+        d.text((10, y(v) - 7), f"{v:.1f}", fill="black", font=font)
+    colours = [(60, 110, 200), (230, 140, 40), (200, 60, 60)]
+    slot = (w - left - 10) / max(len(figs), 1)
+    for k, (name, s) in enumerate(figs.items()):
+        x0 = left + k * slot + slot * 0.1
+        vals = [(s["success"], s["success_ci"]), (s["regret"][0], s["regret"][1:]),
+                (s["held_out_regret"][0], s["held_out_regret"][1:])]
+        for j, (v, (lo, hi)) in enumerate(vals):
+            if v != v:
+                continue
+            bx = x0 + j * slot * 0.27
+            d.rectangle([bx, y(max(v, 0)), bx + slot * 0.24, y(0)], fill=colours[j])
+            if lo == lo and hi == hi:
+                cx = bx + slot * 0.12
+                d.line([(cx, y(min(hi, 1))), (cx, y(max(lo, 0)))], fill="black", width=2)
+        words = name.split(", ")
+        for i, wd in enumerate(words):
+            d.text((x0, h - bottom + 6 + 14 * i), wd[:24], fill="black", font=font)
+    d.text((left, 4), "The learning loop: fresh plates before and after fine-tuning, LinUCB with its state kept",
+           fill="black", font=font)
+    for j, label in enumerate(["success per attempt", "regret (all)", "regret (held-out foods)"]):
+        d.rectangle([w - 560 + j * 185, 22, w - 550 + j * 185, 32], fill=colours[j])
+        d.text((w - 545 + j * 185, 20), label, fill="black", font=font)
+    img.save(path)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--explore-seeds", type=int, nargs="+", default=list(range(400001, 400016)))
+    ap.add_argument("--fresh-seeds", type=int, nargs="+", default=list(range(410001, 410016)))
+    ap.add_argument("--foods", default=FOODS)
+    ap.add_argument("--epsilon", type=float, default=0.3)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
+    ap.add_argument("--finetune-args", default="", help="extra arguments of training/finetune.py")
+    ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
+    ap.add_argument("--report-only", action="store_true")
+    a = ap.parse_args()
+    a.work.mkdir(parents=True, exist_ok=True)
+    model = a.work / "spanet_loop.onnx"
+    docs = {}
+    if not a.report_only:
+        jobs = ["--jobs", str(a.jobs)]
+        docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
+                                     [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
+        if not model.exists():
+            records = sorted((a.work / "explore").glob("dataset_*"))
+            py = ROOT / ".venv-train" / "bin" / "python"
+            if not py.exists():
+                sys.exit("loop: .venv-train is missing (training/setup.sh)")
+            sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
+                "--out", model, *a.finetune_args.split()], a.work / "loop.log")
+        docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
+        docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
+        state = a.work / "linucb.state"
+        if not (a.work / "linucb.json").exists():
+            state.unlink(missing_ok=True)
+        # One session at a time, in order: each starts from the state the last one left.
+        docs["linucb"] = run_plates(a, "linucb", "linucb", a.explore_seeds + a.fresh_seeds, START_MODEL,
+                                    ["--jobs", "1", "--state-file", state])
+    else:
+        for k in ("explore", "fresh_old", "fresh_new", "linucb"):
+            docs[k] = json.loads((a.work / f"{k}.json").read_text())
+    ft = json.loads(model.with_suffix(".train.json").read_text())
+    report(a, docs, ft)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,349 @@
+"""SPANet from the robot's own trials (issue 26): fine-tunes a shipped SPANet on the
+records `feeding dataset export` writes (``attempts.jsonl`` and ``crops/``: the crop of the
+chosen item exactly as feeding-spanet fed it to the model, the environment, the action
+performed and its outcome, with the person's verdict where there was one).
+
+Two ways to learn, as the issue asks:
+
+- ``--targets outcome`` (the robot's own case): each attempt says only whether the one
+  action performed worked. The loss is binary cross-entropy on that action's output alone;
+  the other five rates and the two end points are held near the starting model's (a
+  small anchor), since nothing was learnt about them.
+- ``--targets vectors`` (the paper's way): attempts are grouped by (label, environment)
+  and each group's success rate per action, from its labelled trials, is the target of
+  every crop in the group, on the actions the group has trials of (a person can correct
+  the labels in the exported COCO JSON first).
+
+The start is a shipped ONNX model (its card gives the input contract). Its convolutions
+come with batch norm folded in, so the conv base is loaded as it is and kept fixed; the
+fully convolutional head and the linear layer are fine-tuned (a few hundred attempts
+cannot retrain a conv base). Records are split by bag: ``--val-fraction`` of the bags (or
+the bags of ``--val``) are held out, and the run reports, on them, the starting and the
+fine-tuned model's Brier score and log loss of the performed action's predicted rate
+against its outcome. Each run writes the ONNX, its card (data, seed, metrics, the
+comparison) and ``<out>.train.json``.
+
+    .venv-train/bin/python training/finetune.py --init models/spanet_out_of_class.onnx \\
+        --records out/loop/dataset_* --targets outcome --out out/loop/spanet_finetuned.onnx
+"""
+
+import argparse
+import json
+import sys
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+import common
+from common import DatasetError, log
+from spanet import ACTIONS, ENV_ORDER, OUTPUT_LAYOUT, SCALE, check_onnx, build_model, card_path_of, export_onnx
+
+# FoodItem's environment constants (msgs/msg/FoodItem.msg) -> SPANet's env one-hot index.
+ENV_INDEX = {1: 0, 2: 1, 3: 2}
+
+
+def load_records(dirs) -> dict:
+    """Every record of the export directories: crops (uint8 [N, S, S, 3]), env index,
+    action index, success, label, bag, decided_by. Records of an UNKNOWN environment
+    (SPANet has no input for it) are counted and left out, never silently."""
+    from PIL import Image
+
+    images, env, action, success, label, bag, decided = [], [], [], [], [], [], []
+    skipped = 0
+    for d in map(Path, dirs):
+        path = d / "attempts.jsonl"
+        if not path.is_file():
+            raise DatasetError(f"{d}: no attempts.jsonl (not a `feeding dataset export` directory)")
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if not line.strip():
+                continue
+            try:
+                r = json.loads(line)
+                env_code, act, ok, crop = int(r["environment_code"]), int(r["action_code"]), r["success"], r["crop"]
+            except (ValueError, KeyError, TypeError) as e:
+                raise DatasetError(f"{path}:{n}: not an attempt record ({e})") from None
+            if not 0 <= act < len(ACTIONS) or not isinstance(ok, bool):
+                raise DatasetError(f"{path}:{n}: action_code {act} or success {ok!r} out of range")
+            if env_code not in ENV_INDEX:
+                skipped += 1
+                continue
+            try:
+                img = np.asarray(Image.open(d / crop).convert("RGB"))
+            except (OSError, ValueError) as e:
+                raise DatasetError(f"{path}:{n}: crop {crop}: {e}") from None
+            images.append(img)
+            env.append(ENV_INDEX[env_code])
+            action.append(act)
+            success.append(1.0 if ok else 0.0)
+            label.append(str(r.get("label", "")))
+            bag.append(f"{d}/{r.get('bag', '')}")
+            decided.append(str(r.get("decided_by", "force check")))
+    if not images:
+        raise DatasetError(f"no usable attempt records in {', '.join(map(str, dirs))}"
+                           + (f" ({skipped} with an unknown environment)" if skipped else ""))
+    sizes = {im.shape for im in images}
+    if len(sizes) != 1:
+        raise DatasetError(f"crops of different sizes {sorted(sizes)}: export with one model")
+    if skipped:
+        log(f"left out {skipped} records whose environment is UNKNOWN (SPANet has no input for it)")
+    return {"images": np.stack(images), "env": np.array(env), "action": np.array(action),
+            "success": np.array(success, np.float32), "label": np.array(label), "bag": np.array(bag),
+            "decided_by": np.array(decided), "skipped_unknown_env": skipped}
+
+
+def subset(d: dict, mask) -> dict:
+    return {k: (v[mask] if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+
+
+def read_card(onnx_path: Path) -> dict:
+    import yaml
+
+    p = card_path_of(onnx_path)
+    if not p.is_file():
+        raise DatasetError(f"{onnx_path}: no model card {p.name} beside it (its input contract)")
+    return yaml.safe_load(p.read_text())
+
+
+def model_from_onnx(path: Path):
+    """The torch SPANet holding an exported model's weights (batch norm folded into each
+    convolution: the norm becomes the identity plus the conv's bias), and its card."""
+    import onnx
+    import torch
+    from onnx import numpy_helper
+
+    card = read_card(path)
+    m = onnx.load(str(path))
+    init = {i.name: numpy_helper.to_array(i) for i in m.graph.initializer}
+    convs = [n for n in m.graph.node if n.op_type == "Conv"]
+    model = build_model()
+    pairs = []
+    for seq in (model.base, model.head):
+        mods = list(seq)
+        pairs += [(c, b) for c, b in zip(mods, mods[1:]) if isinstance(c, torch.nn.Conv2d)]
+    if len(convs) != len(pairs):
+        raise DatasetError(f"{path}: {len(convs)} convolutions, the SPANet here has {len(pairs)}")
+    with torch.no_grad():
+        for node, (conv, bn) in zip(convs, pairs):
+            w, b = init[node.input[1]], init[node.input[2]]
+            if tuple(w.shape) != tuple(conv.weight.shape):
+                raise DatasetError(f"{path}: conv weight {w.shape}, expected {tuple(conv.weight.shape)}")
+            conv.weight.copy_(torch.from_numpy(w.copy()))
+            bn.weight.fill_(1.0)
+            bn.bias.copy_(torch.from_numpy(b.copy()))
+            bn.running_mean.zero_()
+            bn.running_var.fill_(1.0 - bn.eps)
+        model.linear.weight.copy_(torch.from_numpy(init["linear.weight"].copy()))
+        model.linear.bias.copy_(torch.from_numpy(init["linear.bias"].copy()))
+    model.eval()
+    return model, card
+
+
+def predict(model, images, env, mean, std, batch: int = 64) -> np.ndarray:
+    import torch
+
+    out = []
+    with torch.no_grad():
+        for i in range(0, len(images), batch):
+            x = normalise(images[i:i + batch], mean, std)
+            e = torch.nn.functional.one_hot(torch.as_tensor(env[i:i + batch]), 3).float()
+            out.append(model(x, e)[0].numpy())
+    return np.concatenate(out)
+
+
+def normalise(images, mean, std):
+    import torch
+
+    x = torch.as_tensor(images).permute(0, 3, 1, 2).float() * SCALE
+    return (x - torch.tensor(mean).view(1, 3, 1, 1)) / torch.tensor(std).view(1, 3, 1, 1)
+
+
+def group_vectors(d: dict):
+    """The paper's targets: per (label, environment), the success rate of each action over
+    its trials, and which actions have any."""
+    n = len(d["action"])
+    target = np.zeros((n, len(ACTIONS)), np.float32)
+    seen = np.zeros((n, len(ACTIONS)), bool)
+    keys = list(zip(d["label"], d["env"]))
+    for key in set(keys):
+        idx = np.array([k == key for k in keys])
+        for a in range(len(ACTIONS)):
+            m = idx & (d["action"] == a)
+            if m.any():
+                target[idx, a] = d["success"][m].mean()
+                seen[idx, a] = True
+    return target, seen
+
+
+def scores(pred: np.ndarray, d: dict) -> dict:
+    """How well the performed action's predicted rate matches its outcome."""
+    p = np.clip(pred[np.arange(len(d["action"])), 4 + d["action"]], 1e-4, 1 - 1e-4)
+    y = d["success"]
+    return {"attempts": int(len(y)), "success": float(y.mean()),
+            "mean_predicted": float(p.mean()),
+            "brier": float(((p - y) ** 2).mean()),
+            "log_loss": float(-(y * np.log(p) + (1 - y) * np.log(1 - p)).mean())}
+
+
+def split_by_bag(d: dict, val_fraction: float, seed: int):
+    """A deterministic split of whole bags (a plate's attempts stay together)."""
+    bags = sorted(set(d["bag"]))
+    if len(bags) < 2 or val_fraction <= 0:
+        return np.ones(len(d["bag"]), bool), np.zeros(len(d["bag"]), bool)
+    order = sorted(bags, key=lambda b: zlib.crc32(f"{seed}:{b}".encode()))
+    n_val = max(1, round(len(bags) * val_fraction))
+    val = set(order[:n_val])
+    v = np.array([b in val for b in d["bag"]])
+    return ~v, v
+
+
+def train(a) -> dict:
+    import torch
+
+    common.set_threads(a.threads)
+    torch.manual_seed(a.seed)
+    t0 = time.monotonic()
+    model, card = model_from_onnx(a.init)
+    size = int(card["input"]["size"])
+    mean, std = card["input"]["mean"], card["input"]["std"]
+    check_onnx(model, a.init, size)  # the torch copy is the shipped model
+    d = load_records(a.records)
+    if d["images"].shape[1] != size:
+        raise DatasetError(f"crops are {d['images'].shape[1]} px, {a.init} takes {size}: export with that model")
+    if a.val:
+        v = load_records(a.val)
+        tr, va = d, v
+    else:
+        keep, held = split_by_bag(d, a.val_fraction, a.seed)
+        tr, va = subset(d, keep), subset(d, held)
+    if len(tr["action"]) < 8:
+        raise DatasetError(f"only {len(tr['action'])} training attempts: too few to fine-tune")
+    before_tr = predict(model, tr["images"], tr["env"], mean, std)
+    before_va = predict(model, va["images"], va["env"], mean, std) if len(va["action"]) else None
+    for p in model.base.parameters():
+        p.requires_grad_(False)
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(params, lr=a.lr)
+    anchor = torch.from_numpy(before_tr)
+    n = len(tr["action"])
+    x_all = normalise(tr["images"], mean, std)
+    e_all = torch.nn.functional.one_hot(torch.as_tensor(tr["env"]), 3).float()
+    act = torch.as_tensor(tr["action"])
+    y = torch.as_tensor(tr["success"])
+    if a.targets == "vectors":
+        vt, vs = group_vectors(tr)
+        vt, vs = torch.from_numpy(vt), torch.from_numpy(vs)
+    # The image features do not change (the base is fixed): computed once.
+    with torch.no_grad():
+        feats = model.image_features(x_all)
+    rng = np.random.default_rng(a.seed)
+    history = []
+    for epoch in range(a.epochs):
+        order = rng.permutation(n)
+        total = 0.0
+        for b in range(0, n, a.batch):
+            idx = torch.as_tensor(order[b:b + a.batch])
+            h = torch.cat([feats[idx], e_all[idx]], 1)
+            f = torch.flatten(model.head(h[:, :, None, None]), 1)
+            out = torch.sigmoid(model.linear(f))
+            rates = out[:, 4:]
+            if a.targets == "outcome":
+                performed = rates[torch.arange(len(idx)), act[idx]].clamp(1e-5, 1 - 1e-5)
+                fit = torch.nn.functional.binary_cross_entropy(performed, y[idx])
+                free = torch.ones_like(rates, dtype=torch.bool)
+                free[torch.arange(len(idx)), act[idx]] = False
+            else:
+                m = vs[idx]
+                fit = ((rates - vt[idx]) ** 2 * m).sum() / m.sum().clamp(min=1)
+                free = ~m
+            keep_rates = ((rates - anchor[idx, 4:]) ** 2 * free).sum() / free.sum().clamp(min=1)
+            keep_points = ((out[:, :4] - anchor[idx, :4]) ** 2).mean()
+            loss = fit + a.anchor * (keep_rates + keep_points)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach()) * len(idx)
+        history.append(total / n)
+    model.eval()
+    after_va = predict(model, va["images"], va["env"], mean, std) if len(va["action"]) else None
+    after_tr = predict(model, tr["images"], tr["env"], mean, std)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    export_onnx(model, out, size)
+    check_onnx(model, out, size)
+    comparison = {
+        "train": {"before": scores(before_tr, tr), "after": scores(after_tr, tr)},
+        "held_out": ({"before": scores(before_va, va), "after": scores(after_va, va)}
+                     if after_va is not None else None),
+    }
+    info = {
+        "command": " ".join([".venv-train/bin/python", "training/finetune.py"] + sys.argv[1:]),
+        "init": str(a.init), "targets": a.targets, "seed": a.seed, "epochs": a.epochs, "lr": a.lr,
+        "anchor": a.anchor, "date": common.today(), "git": common.git_rev(),
+        "minutes": round((time.monotonic() - t0) / 60, 2),
+        "train_attempts": int(n), "train_bags": len(set(tr["bag"])),
+        "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
+        "decided_by_person": int((d["decided_by"] == "person").sum()),
+        "skipped_unknown_env": int(d["skipped_unknown_env"]),
+        "loss_history": [round(v, 5) for v in history], "comparison": comparison,
+    }
+    common.write_json(out.with_suffix(".train.json"), info)
+    write_card(out, card, info)
+    for part, c in comparison.items():
+        if c:
+            log(f"{part}: Brier {c['before']['brier']:.4f} -> {c['after']['brier']:.4f}, log loss "
+                f"{c['before']['log_loss']:.4f} -> {c['after']['log_loss']:.4f} over {c['after']['attempts']} attempts")
+    return info
+
+
+def write_card(out: Path, init_card: dict, info: dict) -> Path:
+    card = dict(init_card)
+    card["model_file"] = out.name
+    card["provenance"] = (
+        f"fine-tuned by `{info['command']}` (seed {info['seed']}, git {info['git']}, {info['date']}) from "
+        f"{info['init']} on {info['train_attempts']} of the robot's attempts from {info['train_bags']} "
+        f"recorded sessions (`feeding dataset export`; targets: {info['targets']}; "
+        f"{info['decided_by_person']} outcomes decided by the person), {info['epochs']} epochs, "
+        f"{info['minutes']} min; the conv base as in {Path(info['init']).name}, the head fine-tuned. Its "
+        f"start: {init_card.get('provenance', '?')}")
+    card["outputs"] = {"rates": {"name": "output", "layout": OUTPUT_LAYOUT}, **{
+        k: v for k, v in init_card.get("outputs", {}).items() if k != "rates"}}
+    card["env_input"] = {"name": "env", "order": ENV_ORDER}
+    card["metrics"] = common.round_floats({"fine_tune": info["comparison"]})
+    p = card_path_of(out)
+    p.write_text(f"# Model card of {out.name} (written by training/finetune.py; do not edit by hand).\n"
+                 + common.yaml_dump(card))
+    log(f"wrote {p}")
+    return p
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--init", type=Path, required=True, help="the SPANet ONNX to start from (its card beside it)")
+    p.add_argument("--records", nargs="+", required=True, help="`feeding dataset export` directories")
+    p.add_argument("--val", nargs="*", default=None, help="held-out export directories (default: a split by bag)")
+    p.add_argument("--val-fraction", type=float, default=0.2, help="bags held out when --val is not given")
+    p.add_argument("--targets", choices=["outcome", "vectors"], default="outcome")
+    p.add_argument("--epochs", type=int, default=60)
+    p.add_argument("--batch", type=int, default=32)
+    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--anchor", type=float, default=0.5,
+                   help="weight that holds what the trials say nothing about near the starting model")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--out", type=Path, required=True)
+    a = p.parse_args(argv)
+    if not a.init.is_file():
+        print(f"finetune: {a.init}: no such model", file=sys.stderr)
+        return 2
+    try:
+        train(a)
+    except DatasetError as e:
+        print(f"finetune: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
