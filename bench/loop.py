@@ -217,13 +217,25 @@ def main():
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
     ap.add_argument("--finetune-args", default="", help="extra arguments of training/finetune.py")
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
+    ap.add_argument("--steps", default="linucb,explore,finetune,fresh",
+                    help="the steps to run (linucb alone may run beside the others: it is sequential)")
     ap.add_argument("--report-only", action="store_true")
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     model = a.work / "spanet_loop.onnx"
     docs = {}
+    steps = set(a.steps.split(","))
     if not a.report_only:
         jobs = ["--jobs", str(a.jobs)]
+        state = a.work / "linucb.state"
+        if "linucb" in steps:
+            if not (a.work / "linucb.json").exists():
+                state.unlink(missing_ok=True)
+            # One session at a time, in order: each starts from the state the last one left.
+            docs["linucb"] = run_plates(a, "linucb", "linucb", a.explore_seeds + a.fresh_seeds, START_MODEL,
+                                        ["--jobs", "1", "--state-file", state])
+        if steps == {"linucb"}:
+            return
         docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
                                      [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
         if not model.exists():
@@ -235,15 +247,12 @@ def main():
                 "--out", model, *a.finetune_args.split()], a.work / "loop.log")
         docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
         docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
-        state = a.work / "linucb.state"
-        if not (a.work / "linucb.json").exists():
-            state.unlink(missing_ok=True)
-        # One session at a time, in order: each starts from the state the last one left.
-        docs["linucb"] = run_plates(a, "linucb", "linucb", a.explore_seeds + a.fresh_seeds, START_MODEL,
-                                    ["--jobs", "1", "--state-file", state])
-    else:
-        for k in ("explore", "fresh_old", "fresh_new", "linucb"):
-            docs[k] = json.loads((a.work / f"{k}.json").read_text())
+    for k in ("explore", "fresh_old", "fresh_new", "linucb"):
+        if k not in docs:
+            path = a.work / f"{k}.json"
+            if not path.exists():
+                sys.exit(f"loop: {path} is missing: run its step first")
+            docs[k] = json.loads(path.read_text())
     ft = json.loads(model.with_suffix(".train.json").read_text())
     report(a, docs, ft)
 

@@ -41,17 +41,29 @@ pub fn drain<S: Take>(
     mut each: impl FnMut(S::Item),
     mut bad: impl FnMut(&S::Error),
 ) -> Drained {
+    drain_with(sub, budget, &mut (), |_, m| each(m), |_, e| bad(e))
+}
+
+/// [`drain`] for handlers that share state (a node's counters and its rate-limited
+/// logger): both get `ctx`.
+pub fn drain_with<S: Take, C: ?Sized>(
+    sub: &S,
+    budget: usize,
+    ctx: &mut C,
+    mut each: impl FnMut(&mut C, S::Item),
+    mut bad: impl FnMut(&mut C, &S::Error),
+) -> Drained {
     let mut d = Drained::default();
     for _ in 0..budget {
         match sub.take_one() {
             Ok(Some(m)) => {
                 d.taken += 1;
-                each(m);
+                each(ctx, m);
             }
             Ok(None) => break,
             Err(e) => {
                 d.bad += 1;
-                bad(&e);
+                bad(ctx, &e);
             }
         }
     }
@@ -98,5 +110,28 @@ mod tests {
         assert_eq!(got, [1, 2]);
         assert_eq!(drain(&q, 2, |m| got.push(m), |_| {}).taken, 1);
         assert_eq!(drain(&q, 2, |m| got.push(m), |_| {}), Drained::default());
+    }
+
+    #[test]
+    fn both_handlers_share_the_callers_state() {
+        #[derive(Default)]
+        struct Node {
+            sum: u32,
+            log: Vec<String>,
+        }
+        let q = queue(&[Ok(2), Err("short"), Ok(5)]);
+        let mut node = Node::default();
+        let d = drain_with(
+            &q,
+            10,
+            &mut node,
+            |n, m| n.sum += m,
+            |n, e| n.log.push(format!("dropped: {e}")),
+        );
+        assert_eq!(
+            (node.sum, node.log.as_slice()),
+            (7, ["dropped: short".to_string()].as_slice())
+        );
+        assert_eq!(d, Drained { taken: 2, bad: 1 });
     }
 }

@@ -6,6 +6,7 @@
 use std::collections::VecDeque;
 use std::sync::Arc;
 
+use crate::drain::drain_with;
 use feeding_msgs::builtin_interfaces::Time;
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 
@@ -245,28 +246,30 @@ impl MatchedInputs {
     ) -> std::io::Result<(Vec<Matched>, Vec<Dropped>)> {
         crate::shutdown::poll_events(&mut self.poll, &mut self.events, timeout)?;
         let (mut matched, mut dropped) = (Vec::new(), Vec::new());
-        for _ in 0..1000 {
-            match self.frames.take() {
-                Ok(Some((f, _))) => {
-                    let (m, d) = self.matcher.push_frame(f);
-                    matched.extend(m);
-                    dropped.extend(d.into_iter().map(Dropped::Unmatched));
-                }
-                Ok(None) => break,
-                Err(e) => dropped.push(Dropped::Undecodable("RgbdFrame", format!("{e:?}"))),
-            }
-        }
-        for _ in 0..1000 {
-            match self.items.take() {
-                Ok(Some((d, _))) => match self.matcher.push_detections(d) {
-                    Ok(Some(m)) => matched.push(m),
-                    Ok(None) => {}
-                    Err(u) => dropped.push(Dropped::Unmatched(u)),
-                },
-                Ok(None) => break,
-                Err(e) => dropped.push(Dropped::Undecodable("FoodItemArray", format!("{e:?}"))),
-            }
-        }
+        let matcher = &mut self.matcher;
+        let mut out = (&mut matched, &mut dropped);
+        drain_with(
+            &self.frames,
+            1000,
+            &mut out,
+            |(matched, dropped), f| {
+                let (m, d) = matcher.push_frame(f);
+                matched.extend(m);
+                dropped.extend(d.into_iter().map(Dropped::Unmatched));
+            },
+            |(_, dropped), e| dropped.push(Dropped::Undecodable("RgbdFrame", format!("{e:?}"))),
+        );
+        drain_with(
+            &self.items,
+            1000,
+            &mut out,
+            |(matched, dropped), d| match matcher.push_detections(d) {
+                Ok(Some(m)) => matched.push(m),
+                Ok(None) => {}
+                Err(u) => dropped.push(Dropped::Unmatched(u)),
+            },
+            |(_, dropped), e| dropped.push(Dropped::Undecodable("FoodItemArray", format!("{e:?}"))),
+        );
         Ok((matched, dropped))
     }
 }

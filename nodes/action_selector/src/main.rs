@@ -18,6 +18,7 @@ use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_msgs::std_msgs::String as StringMsg;
 use feeding_node_shell::clock::NodeClock;
+use feeding_node_shell::drain::{drain, drain_with};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -109,64 +110,61 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
                 (Err(e), _) | (_, Err(e)) => log::error!(target: "feeding", "{e}"),
             }
         }
-        for _ in 0..10_000 {
-            match clock.take() {
-                Ok(Some((c, _))) => node_clock.on_clock(&c.clock),
-                Ok(None) => break,
-                Err(e) => limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
-            }
-        }
-        for _ in 0..10_000 {
-            match joints.take() {
-                Ok(Some((js, _))) => {
-                    if let Err(e) = core.on_joint_state(&js) {
-                        limiter.warn("joints", format_args!("joint state dropped: {e}"));
-                    }
+        drain(
+            &clock,
+            10_000,
+            |c| node_clock.on_clock(&c.clock),
+            |e| limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
+        );
+        drain_with(
+            &joints,
+            10_000,
+            &mut limiter,
+            |l, js| {
+                if let Err(e) = core.on_joint_state(&js) {
+                    l.warn("joints", format_args!("joint state dropped: {e}"));
                 }
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+            },
+            |l, e| {
+                l.warn(
                     "joints_decode",
                     format_args!("/joint_states does not decode: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         if let Some((o, truth)) = oracle.as_mut() {
-            for _ in 0..100 {
-                match truth.take() {
-                    Ok(Some((doc, _))) => {
-                        if let Err(e) = o.on_truth(&doc.data) {
-                            limiter.warn("truth", format_args!("{e}"));
-                        }
+            drain_with(
+                &*truth,
+                100,
+                &mut limiter,
+                |l, doc| {
+                    if let Err(e) = o.on_truth(&doc.data) {
+                        l.warn("truth", format_args!("{e}"));
                     }
-                    Ok(None) => break,
-                    Err(e) => {
-                        limiter.warn("truth", format_args!("ground truth does not decode: {e:?}"))
-                    }
-                }
-            }
-        }
-        for _ in 0..10_000 {
-            match scored.take() {
-                Ok(Some((items, _))) => match oracle.as_mut() {
-                    Some((o, _)) => core.on_scored(o.apply(items)),
-                    None => core.on_scored(items),
                 },
-                Ok(None) => break,
-                Err(e) => limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
-            }
+                |l, e| l.warn("truth", format_args!("ground truth does not decode: {e:?}")),
+            );
         }
-        for _ in 0..10_000 {
-            match trials.take() {
-                Ok(Some((t, _))) => match core.on_trial(&t) {
-                    Ok(observed) => log::info!(target: "feeding",
-                            "outcome {} {} action {} success {}: {observed:?}",
-                            t.food, t.environment, t.action, t.success),
-                    Err(e) => log::error!(target: "feeding", "outcome learnt, but not kept: {e}"),
-                },
-                Ok(None) => break,
-                Err(e) => limiter.warn("trials", format_args!("trial does not decode: {e:?}")),
-            }
-        }
+        drain(
+            &scored,
+            10_000,
+            |items| match oracle.as_mut() {
+                Some((o, _)) => core.on_scored(o.apply(items)),
+                None => core.on_scored(items),
+            },
+            |e| limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
+        );
+        drain(
+            &trials,
+            10_000,
+            |t| match core.on_trial(&t) {
+                Ok(observed) => log::info!(target: "feeding",
+                        "outcome {} {} action {} success {}: {observed:?}",
+                        t.food, t.environment, t.action, t.success),
+                Err(e) => log::error!(target: "feeding", "outcome learnt, but not kept: {e}"),
+            },
+            |e| limiter.warn("trials", format_args!("trial does not decode: {e:?}")),
+        );
         loop {
             match server.receive_request() {
                 Ok(Some((id, Wire(req)))) => {

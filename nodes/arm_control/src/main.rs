@@ -29,6 +29,7 @@ use feeding_msgs::geometry_msgs::WrenchStamped;
 use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_node_shell::clock::NodeClock;
+use feeding_node_shell::drain::{drain, drain_with};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::qos::History;
@@ -199,84 +200,81 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
                 log::info!(target: "feeding", "selector_timeout_s {s}");
             }
         }
-        for _ in 0..10_000 {
-            let Some(sub) = &clock_sub else { break };
-            match sub.take() {
-                Ok(Some((c, _))) => clock.on_clock(&c.clock),
-                Ok(None) => break,
-                Err(e) => limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
-            }
+        if let Some(sub) = &clock_sub {
+            drain(
+                sub,
+                10_000,
+                |c| clock.on_clock(&c.clock),
+                |e| limiter.warn("clock", format_args!("/clock does not decode: {e:?}")),
+            );
         }
         // Wrench first: a sample over the limit gets its hold at once.
-        for _ in 0..10_000 {
-            match wrench.take() {
-                Ok(Some((w, _))) => {
-                    let (f, t) = (&w.wrench.force, &w.wrench.torque);
-                    let sample = [f.x, f.y, f.z, t.x, t.y, t.z];
-                    if sample.iter().all(|v| v.is_finite()) {
-                        raw.push_back(sample);
-                        while raw.len() > tare_samples {
-                            raw.pop_front();
-                        }
-                    }
-                    // Software tare: the mean of `tare_samples` samples taken after the
-                    // request (the arm is still), however long they take to come; the
-                    // controller gives up after its tare timeout.
-                    if tare_pending && raw.len() >= tare_samples {
-                        let n = raw.len() as f64;
-                        for (k, b) in bias.iter_mut().enumerate() {
-                            *b = raw.iter().map(|s| s[k]).sum::<f64>() / n;
-                        }
-                        tare_pending = false;
-                        ctl.tare_done(true);
-                    }
-                    let mut tared = sample;
-                    for (v, b) in tared.iter_mut().zip(&bias) {
-                        *v -= b;
-                    }
-                    let arrival = clock.arrival_ns(&w.header.stamp);
-                    if let Some(cmd) = ctl.on_wrench(arrival, tared) {
-                        stops += 1;
-                        commands.send(cmd, mono_ns(), &mut limiter);
+        drain_with(
+            &wrench,
+            10_000,
+            &mut limiter,
+            |limiter, w| {
+                let (f, t) = (&w.wrench.force, &w.wrench.torque);
+                let sample = [f.x, f.y, f.z, t.x, t.y, t.z];
+                if sample.iter().all(|v| v.is_finite()) {
+                    raw.push_back(sample);
+                    while raw.len() > tare_samples {
+                        raw.pop_front();
                     }
                 }
-                Ok(None) => break,
-                Err(e) => limiter.warn("wrench", format_args!("wrench does not decode: {e:?}")),
-            }
-        }
-        for _ in 0..10_000 {
-            match joints.take() {
-                Ok(Some((js, _))) => {
-                    match (
-                        chain.positions_from_named(&js.name, &js.position),
-                        chain.positions_from_named(&js.name, &js.velocity),
-                    ) {
-                        (Ok(position), velocity) => {
-                            latest_js = Some(JointStateSample {
-                                stamp_ns: clock.arrival_ns(&js.header.stamp),
-                                position,
-                                velocity: velocity.unwrap_or_default(),
-                            })
-                        }
-                        (Err(e), _) => {
-                            limiter.warn("joints", format_args!("joint state dropped: {e}"))
-                        }
+                // Software tare: the mean of `tare_samples` samples taken after the
+                // request (the arm is still), however long they take to come; the
+                // controller gives up after its tare timeout.
+                if tare_pending && raw.len() >= tare_samples {
+                    let n = raw.len() as f64;
+                    for (k, b) in bias.iter_mut().enumerate() {
+                        *b = raw.iter().map(|s| s[k]).sum::<f64>() / n;
                     }
+                    tare_pending = false;
+                    ctl.tare_done(true);
                 }
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+                let mut tared = sample;
+                for (v, b) in tared.iter_mut().zip(&bias) {
+                    *v -= b;
+                }
+                let arrival = clock.arrival_ns(&w.header.stamp);
+                if let Some(cmd) = ctl.on_wrench(arrival, tared) {
+                    stops += 1;
+                    commands.send(cmd, mono_ns(), limiter);
+                }
+            },
+            |limiter, e| limiter.warn("wrench", format_args!("wrench does not decode: {e:?}")),
+        );
+        drain_with(
+            &joints,
+            10_000,
+            &mut limiter,
+            |limiter, js| match (
+                chain.positions_from_named(&js.name, &js.position),
+                chain.positions_from_named(&js.name, &js.velocity),
+            ) {
+                (Ok(position), velocity) => {
+                    latest_js = Some(JointStateSample {
+                        stamp_ns: clock.arrival_ns(&js.header.stamp),
+                        position,
+                        velocity: velocity.unwrap_or_default(),
+                    })
+                }
+                (Err(e), _) => limiter.warn("joints", format_args!("joint state dropped: {e}")),
+            },
+            |limiter, e| {
+                limiter.warn(
                     "joints_decode",
                     format_args!("/joint_states does not decode: {e:?}"),
-                ),
-            }
-        }
-        for _ in 0..100 {
-            match scored.take() {
-                Ok(Some((s, _))) => latest_scored = Some(s),
-                Ok(None) => break,
-                Err(e) => limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
-            }
-        }
+                )
+            },
+        );
+        drain(
+            &scored,
+            100,
+            |s| latest_scored = Some(s),
+            |e| limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
+        );
         let finish = |goal: UUID, result: AcquireFoodResult, goals: &mut Goals| {
             let status = match result.status {
                 AcquireFoodResult::SUCCESS => GoalStatusEnum::Succeeded,

@@ -236,19 +236,16 @@ fn drain<T: serde::de::DeserializeOwned + 'static>(
     mut f: impl FnMut(T) -> Vec<Event>,
 ) -> Vec<Event> {
     let mut out = Vec::new();
-    for _ in 0..1000 {
-        match sub.take() {
-            Ok(Some((msg, _info))) => {
-                *taken += 1;
-                out.extend(f(msg));
+    let d = feeding_node_shell::drain::drain(
+        sub,
+        1000,
+        |msg| out.extend(f(msg)),
+        |e| {
+            if let Some(held) = limiter.allow(what, Instant::now()) {
+                log::error!(target: "feeding", "{what} message does not decode, dropped: {e:?} ({held} more since last report)");
             }
-            Ok(None) => break,
-            Err(e) => {
-                if let Some(held) = limiter.allow(what, Instant::now()) {
-                    log::error!(target: "feeding", "{what} message does not decode, dropped: {e:?} ({held} more since last report)");
-                }
-            }
-        }
-    }
+        },
+    );
+    *taken += d.taken;
     out
 }

@@ -10,6 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use feeding_detection::{params, Detector};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_node_shell::drain::drain;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -83,34 +84,34 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     while !shutdown.requested() {
         let wait = flow.wait(Instant::now(), Duration::from_millis(100));
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
-        for _ in 0..1000 {
-            match scored.take() {
-                Ok(Some((items, _))) => {
-                    flow.scored((items.header.stamp.sec, items.header.stamp.nanosec));
-                }
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+        drain(
+            &scored,
+            1000,
+            |items| flow.scored((items.header.stamp.sec, items.header.stamp.nanosec)),
+            |e| {
+                limiter.warn(
                     "scored",
                     format_args!("scored FoodItemArray does not decode, ignored: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         // Take everything waiting, keep only the newest.
         let mut newest: Option<RgbdFrame> = None;
-        for _ in 0..10_000 {
-            match frames.take() {
-                Ok(Some((f, _))) => {
-                    if newest.replace(f).is_some() {
-                        stats.stale_dropped += 1;
-                    }
+        drain(
+            &frames,
+            10_000,
+            |f| {
+                if newest.replace(f).is_some() {
+                    stats.stale_dropped += 1;
                 }
-                Ok(None) => break,
-                Err(e) => limiter.warn(
+            },
+            |e| {
+                limiter.warn(
                     "decode",
                     format_args!("RgbdFrame does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         if let Some(p) = shell.params_changed() {
             let (limit, timeout) = flow_of(&p)?;
             flow.set(limit, timeout);

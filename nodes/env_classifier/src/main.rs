@@ -19,6 +19,7 @@ use anyhow::Context as _;
 use feeding_env_classifier::queue::{FrameQueue, Ready};
 use feeding_env_classifier::{all_unknown, params, EnvClassifier};
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
+use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -166,49 +167,53 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             flow.wait(Instant::now(), Duration::from_millis(100))
         };
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, timeout)?;
-        for _ in 0..1000 {
-            match scored.take() {
-                Ok(Some((items, _))) => {
-                    flow.scored((items.header.stamp.sec, items.header.stamp.nanosec));
-                }
-                Ok(None) => break,
-                Err(e) => node.log_limited(
+        drain_with(
+            &scored,
+            1000,
+            &mut node,
+            |_, items| flow.scored((items.header.stamp.sec, items.header.stamp.nanosec)),
+            |n, e| {
+                n.log_limited(
                     "scored",
                     format_args!("scored FoodItemArray does not decode, ignored: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         // Frames first, so detections of a frame that came in the same wake-up match.
-        for _ in 0..1000 {
-            match frames.take() {
-                Ok(Some((f, _))) => {
-                    for u in queue.push_frame(f) {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
+        drain_with(
+            &frames,
+            1000,
+            &mut node,
+            |n, f| {
+                for u in queue.push_frame(f) {
+                    n.stats.unmatched += 1;
+                    n.log_limited("unmatched", format_args!("dropped {u}"));
                 }
-                Ok(None) => break,
-                Err(e) => node.log_limited(
+            },
+            |n, e| {
+                n.log_limited(
                     "RgbdFrame",
                     format_args!("RgbdFrame does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
-        for _ in 0..1000 {
-            match detections.take() {
-                Ok(Some((d, _))) => {
-                    if let Err(u) = queue.push_detections(d) {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
+                )
+            },
+        );
+        drain_with(
+            &detections,
+            1000,
+            &mut node,
+            |n, d| {
+                if let Err(u) = queue.push_detections(d) {
+                    n.stats.unmatched += 1;
+                    n.log_limited("unmatched", format_args!("dropped {u}"));
                 }
-                Ok(None) => break,
-                Err(e) => node.log_limited(
+            },
+            |n, e| {
+                n.log_limited(
                     "FoodItemArray",
                     format_args!("FoodItemArray does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         if let Some(p) = shell.params_changed() {
             // The classifier figures are dynamic: frames prepared from now on use them.
             match params::config(&p).map(EnvClassifier::new) {

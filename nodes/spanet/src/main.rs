@@ -21,6 +21,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::feeding::{FoodItem, FoodItemArray};
+use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Matched, StampMatcher};
@@ -213,61 +214,67 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
         // Frames first, so items of a frame that came in the same wake-up match.
         let mut matched: Vec<Matched> = Vec::new();
         let mut ahead: Vec<Matched> = Vec::new();
-        for _ in 0..1000 {
-            match frames.take() {
-                Ok(Some((f, _))) => {
-                    let f = Arc::new(f);
-                    if detected.is_some() {
-                        // Detections this frame shows will never match are of no use
-                        // ahead: nothing to report about them.
-                        ahead.extend(ahead_matcher.push_frame(Arc::clone(&f)).0);
-                    }
-                    let (m, dropped) = matcher.push_frame(f);
-                    matched.extend(m);
-                    for u in dropped {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
+        drain_with(
+            &frames,
+            1000,
+            &mut node,
+            |n, f| {
+                let f = Arc::new(f);
+                if detected.is_some() {
+                    // Detections this frame shows will never match are of no use ahead:
+                    // nothing to report about them.
+                    ahead.extend(ahead_matcher.push_frame(Arc::clone(&f)).0);
                 }
-                Ok(None) => break,
-                Err(e) => node.log_limited(
+                let (m, dropped) = matcher.push_frame(f);
+                matched.extend(m);
+                for u in dropped {
+                    n.stats.unmatched += 1;
+                    n.log_limited("unmatched", format_args!("dropped {u}"));
+                }
+            },
+            |n, e| {
+                n.log_limited(
                     "RgbdFrame",
                     format_args!("RgbdFrame does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
-        for _ in 0..1000 {
-            match classified.take() {
-                Ok(Some((items, _))) => match matcher.push_detections(items) {
-                    Ok(Some(m)) => matched.push(m),
-                    Ok(None) => {}
-                    Err(u) => {
-                        node.stats.unmatched += 1;
-                        node.log_limited("unmatched", format_args!("dropped {u}"));
-                    }
-                },
-                Ok(None) => break,
-                Err(e) => node.log_limited(
+                )
+            },
+        );
+        drain_with(
+            &classified,
+            1000,
+            &mut node,
+            |n, items| match matcher.push_detections(items) {
+                Ok(Some(m)) => matched.push(m),
+                Ok(None) => {}
+                Err(u) => {
+                    n.stats.unmatched += 1;
+                    n.log_limited("unmatched", format_args!("dropped {u}"));
+                }
+            },
+            |n, e| {
+                n.log_limited(
                     "FoodItemArray",
                     format_args!("FoodItemArray does not decode, dropped: {e:?}"),
-                ),
-            }
-        }
+                )
+            },
+        );
         if let Some(d) = &detected {
-            for _ in 0..1000 {
-                match d.take() {
-                    Ok(Some((dets, _))) => {
-                        if let Ok(Some(m)) = ahead_matcher.push_detections(dets) {
-                            ahead.push(m);
-                        }
+            drain_with(
+                d,
+                1000,
+                &mut node,
+                |_, dets| {
+                    if let Ok(Some(m)) = ahead_matcher.push_detections(dets) {
+                        ahead.push(m);
                     }
-                    Ok(None) => break,
-                    Err(e) => node.log_limited(
+                },
+                |n, e| {
+                    n.log_limited(
                         "FoodItemArray",
                         format_args!("detections do not decode, not used ahead: {e:?}"),
-                    ),
-                }
-            }
+                    )
+                },
+            );
         }
         let stamp = |(f, _): &Matched| (f.header.stamp.sec, f.header.stamp.nanosec);
         // Always the newest: older matched frames still waiting are stale.
