@@ -15,20 +15,23 @@ Two ways to learn, as the issue asks:
   the labels in the exported COCO JSON first).
 
 The start is a shipped ONNX model (its card gives the input contract). Its convolutions
-come with batch norm folded in, so the conv base is loaded as it is and kept fixed; the
-fully convolutional head and the linear layer are fine-tuned (a few hundred attempts
-cannot retrain a conv base). Records are split by bag: ``--val-fraction`` of the bags (or
-the bags of ``--val``) are held out, and the run reports, on them, the starting and the
-fine-tuned model's Brier score and log loss of the performed action's predicted rate
-against its outcome. Each run writes the ONNX, its card (data, seed, metrics, the
-comparison) and ``<out>.train.json``.
+come with batch norm folded in, so the conv base is loaded as it is and kept fixed; by
+default only the last linear layer is fine-tuned (``--train-layers head`` adds the fully
+convolutional head: with a few hundred attempts it learns them by heart). Records are
+split by bag: ``--val-fraction`` of the bags (or the bags of ``--val``) are held out; the
+epoch with the best held-out log loss is kept (none: the starting weights), and the run
+reports, on them, the starting and the fine-tuned model's Brier score and log loss of the
+performed action's predicted rate against its outcome. Each run writes the ONNX, its card
+(data, seed, metrics, the comparison) and ``<out>.train.json``.
 
     .venv-train/bin/python training/finetune.py --init models/spanet_out_of_class.onnx \\
         --records out/loop/dataset_* --targets outcome --out out/loop/spanet_finetuned.onnx
 """
 
 import argparse
+import copy
 import json
+import math
 import sys
 import time
 import zlib
@@ -221,8 +224,12 @@ def train(a) -> dict:
         raise DatasetError(f"only {len(tr['action'])} training attempts: too few to fine-tune")
     before_tr = predict(model, tr["images"], tr["env"], mean, std)
     before_va = predict(model, va["images"], va["env"], mean, std) if len(va["action"]) else None
-    for p in model.base.parameters():
+    for p in model.parameters():
         p.requires_grad_(False)
+    trained = [model.linear] if a.train_layers == "linear" else [model.head, model.linear]
+    for mod in trained:
+        for p in mod.parameters():
+            p.requires_grad_(True)
     params = [p for p in model.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=a.lr)
     anchor = torch.from_numpy(before_tr)
@@ -237,6 +244,20 @@ def train(a) -> dict:
     # The image features do not change (the base is fixed): computed once.
     with torch.no_grad():
         feats = model.image_features(x_all)
+        if len(va["action"]):
+            va_h = torch.cat([model.image_features(normalise(va["images"], mean, std)),
+                              torch.nn.functional.one_hot(torch.as_tensor(va["env"]), 3).float()], 1)
+    va_act, va_y = torch.as_tensor(va["action"]), torch.as_tensor(va["success"])
+
+    def val_loss():
+        """The held-out attempts' log loss of the performed action (the early stop)."""
+        with torch.no_grad():
+            f = torch.flatten(model.head(va_h[:, :, None, None]), 1)
+            r = torch.sigmoid(model.linear(f))[:, 4:][torch.arange(len(va_act)), va_act].clamp(1e-5, 1 - 1e-5)
+            return float(torch.nn.functional.binary_cross_entropy(r, va_y))
+
+    best = (val_loss() if len(va["action"]) else math.inf, -1, copy.deepcopy(model.state_dict()))
+    val_history = []
     rng = np.random.default_rng(a.seed)
     history = []
     for epoch in range(a.epochs):
@@ -265,6 +286,17 @@ def train(a) -> dict:
             opt.step()
             total += float(loss.detach()) * len(idx)
         history.append(total / n)
+        if len(va["action"]):
+            v = val_loss()
+            val_history.append(v)
+            if v < best[0] - 1e-6:
+                best = (v, epoch, copy.deepcopy(model.state_dict()))
+            elif epoch - best[1] >= a.patience:
+                log(f"early stop after epoch {epoch}: held-out log loss best at epoch {best[1]} ({best[0]:.4f})")
+                break
+    if len(va["action"]):
+        # The epoch with the best held-out log loss (-1: none beat the starting model).
+        model.load_state_dict(best[2])
     model.eval()
     after_va = predict(model, va["images"], va["env"], mean, std) if len(va["action"]) else None
     after_tr = predict(model, tr["images"], tr["env"], mean, std)
@@ -286,7 +318,9 @@ def train(a) -> dict:
         "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
         "decided_by_person": int((d["decided_by"] == "person").sum()),
         "skipped_unknown_env": int(d["skipped_unknown_env"]),
-        "loss_history": [round(v, 5) for v in history], "comparison": comparison,
+        "train_layers": a.train_layers, "best_epoch": best[1] if len(va["action"]) else len(history) - 1,
+        "loss_history": [round(v, 5) for v in history], "val_history": [round(v, 5) for v in val_history],
+        "comparison": comparison,
     }
     common.write_json(out.with_suffix(".train.json"), info)
     write_card(out, card, info)
@@ -305,7 +339,8 @@ def write_card(out: Path, init_card: dict, info: dict) -> Path:
         f"{info['init']} on {info['train_attempts']} of the robot's attempts from {info['train_bags']} "
         f"recorded sessions (`feeding dataset export`; targets: {info['targets']}; "
         f"{info['decided_by_person']} outcomes decided by the person), {info['epochs']} epochs, "
-        f"{info['minutes']} min; the conv base as in {Path(info['init']).name}, the head fine-tuned. Its "
+        f"{info['minutes']} min; only its {info['train_layers']} layer(s) trained, the rest as in "
+        f"{Path(info['init']).name}; best held-out epoch {info['best_epoch']}. Its "
         f"start: {init_card.get('provenance', '?')}")
     card["outputs"] = {"rates": {"name": "output", "layout": OUTPUT_LAYOUT}, **{
         k: v for k, v in init_card.get("outputs", {}).items() if k != "rates"}}
@@ -325,9 +360,13 @@ def main(argv=None) -> int:
     p.add_argument("--val", nargs="*", default=None, help="held-out export directories (default: a split by bag)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="bags held out when --val is not given")
     p.add_argument("--targets", choices=["outcome", "vectors"], default="outcome")
-    p.add_argument("--epochs", type=int, default=60)
+    p.add_argument("--epochs", type=int, default=200)
+    p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out log loss")
+    p.add_argument("--train-layers", choices=["linear", "head"], default="linear",
+                   help="what is fine-tuned: the last linear layer (default: a few hundred attempts "
+                        "cannot fit more without learning them by heart) or the whole head")
     p.add_argument("--batch", type=int, default=32)
-    p.add_argument("--lr", type=float, default=1e-3)
+    p.add_argument("--lr", type=float, default=3e-3)
     p.add_argument("--anchor", type=float, default=0.5,
                    help="weight that holds what the trials say nothing about near the starting model")
     p.add_argument("--seed", type=int, default=0)

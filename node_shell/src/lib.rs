@@ -8,6 +8,7 @@
 //! - [`node`]: the DDS context (`ROS_DOMAIN_ID`, localhost-only discovery), the node,
 //!   remapped topic names, typed publishers and subscriptions;
 //! - [`logging`]: log lines to stderr and `/rosout`, and a rate limiter for repeated errors;
+//! - [`report`]: when the periodic stats line is due;
 //! - [`memory`]: the allocator policy of a long-running node (large buffers mapped on
 //!   their own, freed memory handed back);
 //! - [`shutdown`]: SIGINT/SIGTERM to a flag, so mains drop their participant and peers see
@@ -35,6 +36,7 @@ pub mod params;
 pub mod pixels;
 pub mod qos;
 pub mod raw;
+pub mod report;
 pub mod security;
 pub mod shutdown;
 pub mod stamp_match;

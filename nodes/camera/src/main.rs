@@ -14,6 +14,7 @@ use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use feeding_node_shell::input_watch::InputWatch;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::Subscription;
@@ -104,7 +105,7 @@ fn run(
     let mut pairer = FramePairer::new(config);
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let mut stats = Stats::default();
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     let input_timeout = shell.config.params.f64("input_timeout_s")?;
     let mut watch = (input_timeout > 0.0).then(|| {
         InputWatch::new(
@@ -209,10 +210,9 @@ fn run(
         {
             log::warn!(target: "feeding", "{change}; frames published so far {}", stats.published);
         }
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             log::info!(target: "feeding", "frames published {}, inputs dropped {}, skipped by rate limit {}, publish failures {}",
                 stats.published, stats.dropped, stats.rate_limited, stats.publish_failed);
-            last_report = Instant::now();
         }
     }
     log::info!(target: "feeding", "shutting down: frames published {}, inputs dropped {}", stats.published, stats.dropped);

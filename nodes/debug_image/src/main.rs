@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use feeding_debug_image::annotate;
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Dropped, MatchedInputs};
 use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
@@ -66,7 +67,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let out = shell.publisher_bounded::<Image>("/feeding/debug_image", &qos::reliable(2), 6)?;
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let (mut published, mut dropped_n) = (0u64, 0u64);
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     let mut max_rate_hz = shell.config.params.f64("max_rate_hz")?;
     let mut last_published: Option<Instant> = None;
     let mut rate_skipped = 0u64;
@@ -106,9 +107,8 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 }
             }
         }
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             log::info!(target: "feeding", "debug images published {published}, inputs dropped {dropped_n}, skipped by max_rate_hz {rate_skipped}");
-            last_report = Instant::now();
         }
     }
     Ok(())

@@ -13,6 +13,7 @@ use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::drain::drain;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::Subscription;
@@ -80,7 +81,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut events = Events::with_capacity(16);
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let mut stats = Stats::default();
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     while !shutdown.requested() {
         let wait = flow.wait(Instant::now(), Duration::from_millis(100));
         feeding_node_shell::shutdown::poll_events(&mut poll, &mut events, wait)?;
@@ -146,10 +147,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 }
             }
         }
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             log::info!(target: "feeding", "detected {} frames, stale frames dropped {}, dropped with the chain full {} (given up after the timeout {}), bad frames {}, publish failures {}",
                 stats.detected, stats.stale_dropped, stats.chain_full, flow.timed_out(), stats.bad_frames, stats.publish_failed);
-            last_report = Instant::now();
         }
     }
     log::info!(target: "feeding", "shutting down: detected {} frames, stale frames dropped {}",

@@ -22,6 +22,7 @@ use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
 use ros2_client::dds::Subscription;
@@ -156,7 +157,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         stats: Stats::default(),
     };
     let mut cfg = node.classifier.config().clone();
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     // After work (a classification, a frame prepared) look again at once: more input may
     // have come meanwhile.
     let mut busy = false;
@@ -240,11 +241,10 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         } else {
             false
         };
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             let s = &node.stats;
             log::info!(target: "feeding", "classified {}, without a plate {}, unmatched detections {}, stale dropped {}, bad frames {}, publish failures {}",
                 s.classified, s.no_plate, s.unmatched, s.stale_dropped, s.bad_frames, s.publish_failed);
-            last_report = Instant::now();
         }
     }
     let s = &node.stats;

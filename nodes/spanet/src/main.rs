@@ -23,6 +23,7 @@ use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::feeding::{FoodItem, FoodItemArray};
 use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Matched, StampMatcher};
 use feeding_node_shell::{qos, NodeShell};
@@ -192,7 +193,7 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
         speculation: None,
         last_env: HashMap::new(),
     };
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     let mut last_scored = (i32::MIN, 0u32);
     while !shutdown.requested() {
         feeding_node_shell::shutdown::poll_events(
@@ -291,11 +292,10 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
                 node.speculate(m);
             }
         }
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             let s = &node.stats;
             log::info!(target: "feeding", "scored {} ({} with the inference run ahead, of {} run), stale dropped {}, unmatched {}, bad frames {}, publish failures {}",
                 s.scored, s.speculation_used, s.speculated, s.stale_dropped, s.unmatched, s.bad_frames, s.publish_failed);
-            last_report = Instant::now();
         }
     }
     let s = &node.stats;

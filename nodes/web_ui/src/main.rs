@@ -24,6 +24,7 @@ use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::drain::drain;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::node::{Wire, WireActionClient};
+use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
 use feeding_web_ui::server::{Hub, Server};
@@ -162,7 +163,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut goal = Goal::Idle;
     let mut last_image: Option<Instant> = None;
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
-    let mut last_report = Instant::now();
+    let mut stats_report = Every::stats();
     let (mut images_sent, mut goals_sent) = (0u64, 0u64);
     while !shutdown.requested() {
         feeding_node_shell::shutdown::poll_events(
@@ -437,10 +438,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         for (screen, json) in refusals {
             hub.tell(screen, json);
         }
-        if last_report.elapsed() >= Duration::from_secs(10) {
+        if stats_report.due(Instant::now()) {
             log::info!(target: "feeding", "web: {} screens, {images_sent} images sent, {goals_sent} goals, {} unauthorized requests refused",
                 hub.clients(), hub.refused_unauthorized());
-            last_report = Instant::now();
         }
     }
     drop(server);
