@@ -104,7 +104,10 @@ def bootstrap_ratio(new, old, n=4000, seed=0):
 
 def report(a, docs, ft):
     f2 = plates.f2
-    rows = {"exploration (epsilon-greedy, starting model)": docs["explore"]["runs"],
+    rows = {f"exploration (epsilon-greedy {a.epsilon}, starting model)": docs["explore"]["runs"]}
+    if "explore_more" in docs:
+        rows[f"more exploration (epsilon-greedy {a.more_epsilon}, starting model)"] = docs["explore_more"]["runs"]
+    rows |= {
             "fresh plates, greedy, starting model": docs["fresh_old"]["runs"],
             "fresh plates, greedy, fine-tuned model": docs["fresh_new"]["runs"]}
     n_ex = len(a.explore_seeds)
@@ -129,7 +132,9 @@ def report(a, docs, ft):
         f"{wall / 60:.0f} min of running. Command: `bench/loop.py {' '.join(sys.argv[1:])}` (commit {plates.COMMIT}). "
         f"Start: `{START_MODEL.relative_to(ROOT)}`, trained without {', '.join(HELD_OUT)}. Plates: random, "
         f"drawn from {a.foods} (each held-out food three times: about half the items). Exploration seeds "
-        f"{a.explore_seeds[0]}..{a.explore_seeds[-1]} ({n_ex} plates, epsilon-greedy, epsilon {a.epsilon}); "
+        f"{a.explore_seeds[0]}..{a.explore_seeds[-1]} ({n_ex} plates, epsilon-greedy, epsilon {a.epsilon})"
+        + (f" and {a.more_explore_seeds[0]}..{a.more_explore_seeds[-1]} ({len(a.more_explore_seeds)} plates, "
+           f"epsilon {a.more_epsilon})" if a.more_explore_seeds else "") + "; "
         f"fresh seeds {a.fresh_seeds[0]}..{a.fresh_seeds[-1]} ({len(a.fresh_seeds)} plates). "
         "Rates are the simulator's (config/food_success_rates.yaml, from the paper's trials) for the item's "
         "food in the environment it was in before the fork touched it; regret is best rate minus the true rate "
@@ -173,38 +178,14 @@ def report(a, docs, ft):
 
 
 def plot(figs, path):
-    from plotting import canvas
+    from plotting import grouped_bars
 
-    w, h, left, bottom, top = 900, 400, 60, 70, 40
-    img, d, font = canvas(w, h, 12)
-    y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
-    for k in range(6):
-        v = k / 5
-        d.line([(left, y(v)), (w - 10, y(v))], fill=(225, 225, 225))
-        d.text((10, y(v) - 7), f"{v:.1f}", fill="black", font=font)
-    colours = [(60, 110, 200), (230, 140, 40), (200, 60, 60)]
-    slot = (w - left - 10) / max(len(figs), 1)
-    for k, (name, s) in enumerate(figs.items()):
-        x0 = left + k * slot + slot * 0.1
-        vals = [(s["success"], s["success_ci"]), (s["regret"][0], s["regret"][1:]),
-                (s["held_out_regret"][0], s["held_out_regret"][1:])]
-        for j, (v, (lo, hi)) in enumerate(vals):
-            if v != v:
-                continue
-            bx = x0 + j * slot * 0.27
-            d.rectangle([bx, y(max(v, 0)), bx + slot * 0.24, y(0)], fill=colours[j])
-            if lo == lo and hi == hi:
-                cx = bx + slot * 0.12
-                d.line([(cx, y(min(hi, 1))), (cx, y(max(lo, 0)))], fill="black", width=2)
-        words = name.split(", ")
-        for i, wd in enumerate(words):
-            d.text((x0, h - bottom + 6 + 14 * i), wd[:24], fill="black", font=font)
-    d.text((left, 4), "The learning loop: fresh plates before and after fine-tuning, LinUCB with its state kept",
-           fill="black", font=font)
-    for j, label in enumerate(["success per attempt", "regret (all)", "regret (held-out foods)"]):
-        d.rectangle([w - 560 + j * 185, 22, w - 550 + j * 185, 32], fill=colours[j])
-        d.text((w - 545 + j * 185, 20), label, fill="black", font=font)
-    img.save(path)
+    grouped_bars(path, [([w[:26] for w in name.split(", ")],
+                         [(s["success"], s["success_ci"]), (s["regret"][0], s["regret"][1:]),
+                          (s["held_out_regret"][0], s["held_out_regret"][1:])]) for name, s in figs.items()],
+                 ["success per attempt", "regret (all contacts)", "regret (held-out foods)"],
+                 "The learning loop: fresh plates before and after fine-tuning; LinUCB with its state kept",
+                 width=960, height=420, bottom=80, font_size=12)
 
 
 def main():
@@ -213,6 +194,9 @@ def main():
     ap.add_argument("--fresh-seeds", type=int, nargs="+", default=list(range(410001, 410016)))
     ap.add_argument("--foods", default=FOODS)
     ap.add_argument("--epsilon", type=float, default=0.3)
+    ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=[],
+                    help="a second exploration round (its sessions are fine-tuned on too)")
+    ap.add_argument("--more-epsilon", type=float, default=0.6)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
     ap.add_argument("--finetune-args", default="", help="extra arguments of training/finetune.py")
@@ -238,6 +222,12 @@ def main():
             return
         docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
                                      [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
+        if a.more_explore_seeds:
+            # More exploration, more often off the greedy choice: trials of the actions the
+            # starting model ranks second (one round at the greedy's side seldom tries them).
+            docs["explore_more"] = run_plates(a, "explore_more", "epsilon_greedy", a.more_explore_seeds,
+                                              START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
+                                                            "--record", a.work / "explore"])
         if not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
             py = ROOT / ".venv-train" / "bin" / "python"
@@ -247,7 +237,7 @@ def main():
                 "--out", model, *a.finetune_args.split()], a.work / "loop.log")
         docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
         docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
-    for k in ("explore", "fresh_old", "fresh_new", "linucb"):
+    for k in ("explore", "fresh_old", "fresh_new", "linucb") + (("explore_more",) if a.more_explore_seeds else ()):
         if k not in docs:
             path = a.work / f"{k}.json"
             if not path.exists():

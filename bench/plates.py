@@ -275,34 +275,11 @@ def table(summary):
 def plot(summary, path, title):
     """Per policy: success per attempt (Wilson interval), true rate performed and best rate."""
     sys.path.insert(0, str(ROOT / "bench"))
-    from plotting import canvas
+    from plotting import grouped_bars
 
-    w, h, left, bottom, top = 720, 380, 60, 50, 40
-    img, d, font = canvas(w, h, 13)
-    y = lambda v: h - bottom - v * (h - bottom - top)  # noqa: E731
-    for k in range(6):
-        v = k / 5
-        d.line([(left, y(v)), (w - 10, y(v))], fill=(225, 225, 225))
-        d.text((10, y(v) - 7), f"{v:.1f}", fill="black", font=font)
-    colours = [(60, 110, 200), (230, 140, 40), (90, 170, 90)]
-    slot = (w - left - 10) / max(len(summary), 1)
-    for k, (name, s) in enumerate(summary.items()):
-        x0 = left + k * slot + slot * 0.1
-        vals = [(s["success"], s["success_ci"]), (s["performed"][0], s["performed"][1:]), (s["best"][0], s["best"][1:])]
-        for j, (v, (lo, hi)) in enumerate(vals):
-            if v != v:
-                continue
-            bx = x0 + j * slot * 0.27
-            d.rectangle([bx, y(v), bx + slot * 0.24, y(0)], fill=colours[j])
-            if lo == lo and hi == hi:
-                cx = bx + slot * 0.12
-                d.line([(cx, y(min(hi, 1))), (cx, y(max(lo, 0)))], fill="black", width=2)
-        d.text((x0, h - bottom + 8), name, fill="black", font=font)
-    d.text((left, 4), title, fill="black", font=font)
-    for j, label in enumerate(["success per attempt", "true rate performed", "best rate there"]):
-        d.rectangle([left + j * 220, 22, left + j * 220 + 12, 34], fill=colours[j])
-        d.text((left + j * 220 + 18, 21), label, fill="black", font=font)
-    img.save(path)
+    grouped_bars(path, [([name], [(s["success"], s["success_ci"]), (s["performed"][0], s["performed"][1:]),
+                                  (s["best"][0], s["best"][1:])]) for name, s in summary.items()],
+                 ["success per attempt", "true rate performed", "best rate there"], title)
 
 
 def write(doc, a):
