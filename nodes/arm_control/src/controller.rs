@@ -54,7 +54,8 @@
 //! with `CANCELED`; after the hold the arm backs away straight up `back_away_m` slowly,
 //! unless the wrench is silent, frozen or not finite (moving without force sensing is
 //! unsafe: hold only). A motion that does not arrive in time ends with `MOTION_FAILED`
-//! (hold only). A plan that would leave the workspace box or break a joint limit is
+//! (hold only), except the skewer: a fork stopped short of its end under the force
+//! threshold (food pinned against the rim) has ended the skewer there, and lifts. A plan that would leave the workspace box or break a joint limit is
 //! `PLANNING_FAILED` and never sent.
 //!
 //! A completed attempt ends with `SUCCESS` whether or not food is on the fork
@@ -1342,9 +1343,17 @@ impl Controller {
                     }
                 }
             },
+            State::Skewering(m) if now_ns > m.deadline_ns => {
+                // The fork stopped short of the skewer's end with the force under the
+                // threshold (the food pinned against the rim, the plate under it): the
+                // skewer has ended where it stopped, as at the threshold ("until a force
+                // threshold is met or the trajectory has ended"). Hold, lift, weigh.
+                let cmd = self.hold_command(now_ns);
+                Self::push(out, cmd);
+                self.state = State::SkewerStopped;
+            }
             State::MovingAbove(m)
             | State::Approaching(m)
-            | State::Skewering(m)
             | State::Lifting(m)
             | State::Returning(m)
                 if now_ns > m.deadline_ns =>

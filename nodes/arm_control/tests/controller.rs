@@ -823,3 +823,25 @@ fn a_lift_whose_straight_line_misses_the_strict_tolerance_still_goes_straight_up
         assert!((dz - lift).abs() < 2e-3, "lifted {dz} m of {lift}");
     }
 }
+
+#[test]
+fn a_skewer_the_arm_cannot_finish_ends_where_it_stopped_and_the_attempt_completes() {
+    // The fork stops short of the skewer's end with the force under its threshold (a piece
+    // pinned against the rim: "the arm did not arrive while skewering" ended a session on
+    // the simulator). As at the force threshold, the skewer has ended there: hold, lift,
+    // weigh; not MOTION_FAILED.
+    let (mut ctrl, mut sim, _) = started(Action::Vs0, FoodScene::apple(0.47, 0.03));
+    sim.block_in_skewer_after_ns = Some(100 * MS);
+    let out = sim
+        .run(&mut ctrl, 60_000, |_, _, _| false)
+        .expect("the goal ends");
+    check_all(&sim);
+    assert_eq!(out.status, AcquireFoodResult::SUCCESS, "{out:?}");
+    assert!(out.trial.is_some(), "a completed attempt is a trial");
+    assert!(
+        sim.saw(Phase::Lifting) && sim.saw(Phase::Checking),
+        "{:?}",
+        sim.feedback
+    );
+    assert!(out.peak_force_n < 25.0, "peak {} N", out.peak_force_n);
+}

@@ -77,6 +77,14 @@ impl FakeArm {
             .collect();
     }
 
+    /// Stops where it is at `now_ns`, whatever it was commanded (blocked); the next
+    /// command moves it again.
+    pub fn block(&mut self, now_ns: u64) {
+        self.q_start = self.position(now_ns);
+        self.start_ns = now_ns;
+        self.points.clear();
+    }
+
     /// Joint values at `now_ns`.
     pub fn position(&self, now_ns: u64) -> Vec<f64> {
         let t = now_ns.saturating_sub(self.start_ns) as f64 / 1e9;
@@ -302,6 +310,11 @@ pub struct Sim {
     pub tare_delay_ns: u64,
     /// No joint state reaches the controller from this time on.
     pub joint_silent_from_ns: Option<u64>,
+    /// The arm is blocked this long after the skewer phase begins (the food pinned against
+    /// the rim: the fork stops short of the skewer's end with the force under its
+    /// threshold).
+    pub block_in_skewer_after_ns: Option<u64>,
+    skewer_since_ns: Option<u64>,
     tare_due: Option<u64>,
 }
 
@@ -322,6 +335,8 @@ impl Sim {
             tare_requests: 0,
             tare_delay_ns: 20 * MS,
             joint_silent_from_ns: None,
+            block_in_skewer_after_ns: None,
+            skewer_since_ns: None,
             tare_due: None,
         }
     }
@@ -398,6 +413,14 @@ impl Sim {
                     if let Some(c) = cmd {
                         self.stop_ns.push(t0.elapsed().as_nanos() as u64);
                         self.send(c, true);
+                    }
+                }
+            }
+            if let Some(after) = self.block_in_skewer_after_ns {
+                if ctrl.phase() == Phase::Skewering {
+                    let since = *self.skewer_since_ns.get_or_insert(self.now_ns);
+                    if self.now_ns == since + after {
+                        self.arm.block(self.now_ns);
                     }
                 }
             }
