@@ -110,6 +110,9 @@ def report(a, docs, ft):
     rows |= {
             "fresh plates, greedy, starting model": docs["fresh_old"]["runs"],
             "fresh plates, greedy, fine-tuned model": docs["fresh_new"]["runs"]}
+    for spec in a.also:
+        label, _, path = spec.partition("=")
+        rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
     lin = docs["linucb"]["runs"]
     lin_by_seed = {r["seed"]: r for r in lin}
@@ -203,6 +206,8 @@ def main():
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
     ap.add_argument("--steps", default="linucb,explore,finetune,fresh",
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
+    ap.add_argument("--also", nargs="*", default=[], metavar="LABEL=JSON",
+                    help="more runs for the table (bench/plates.py results, e.g. an earlier fine-tune's)")
     ap.add_argument("--report-only", action="store_true")
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)

@@ -81,7 +81,7 @@ def load_records(dirs) -> dict:
             action.append(act)
             success.append(1.0 if ok else 0.0)
             label.append(str(r.get("label", "")))
-            bag.append(f"{d}/{r.get('bag', '')}")
+            bag.append(Path(str(r.get("bag") or d)).name)
             decided.append(str(r.get("decided_by", "force check")))
     if not images:
         raise DatasetError(f"no usable attempt records in {', '.join(map(str, dirs))}"
@@ -269,16 +269,18 @@ def train(a) -> dict:
             f = torch.flatten(model.head(h[:, :, None, None]), 1)
             out = torch.sigmoid(model.linear(f))
             rates = out[:, 4:]
+            keep = anchor[idx, 4:]
             if a.targets == "outcome":
-                performed = rates[torch.arange(len(idx)), act[idx]].clamp(1e-5, 1 - 1e-5)
+                rows = torch.arange(len(idx))
+                performed = rates[rows, act[idx]].clamp(1e-5, 1 - 1e-5)
                 fit = torch.nn.functional.binary_cross_entropy(performed, y[idx])
                 free = torch.ones_like(rates, dtype=torch.bool)
-                free[torch.arange(len(idx)), act[idx]] = False
+                free[rows, act[idx]] = False
             else:
                 m = vs[idx]
                 fit = ((rates - vt[idx]) ** 2 * m).sum() / m.sum().clamp(min=1)
                 free = ~m
-            keep_rates = ((rates - anchor[idx, 4:]) ** 2 * free).sum() / free.sum().clamp(min=1)
+            keep_rates = ((rates - keep) ** 2 * free).sum() / free.sum().clamp(min=1)
             keep_points = ((out[:, :4] - anchor[idx, :4]) ** 2).mean()
             loss = fit + a.anchor * (keep_rates + keep_points)
             opt.zero_grad()
