@@ -29,6 +29,7 @@ import os
 import platform
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -183,12 +184,12 @@ def report(a, docs, ft):
 def plot(figs, path):
     from plotting import grouped_bars
 
-    grouped_bars(path, [([w[:26] for w in name.split(", ")],
+    grouped_bars(path, [(textwrap.wrap(name, 17)[:6],
                          [(s["success"], s["success_ci"]), (s["regret"][0], s["regret"][1:]),
                           (s["held_out_regret"][0], s["held_out_regret"][1:])]) for name, s in figs.items()],
                  ["success per attempt", "regret (all contacts)", "regret (held-out foods)"],
                  "The learning loop: fresh plates before and after fine-tuning; LinUCB with its state kept",
-                 width=960, height=420, bottom=80, font_size=12)
+                 width=1000, height=470, bottom=110, font_size=12)
 
 
 def main():
