@@ -41,7 +41,8 @@ import numpy as np
 
 import common
 from common import DatasetError, log
-from spanet import ACTIONS, ENV_ORDER, OUTPUT_LAYOUT, SCALE, check_onnx, build_model, card_path_of, export_onnx
+from spanet import (ACTIONS, ENV_ORDER, OUTPUT_LAYOUT, build_model, card_path_of, check_onnx, env_onehot,
+                    export_onnx, normalise, predict)
 
 # FoodItem's environment constants (msgs/msg/FoodItem.msg) -> SPANet's env one-hot index.
 ENV_INDEX = {1: 0, 2: 1, 3: 2}
@@ -143,25 +144,6 @@ def model_from_onnx(path: Path):
     return model, card
 
 
-def predict(model, images, env, mean, std, batch: int = 64) -> np.ndarray:
-    import torch
-
-    out = []
-    with torch.no_grad():
-        for i in range(0, len(images), batch):
-            x = normalise(images[i:i + batch], mean, std)
-            e = torch.nn.functional.one_hot(torch.as_tensor(env[i:i + batch]), 3).float()
-            out.append(model(x, e)[0].numpy())
-    return np.concatenate(out)
-
-
-def normalise(images, mean, std):
-    import torch
-
-    x = torch.as_tensor(images).permute(0, 3, 1, 2).float() * SCALE
-    return (x - torch.tensor(mean).view(1, 3, 1, 1)) / torch.tensor(std).view(1, 3, 1, 1)
-
-
 def group_vectors(d: dict):
     """The paper's targets: per (label, environment), the success rate of each action over
     its trials, and which actions have any."""
@@ -235,7 +217,7 @@ def train(a) -> dict:
     anchor = torch.from_numpy(before_tr)
     n = len(tr["action"])
     x_all = normalise(tr["images"], mean, std)
-    e_all = torch.nn.functional.one_hot(torch.as_tensor(tr["env"]), 3).float()
+    e_all = env_onehot(tr["env"])
     act = torch.as_tensor(tr["action"])
     y = torch.as_tensor(tr["success"])
     if a.targets == "vectors":
@@ -246,7 +228,7 @@ def train(a) -> dict:
         feats = model.image_features(x_all)
         if len(va["action"]):
             va_h = torch.cat([model.image_features(normalise(va["images"], mean, std)),
-                              torch.nn.functional.one_hot(torch.as_tensor(va["env"]), 3).float()], 1)
+                              env_onehot(va["env"])], 1)
     va_act, va_y = torch.as_tensor(va["action"]), torch.as_tensor(va["success"])
 
     def val_loss():
