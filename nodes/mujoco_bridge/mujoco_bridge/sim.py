@@ -507,7 +507,7 @@ class Sim:
             last = self.decided.get(item)
             if last is not None and self.time - last < 1.0:
                 continue
-            if down and self._tip_inside(item, top_margin=None):
+            if down and self._tip_inside(item, below_top=False):
                 # A fork on a thin piece (a leaf on its bed) also presses on what lies
                 # under the piece, and that force goes through the piece. Without it a
                 # fork stopped at 25 N on a spinach leaf had pressed the leaf itself with
@@ -522,15 +522,15 @@ class Sim:
                 # attempt is decided once the tines have moved into its volume.
                 self._decide(item, force)
 
-    def _tip_inside(self, item: int, top_margin: float | None = 0.0) -> bool:
-        """Whether the fork tip lies within the item's footprint and at most
-        ``top_margin`` above its top (None: at any height over the footprint)."""
+    def _tip_inside(self, item: int, below_top: bool = True) -> bool:
+        """Whether the fork tip lies within the item's footprint (and, with ``below_top``,
+        below its top)."""
         hx, hy, hz = self.items[item].half_extents
         p_item, r_item = self.body_pose(self.item_body[item])
         p_tip, _ = self.body_pose(self.tip_body)
         local = r_item.T @ (p_tip - p_item)
         over = abs(local[0]) <= hx + 0.005 and abs(local[1]) <= hy + 0.005
-        return over and (top_margin is None or local[2] <= hz + top_margin)
+        return over and (not below_top or local[2] <= hz)
 
     # --- skewering -----------------------------------------------------------------------
 
