@@ -215,40 +215,50 @@ def main():
     model = a.work / "spanet_loop.onnx"
     docs = {}
     steps = set(a.steps.split(","))
+    unknown = steps - {"linucb", "explore", "finetune", "fresh"}
+    if unknown:
+        sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} (linucb, explore, finetune, fresh)")
     if not a.report_only:
         jobs = ["--jobs", str(a.jobs)]
-        state = a.work / "linucb.state"
         if "linucb" in steps:
+            state = a.work / "linucb.state"
             if not (a.work / "linucb.json").exists():
                 state.unlink(missing_ok=True)
             # One session at a time, in order: each starts from the state the last one left.
             docs["linucb"] = run_plates(a, "linucb", "linucb", a.explore_seeds + a.fresh_seeds, START_MODEL,
                                         ["--jobs", "1", "--state-file", state])
-        if steps == {"linucb"}:
-            return
-        docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
-                                     [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
-        if a.more_explore_seeds:
-            # More exploration, more often off the greedy choice: trials of the actions the
-            # starting model ranks second (one round at the greedy's side seldom tries them).
-            docs["explore_more"] = run_plates(a, "explore_more", "epsilon_greedy", a.more_explore_seeds,
-                                              START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
-                                                            "--record", a.work / "explore"])
-        if not model.exists():
+        if "explore" in steps:
+            docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
+                                         [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
+            if a.more_explore_seeds:
+                # More exploration, more often off the greedy choice: trials of the actions
+                # the starting model ranks second (one round beside the greedy choice
+                # seldom tries them).
+                docs["explore_more"] = run_plates(a, "explore_more", "epsilon_greedy", a.more_explore_seeds,
+                                                  START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
+                                                                "--record", a.work / "explore"])
+        if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
             py = ROOT / ".venv-train" / "bin" / "python"
             if not py.exists():
                 sys.exit("loop: .venv-train is missing (training/setup.sh)")
             sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
                 "--out", model, *a.finetune_args.split()], a.work / "loop.log")
-        docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
-        docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
+        if "fresh" in steps:
+            docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
+            docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
     for k in ("explore", "fresh_old", "fresh_new", "linucb") + (("explore_more",) if a.more_explore_seeds else ()):
         if k not in docs:
             path = a.work / f"{k}.json"
             if not path.exists():
-                sys.exit(f"loop: {path} is missing: run its step first")
+                # A step run on its own (linucb beside the others): the report comes once
+                # every step has run.
+                print(f"loop: no report yet: {path} is missing", file=sys.stderr)
+                return
             docs[k] = json.loads(path.read_text())
+    if not model.with_suffix(".train.json").exists():
+        print(f"loop: no report yet: {model} is not fine-tuned", file=sys.stderr)
+        return
     ft = json.loads(model.with_suffix(".train.json").read_text())
     report(a, docs, ft)
 
