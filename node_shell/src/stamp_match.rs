@@ -247,28 +247,27 @@ impl MatchedInputs {
         crate::shutdown::poll_events(&mut self.poll, &mut self.events, timeout)?;
         let (mut matched, mut dropped) = (Vec::new(), Vec::new());
         let matcher = &mut self.matcher;
-        let mut out = (&mut matched, &mut dropped);
         drain_with(
             &self.frames,
             1000,
-            &mut out,
-            |(matched, dropped), f| {
+            &mut dropped,
+            |dropped, f| {
                 let (m, d) = matcher.push_frame(f);
                 matched.extend(m);
                 dropped.extend(d.into_iter().map(Dropped::Unmatched));
             },
-            |(_, dropped), e| dropped.push(Dropped::Undecodable("RgbdFrame", format!("{e:?}"))),
+            |dropped, e| dropped.push(Dropped::Undecodable("RgbdFrame", format!("{e:?}"))),
         );
         drain_with(
             &self.items,
             1000,
-            &mut out,
-            |(matched, dropped), d| match matcher.push_detections(d) {
+            &mut dropped,
+            |dropped, d| match matcher.push_detections(d) {
                 Ok(Some(m)) => matched.push(m),
                 Ok(None) => {}
                 Err(u) => dropped.push(Dropped::Unmatched(u)),
             },
-            |(_, dropped), e| dropped.push(Dropped::Undecodable("FoodItemArray", format!("{e:?}"))),
+            |dropped, e| dropped.push(Dropped::Undecodable("FoodItemArray", format!("{e:?}"))),
         );
         Ok((matched, dropped))
     }

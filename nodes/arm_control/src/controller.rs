@@ -55,8 +55,9 @@
 //! unless the wrench is silent, frozen or not finite (moving without force sensing is
 //! unsafe: hold only). A motion that does not arrive in time ends with `MOTION_FAILED`
 //! (hold only), except the skewer: a fork stopped short of its end under the force
-//! threshold (food pinned against the rim) has ended the skewer there, and lifts. A plan that would leave the workspace box or break a joint limit is
-//! `PLANNING_FAILED` and never sent.
+//! threshold (food pinned against the rim) has ended the skewer there, and lifts. A plan
+//! that would leave the workspace box or break a joint limit is `PLANNING_FAILED` and
+//! never sent.
 //!
 //! A completed attempt ends with `SUCCESS` whether or not food is on the fork
 //! ([`Outcome::food_on_fork`] says which; the AcquireFood result has no "missed" status),
