@@ -41,6 +41,10 @@ HELD_OUT = ("carrot", "celery", "bell_pepper")
 # Each held-out food three times among eight others: 9 of 17 draws, about half the items.
 FOODS = ",".join([*HELD_OUT, *HELD_OUT, *HELD_OUT, "apple", "banana", "broccoli", "cantaloupe", "cherry_tomato", "grape",
                   "kiwi", "strawberry"])
+# Exploration plates richer still (each held-out food five times among the eight: about
+# two thirds of the items): the trials are what the fine-tune learns the three foods from.
+EXPLORE_FOODS = ",".join([*HELD_OUT * 5, "apple", "banana", "broccoli", "cantaloupe", "cherry_tomato", "grape", "kiwi",
+                          "strawberry"])
 START_MODEL = ROOT / "models" / "spanet_out_of_class.onnx"
 
 
@@ -52,14 +56,14 @@ def sh(cmd, log):
         sys.exit(f"loop: {cmd[1] if len(cmd) > 1 else cmd[0]} failed (exit {r.returncode}); see {log}")
 
 
-def run_plates(a, name, policy, seeds, model, extra=()):
+def run_plates(a, name, policy, seeds, model, extra=(), foods=None):
     out = a.work / f"{name}.json"
     if out.exists():
         print(f"loop: {out} exists, kept", file=sys.stderr)
         return json.loads(out.read_text())
     t0 = time.monotonic()
     sh([sys.executable, ROOT / "bench" / "plates.py", "--first", "fixed", "--no-demo", "--no-paper",
-        "--policies", policy, "--seeds", *seeds, "--foods", a.foods, "--spanet-model", model,
+        "--policies", policy, "--seeds", *seeds, "--foods", foods or a.foods, "--spanet-model", model,
         "--out", out.with_suffix(".tmp.json"), *extra], a.work / "loop.log")
     doc = json.loads(out.with_suffix(".tmp.json").read_text())
     doc["loop_wall_s"] = time.monotonic() - t0
@@ -115,10 +119,8 @@ def report(a, docs, ft):
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
-    lin = docs["linucb"]["runs"]
-    lin_by_seed = {r["seed"]: r for r in lin}
-    rows["LinUCB, state kept, on the exploration plates"] = [lin_by_seed[s] for s in a.explore_seeds if s in lin_by_seed]
-    rows["LinUCB, state kept, then on the fresh plates"] = [lin_by_seed[s] for s in a.fresh_seeds if s in lin_by_seed]
+    rows["LinUCB, state kept, on the exploration plates"] = docs["linucb_explore"]["runs"]
+    rows["LinUCB, state kept, then on the fresh plates"] = docs["linucb_fresh"]["runs"]
     figs = {k: figures(v) for k, v in rows.items()}
     old = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_old"]["runs"], HELD_OUT)]
     new = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_new"]["runs"], HELD_OUT)]
@@ -135,7 +137,8 @@ def report(a, docs, ft):
         f"Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {os.cpu_count()} cores, Linux {platform.release()}, "
         f"{wall / 60:.0f} min of running. Command: `bench/loop.py {' '.join(sys.argv[1:])}` (commit {plates.COMMIT}). "
         f"Start: `{START_MODEL.relative_to(ROOT)}`, trained without {', '.join(HELD_OUT)}. Plates: random, "
-        f"drawn from {a.foods} (each held-out food three times: about half the items). Exploration seeds "
+        f"drawn from {a.foods} on the fresh plates (each held-out food three times: about half the items) "
+        f"and {a.explore_foods} on the exploration plates. Exploration seeds "
         f"{a.explore_seeds[0]}..{a.explore_seeds[-1]} ({n_ex} plates, epsilon-greedy, epsilon {a.epsilon})"
         + (f" and {a.more_explore_seeds[0]}..{a.more_explore_seeds[-1]} ({len(a.more_explore_seeds)} plates, "
            f"epsilon {a.more_epsilon})" if a.more_explore_seeds else "") + "; "
@@ -196,7 +199,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--explore-seeds", type=int, nargs="+", default=list(range(400001, 400016)))
     ap.add_argument("--fresh-seeds", type=int, nargs="+", default=list(range(410001, 410016)))
-    ap.add_argument("--foods", default=FOODS)
+    ap.add_argument("--foods", default=FOODS, help="the fresh plates' foods (and LinUCB's)")
+    ap.add_argument("--explore-foods", default=EXPLORE_FOODS, help="the exploration plates' foods")
     ap.add_argument("--epsilon", type=float, default=0.3)
     ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=[],
                     help="a second exploration round (its sessions are fine-tuned on too)")
@@ -222,21 +226,26 @@ def main():
         jobs = ["--jobs", str(a.jobs)]
         if "linucb" in steps:
             state = a.work / "linucb.state"
-            if not (a.work / "linucb.json").exists():
+            if not (a.work / "linucb_explore.json").exists():
                 state.unlink(missing_ok=True)
-            # One session at a time, in order: each starts from the state the last one left.
-            docs["linucb"] = run_plates(a, "linucb", "linucb", a.explore_seeds + a.fresh_seeds, START_MODEL,
-                                        ["--jobs", "1", "--state-file", state])
+            # One session at a time, in order: each starts from the state the last one left,
+            # over the exploration plates (their foods) and then the fresh ones.
+            keep = ["--jobs", "1", "--state-file", state]
+            docs["linucb_explore"] = run_plates(a, "linucb_explore", "linucb", a.explore_seeds + a.more_explore_seeds,
+                                                START_MODEL, keep, a.explore_foods)
+            docs["linucb_fresh"] = run_plates(a, "linucb_fresh", "linucb", a.fresh_seeds, START_MODEL, keep)
         if "explore" in steps:
             docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
-                                         [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"])
+                                         [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"],
+                                         a.explore_foods)
             if a.more_explore_seeds:
                 # More exploration, more often off the greedy choice: trials of the actions
                 # the starting model ranks second (one round beside the greedy choice
                 # seldom tries them).
                 docs["explore_more"] = run_plates(a, "explore_more", "epsilon_greedy", a.more_explore_seeds,
                                                   START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
-                                                                "--record", a.work / "explore"])
+                                                                "--record", a.work / "explore"],
+                                                  a.explore_foods)
         if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
             py = ROOT / ".venv-train" / "bin" / "python"
@@ -247,7 +256,7 @@ def main():
         if "fresh" in steps:
             docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
-    for k in ("explore", "fresh_old", "fresh_new", "linucb") + (("explore_more",) if a.more_explore_seeds else ()):
+    for k in ("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh") + (("explore_more",) if a.more_explore_seeds else ()):
         if k not in docs:
             path = a.work / f"{k}.json"
             if not path.exists():

@@ -144,18 +144,29 @@ def model_from_onnx(path: Path):
     return model, card
 
 
-def group_vectors(d: dict):
+def group_vectors(d: dict, prior=None, prior_trials: float = 0.0):
     """The paper's targets: per (label, environment), the success rate of each action over
-    its trials, and which actions have any."""
+    its trials, and which actions have any.
+
+    With ``prior`` (the starting model's rates per crop) and ``prior_trials`` k > 0, each
+    rate is (k * p0 + successes) / (k + trials), p0 the starting model's mean rate over the
+    group's crops: a Beta prior worth k trials centred on what the model believed. Every
+    action then has a target (an untried one keeps the model's belief), and two lucky
+    tries do not make an action certain."""
     n = len(d["action"])
     target = np.zeros((n, len(ACTIONS)), np.float32)
     seen = np.zeros((n, len(ACTIONS)), bool)
     keys = list(zip(d["label"], d["env"]))
+    shrink = prior is not None and prior_trials > 0
     for key in set(keys):
         idx = np.array([k == key for k in keys])
         for a in range(len(ACTIONS)):
             m = idx & (d["action"] == a)
-            if m.any():
+            if shrink:
+                p0 = float(prior[idx, a].mean())
+                target[idx, a] = (prior_trials * p0 + d["success"][m].sum()) / (prior_trials + m.sum())
+                seen[idx, a] = True
+            elif m.any():
                 target[idx, a] = d["success"][m].mean()
                 seen[idx, a] = True
     return target, seen
@@ -221,7 +232,7 @@ def train(a) -> dict:
     act = torch.as_tensor(tr["action"])
     y = torch.as_tensor(tr["success"])
     if a.targets == "vectors":
-        vt, vs = group_vectors(tr)
+        vt, vs = group_vectors(tr, before_tr[:, 4:], a.prior_trials)
         vt, vs = torch.from_numpy(vt), torch.from_numpy(vs)
     # The image features do not change (the base is fixed): computed once.
     with torch.no_grad():
@@ -296,7 +307,7 @@ def train(a) -> dict:
     info = {
         "command": " ".join([".venv-train/bin/python", "training/finetune.py"] + sys.argv[1:]),
         "init": str(a.init), "targets": a.targets, "seed": a.seed, "epochs": a.epochs, "lr": a.lr,
-        "anchor": a.anchor, "date": common.today(), "git": common.git_rev(),
+        "anchor": a.anchor, "prior_trials": a.prior_trials, "date": common.today(), "git": common.git_rev(),
         "minutes": round((time.monotonic() - t0) / 60, 2),
         "train_attempts": int(n), "train_bags": len(set(tr["bag"])),
         "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
@@ -344,6 +355,9 @@ def main(argv=None) -> int:
     p.add_argument("--val", nargs="*", default=None, help="held-out export directories (default: a split by bag)")
     p.add_argument("--val-fraction", type=float, default=0.2, help="bags held out when --val is not given")
     p.add_argument("--targets", choices=["outcome", "vectors"], default="outcome")
+    p.add_argument("--prior-trials", type=float, default=0.0,
+                   help="vectors: the starting model's rates count as this many trials of each action "
+                        "in each (label, environment) (0: the trials alone, untried actions anchored)")
     p.add_argument("--epochs", type=int, default=200)
     p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out log loss")
     p.add_argument("--train-layers", choices=["linear", "head"], default="linear",
