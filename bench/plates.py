@@ -95,7 +95,10 @@ def run(plate, policy, a, tmp, domain):
     simulator's contacts)."""
     tag = f"{policy}_{plate['kind']}_{plate['seed']}"
     params = tmp / f"{tag}.yaml"
-    lines = ["action_selector:", "  ros__parameters:", f"    policy: {policy}"]
+    # The exploration generator seeded by the plate: with the node's default seed every
+    # session drew the same short sequence of (item, action) picks (in 30 plates of
+    # epsilon-greedy at 0.8, TA90 was never drawn once).
+    lines = ["action_selector:", "  ros__parameters:", f"    policy: {policy}", f"    seed: {plate['seed']}"]
     if a.unknown_labels:
         lines += ["detection:", "  ros__parameters:", f"    class_names: {json.dumps(class_names_unknown())}"]
     if a.epsilon is not None:
