@@ -8,12 +8,15 @@
 //! - [`trajectory`]: joint trajectories as ros2_control takes them (timing, hold, checks);
 //! - [`command`]: the one gate every trajectory passes before it is sent ([`Command`] can
 //!   only be made there, from the URDF limits and the workspace box);
+//! - [`node`]: the node's decisions around the controller (software tare, the AcquireFood
+//!   goal lifecycle, result statuses, shutdown hold, diagnostics);
 //! - [`fjt`]: the goals of the controller's `FollowJointTrajectory` action in flight (which
 //!   answer is a failure the attempt stops on).
 
 pub mod command;
 pub mod controller;
 pub mod fjt;
+pub mod node;
 pub mod params;
 pub mod safety;
 pub mod trajectory;
