@@ -16,12 +16,11 @@ use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::drain::drain;
-use feeding_node_shell::node::Wire;
+use feeding_node_shell::goal_client::{GoalClient, GoalEnd, GoalEvent, GoalTiming};
 use feeding_node_shell::node::{Env, NodeConfig, WireActionClient};
 use feeding_node_shell::qos;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::NodeShell;
-use ros2_client::action_msgs::GoalStatusEnum;
 
 type Client = WireActionClient<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>;
 
@@ -51,9 +50,10 @@ enum Event<'a> {
     CancelRequested,
 }
 
-/// Sends one goal and waits for its result: resends until the server answers (a request
-/// sent before it matched is lost), cancels at `deadline`, at `cancel_after` seconds after
-/// acceptance, when `shutdown` is requested, or when `on_event` returns true (on feedback).
+/// Sends one goal and waits for its result (through [`GoalClient`]: resent until the server
+/// answers, the result asked again now and then); cancels at `deadline`, at `cancel_after`
+/// seconds after acceptance, when `shutdown` is requested, or when `on_event` returns true
+/// (on feedback), and gives up 10 s after a cancel that brought no result.
 fn run_goal(
     client: &Client,
     item_id: &str,
@@ -62,79 +62,53 @@ fn run_goal(
     shutdown: Option<&ShutdownFlag>,
     on_event: &mut dyn FnMut(Event<'_>) -> bool,
 ) -> Result<(String, AcquireFoodResult), GoalError> {
-    let goal = AcquireFoodGoal {
+    let now = Instant::now();
+    let timing = GoalTiming {
+        server_wait: deadline.saturating_duration_since(now),
+        goal_timeout: cancel_after.map(Duration::from_secs_f64),
+        give_up_after_cancel: Duration::from_secs(10),
+        ..GoalTiming::default()
+    };
+    let mut goal = GoalClient::new(timing);
+    let item = AcquireFoodGoal {
         item_id: item_id.to_owned(),
     };
-    let (goal_id, accepted_at) = loop {
-        if Instant::now() >= deadline || shutdown.is_some_and(|s| s.requested()) {
+    goal.send(client, item, now).map_err(GoalError::Other)?;
+    loop {
+        let now = Instant::now();
+        let over = now >= deadline || shutdown.is_some_and(|s| s.requested());
+        let mut events = Vec::new();
+        if over && goal.accepted() {
+            events.extend(goal.cancel(client, now));
+        } else if over {
             return Err(GoalError::NoServer);
         }
-        let (req, goal_id) = client
-            .send_goal(Wire(goal.clone()))
-            .map_err(|e| GoalError::Other(format!("cannot send the goal: {e:?}")))?;
-        let resend = Instant::now() + Duration::from_secs(1);
-        let mut answer = None;
-        while Instant::now() < resend && answer.is_none() {
-            match client.receive_goal_response(req) {
-                Ok(Some(r)) => answer = Some(r),
-                Ok(None) => std::thread::sleep(Duration::from_millis(5)),
-                Err(e) => {
-                    return Err(GoalError::Other(format!(
-                        "goal response does not decode: {e:?}"
-                    )))
+        events.extend(goal.poll(client, now));
+        for e in events {
+            match e {
+                GoalEvent::Accepted => {
+                    on_event(Event::Accepted);
                 }
-            }
-        }
-        match answer {
-            Some(r) if r.accepted => break (goal_id, Instant::now()),
-            Some(_) => return Err(GoalError::Rejected),
-            None => continue,
-        }
-    };
-    on_event(Event::Accepted);
-    let mut cancel_asked = false;
-    let mut result_req = client
-        .request_result(goal_id)
-        .map_err(|e| GoalError::Other(format!("cannot ask for the result: {e:?}")))?;
-    let mut last_ask = Instant::now();
-    let mut cancelled = false;
-    loop {
-        loop {
-            match client.receive_feedback(goal_id) {
-                Ok(Some(Wire(f))) => cancel_asked |= on_event(Event::Feedback(&f)),
-                Ok(None) => break,
-                Err(e) => {
-                    // One undecodable feedback is not the result: report it, go on.
-                    log::warn!(target: "feeding", "feedback does not decode: {e:?}");
-                    break;
+                GoalEvent::Feedback(f) => {
+                    if on_event(Event::Feedback(&f)) {
+                        if let Some(e) = goal.cancel(client, Instant::now()) {
+                            debug_assert_eq!(e, GoalEvent::CancelSent);
+                            on_event(Event::CancelRequested);
+                        }
+                    }
                 }
+                GoalEvent::CancelSent => {
+                    on_event(Event::CancelRequested);
+                }
+                GoalEvent::Done(GoalEnd::Result { status, result }) => {
+                    return Ok((format!("{status:?}"), result))
+                }
+                GoalEvent::Done(GoalEnd::NoServer) => return Err(GoalError::NoServer),
+                GoalEvent::Done(GoalEnd::Rejected) => return Err(GoalError::Rejected),
+                GoalEvent::Done(GoalEnd::Lost) => return Err(GoalError::Lost),
+                GoalEvent::Done(GoalEnd::NoResult) => return Err(GoalError::NoResult),
+                GoalEvent::Done(GoalEnd::Failed(why)) => return Err(GoalError::Other(why)),
             }
-        }
-        match client.receive_result(result_req) {
-            Ok(Some((GoalStatusEnum::Unknown, _))) => return Err(GoalError::Lost),
-            Ok(Some((status, Wire(r)))) => return Ok((format!("{status:?}"), r)),
-            Ok(None) => {}
-            Err(e) => return Err(GoalError::Other(format!("result does not decode: {e:?}"))),
-        }
-        let over = Instant::now() >= deadline || shutdown.is_some_and(|s| s.requested());
-        let cancel_due = cancel_after.is_some_and(|s| accepted_at.elapsed().as_secs_f64() >= s);
-        if (over || cancel_due || cancel_asked) && !cancelled {
-            cancelled = true;
-            if let Err(e) = client.cancel_goal(goal_id) {
-                log::error!(target: "feeding", "cannot cancel the goal: {e:?}");
-            }
-            on_event(Event::CancelRequested);
-        }
-        if over && Instant::now() >= deadline.max(accepted_at) + Duration::from_secs(10) {
-            return Err(GoalError::NoResult);
-        }
-        // The result request may have been sent before the server matched: ask again now
-        // and then (the server answers every request once the goal is done).
-        if last_ask.elapsed() > Duration::from_secs(2) {
-            if let Ok(r) = client.request_result(goal_id) {
-                result_req = r;
-            }
-            last_ask = Instant::now();
         }
         std::thread::sleep(Duration::from_millis(10));
     }

@@ -19,6 +19,8 @@
 //! - [`drain`]: every sample waiting on a subscription, up to a budget, one way of
 //!   reporting the ones that do not decode;
 //! - [`clock`]: the node's clock, system or simulated (`use_sim_time`, `/clock`);
+//! - [`goal_client`]: one action goal from the client's side (send, resend, result,
+//!   feedback, cancel, timeouts, a lost goal) as a state machine, tested without DDS;
 //! - [`flow`]: flow control through the perception chain (frames in flight);
 //! - [`input_watch`]: input liveness (a stream that stops, and comes back);
 //! - [`pixels`]: pixel arithmetic the image nodes share.
@@ -27,6 +29,7 @@ pub mod args;
 pub mod clock;
 pub mod drain;
 pub mod flow;
+pub mod goal_client;
 pub mod input_watch;
 pub mod logging;
 pub mod memory;

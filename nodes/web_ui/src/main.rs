@@ -22,16 +22,15 @@ use feeding_msgs::feeding::{
 };
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::drain::drain;
+use feeding_node_shell::goal_client::{GoalClient, GoalEnd, GoalEvent, GoalTiming};
 use feeding_node_shell::logging::RateLimiter;
-use feeding_node_shell::node::{Wire, WireActionClient};
+use feeding_node_shell::node::WireActionClient;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell, ParamDecl, ParamValue};
 use feeding_web_ui::server::{Hub, Server};
 use feeding_web_ui::session::{describe_target, refusal_json, Action, ClientId, Session};
-use ros2_client::action::GoalId;
 use ros2_client::action_msgs::GoalStatusEnum;
-use ros2_client::service::request_id::RmwRequestId;
 use rustdds::mio1::{Events, Interest, Poll, Token};
 
 type Client = WireActionClient<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>;
@@ -81,26 +80,6 @@ fn random_token() -> anyhow::Result<String> {
         .and_then(|mut f| f.read_exact(&mut b))
         .context("no random token: /dev/urandom cannot be read (set the token parameter)")?;
     Ok(b.iter().map(|x| format!("{x:02x}")).collect())
-}
-
-/// The one goal, as the node drives it without blocking.
-enum Goal {
-    Idle,
-    Sending {
-        goal: AcquireFoodGoal,
-        req: RmwRequestId,
-        goal_id: GoalId,
-        sent: Instant,
-        first_sent: Instant,
-        cancel: bool,
-    },
-    Running {
-        goal_id: GoalId,
-        result_req: RmwRequestId,
-        last_ask: Instant,
-        accepted: Instant,
-        canceled: bool,
-    },
 }
 
 const FRAMES: Token = Token(0);
@@ -160,7 +139,11 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
 
     let mut session = Session::new();
     let mut shown_version = u64::MAX;
-    let mut goal = Goal::Idle;
+    // The one goal, driven without blocking; cancelled at goal_timeout_s after acceptance.
+    let mut goal = GoalClient::new(GoalTiming {
+        goal_timeout: Some(goal_timeout),
+        ..GoalTiming::default()
+    });
     let mut last_image: Option<Instant> = None;
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let mut stats_report = Every::stats();
@@ -230,22 +213,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             match session.command(screen, cmd) {
                 Ok(None) => {}
                 Ok(Some(Action::SendGoal(item_id))) => {
-                    let g = AcquireFoodGoal { item_id };
-                    match client.send_goal(Wire(g.clone())) {
-                        Ok((req, goal_id)) => {
-                            goals_sent += 1;
-                            let now = Instant::now();
-                            goal = Goal::Sending {
-                                goal: g,
-                                req,
-                                goal_id,
-                                sent: now,
-                                first_sent: now,
-                                cancel: false,
-                            };
-                        }
-                        Err(e) => session
-                            .on_failed("failed", format!("the goal could not be sent: {e:?}")),
+                    match goal.send(&client, AcquireFoodGoal { item_id }, Instant::now()) {
+                        Ok(()) => goals_sent += 1,
+                        Err(why) => session.on_failed("failed", why),
                     }
                 }
                 Ok(Some(Action::PublishTrial(t))) => {
@@ -259,20 +229,12 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                         ));
                     }
                 }
-                Ok(Some(Action::CancelGoal)) => match &mut goal {
-                    Goal::Sending { cancel, .. } => *cancel = true,
-                    Goal::Running {
-                        goal_id, canceled, ..
-                    } => {
-                        if !*canceled {
-                            *canceled = true;
-                            if let Err(e) = client.cancel_goal(*goal_id) {
-                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
-                            }
-                        }
-                    }
-                    Goal::Idle => {}
-                },
+                Ok(Some(Action::CancelGoal)) => {
+                    goal.cancel::<AcquireFoodResult, AcquireFoodFeedback, _>(
+                        &client,
+                        Instant::now(),
+                    );
+                }
                 Err(why) => {
                     log::info!(target: "feeding", "web: screen {screen} refused: {why}");
                     refusals.push((screen, refusal_json(&why)));
@@ -280,157 +242,44 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
             }
         }
         // The goal.
-        goal = match goal {
-            Goal::Idle => Goal::Idle,
-            Goal::Sending {
-                goal: g,
-                req,
-                goal_id,
-                sent,
-                first_sent,
-                cancel,
-            } => {
-                match client.receive_goal_response(req) {
-                    Ok(Some(r)) if r.accepted => {
-                        session.on_accepted();
-                        let now = Instant::now();
-                        if cancel {
-                            if let Err(e) = client.cancel_goal(goal_id) {
-                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
-                            }
-                        }
-                        match client.request_result(goal_id) {
-                            Ok(result_req) => Goal::Running {
-                                goal_id,
-                                result_req,
-                                last_ask: now,
-                                accepted: now,
-                                canceled: cancel,
-                            },
-                            Err(e) => {
-                                session.on_failed(
-                                    "failed",
-                                    format!("cannot ask for the result: {e:?}"),
-                                );
-                                Goal::Idle
-                            }
-                        }
-                    }
-                    Ok(Some(_)) => {
-                        session.on_failed(
-                            "refused",
-                            "the arm refused the goal (another goal is running)".into(),
-                        );
-                        Goal::Idle
-                    }
-                    Ok(None) if first_sent.elapsed() > Duration::from_secs(10) => {
-                        session.on_failed(
-                            "failed",
-                            "no answer from /feeding/acquire_food: is arm_control running?".into(),
-                        );
-                        Goal::Idle
-                    }
-                    Ok(None) if sent.elapsed() > Duration::from_secs(1) => {
-                        // A goal sent before the server matched is lost: send it again.
-                        match client.send_goal(Wire(g.clone())) {
-                            Ok((req, goal_id)) => Goal::Sending {
-                                goal: g,
-                                req,
-                                goal_id,
-                                sent: Instant::now(),
-                                first_sent,
-                                cancel,
-                            },
-                            Err(e) => {
-                                session.on_failed(
-                                    "failed",
-                                    format!("the goal could not be sent: {e:?}"),
-                                );
-                                Goal::Idle
-                            }
-                        }
-                    }
-                    Ok(None) => Goal::Sending {
-                        goal: g,
-                        req,
-                        goal_id,
-                        sent,
-                        first_sent,
-                        cancel,
-                    },
-                    Err(e) => {
-                        session.on_failed(
-                            "failed",
-                            format!("the goal's answer does not decode: {e:?}"),
-                        );
-                        Goal::Idle
-                    }
+        for event in goal.poll(&client, Instant::now()) {
+            match event {
+                GoalEvent::Accepted => session.on_accepted(),
+                GoalEvent::Feedback(f) => session.on_feedback(&f.phase, f.force_n),
+                GoalEvent::CancelSent => {
+                    log::info!(target: "feeding", "web: cancel sent")
                 }
+                GoalEvent::Done(GoalEnd::Result { status, result }) => {
+                    log::info!(target: "feeding", "web: goal ended {status:?}: {}", describe_target(&result.target));
+                    session.on_result(&result, status == GoalStatusEnum::Canceled);
+                }
+                GoalEvent::Done(GoalEnd::Rejected) => session.on_failed(
+                    "refused",
+                    "the arm refused the goal (another goal is running)".into(),
+                ),
+                GoalEvent::Done(GoalEnd::NoServer) => session.on_failed(
+                    "failed",
+                    "no answer from /feeding/acquire_food: is arm_control running?".into(),
+                ),
+                // The server does not have the goal (it restarted): the result it sent is
+                // a default, not this goal's.
+                GoalEvent::Done(GoalEnd::Lost) => {
+                    log::error!(target: "feeding", "web: arm control does not know the goal any more (it restarted?)");
+                    session.on_failed(
+                        "failed",
+                        "the robot lost this attempt (its arm control restarted): check the robot before trying again".into(),
+                    )
+                }
+                GoalEvent::Done(GoalEnd::NoResult) => {
+                    log::error!(target: "feeding", "web: no result after the cancel at {goal_timeout:?}");
+                    session.on_failed(
+                        "failed",
+                        "the robot gave no result for this attempt, even after it was cancelled: check the robot".into(),
+                    )
+                }
+                GoalEvent::Done(GoalEnd::Failed(why)) => session.on_failed("failed", why),
             }
-            Goal::Running {
-                goal_id,
-                mut result_req,
-                mut last_ask,
-                accepted,
-                mut canceled,
-            } => {
-                loop {
-                    match client.receive_feedback(goal_id) {
-                        Ok(Some(Wire(f))) => session.on_feedback(&f.phase, f.force_n),
-                        Ok(None) => break,
-                        Err(e) => {
-                            limiter
-                                .warn("feedback", format_args!("feedback does not decode: {e:?}"));
-                            break;
-                        }
-                    }
-                }
-                match client.receive_result(result_req) {
-                    // The server does not have the goal (it restarted): the result it sent
-                    // is a default, not this goal's.
-                    Ok(Some((GoalStatusEnum::Unknown, _))) => {
-                        log::error!(target: "feeding", "web: arm control does not know the goal any more (it restarted?)");
-                        session.on_failed(
-                            "failed",
-                            "the robot lost this attempt (its arm control restarted): check the robot before trying again".into(),
-                        );
-                        Goal::Idle
-                    }
-                    Ok(Some((status, Wire(r)))) => {
-                        let was_canceled = status == GoalStatusEnum::Canceled;
-                        log::info!(target: "feeding", "web: goal ended {status:?}: {}", describe_target(&r.target));
-                        session.on_result(&r, was_canceled);
-                        Goal::Idle
-                    }
-                    Ok(None) => {
-                        if accepted.elapsed() > goal_timeout && !canceled {
-                            canceled = true;
-                            log::error!(target: "feeding", "web: no result after {goal_timeout:?}: cancelling the goal");
-                            if let Err(e) = client.cancel_goal(goal_id) {
-                                log::error!(target: "feeding", "web: cannot cancel the goal: {e:?}");
-                            }
-                        }
-                        if last_ask.elapsed() > Duration::from_secs(2) {
-                            if let Ok(r) = client.request_result(goal_id) {
-                                result_req = r;
-                            }
-                            last_ask = Instant::now();
-                        }
-                        Goal::Running {
-                            goal_id,
-                            result_req,
-                            last_ask,
-                            accepted,
-                            canceled,
-                        }
-                    }
-                    Err(e) => {
-                        session.on_failed("failed", format!("the result does not decode: {e:?}"));
-                        Goal::Idle
-                    }
-                }
-            }
-        };
+        }
         if session.version() != shown_version {
             shown_version = session.version();
             hub.set_view(session.view_json());
