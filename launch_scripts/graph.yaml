@@ -30,3 +30,27 @@ simulator:
   name: mujoco_bridge
   module: mujoco_bridge
   args: [--scene, config/scenes/demo_plate.yaml]
+# The graph's topic, service and action names (the real drivers' names where they have
+# one). The Rust side has the same names in node_shell/src/names.rs, and a test there
+# fails when the two differ; the launchers, the simulator bridge and the Python tests read
+# them from here. Remap any of them with --ros-args -r.
+names:
+  color_image: /camera/color/image_raw
+  color_info: /camera/color/camera_info
+  aligned_depth: /camera/aligned_depth_to_color/image_raw
+  joint_states: /joint_states
+  wrench: /wireless_ft/ftSensor3
+  joint_trajectory: /jaco_arm_controller/joint_trajectory
+  follow_joint_trajectory: /jaco_arm_controller/follow_joint_trajectory
+  clock: /clock
+  diagnostics: /diagnostics
+  rgbd: /feeding/rgbd
+  items_detected: /feeding/food_items/detected
+  items_classified: /feeding/food_items/classified
+  items_scored: /feeding/food_items/scored
+  debug_image: /feeding/debug_image
+  target: /feeding/acquisition/target
+  trials: /feeding/acquisition/trials
+  select_target: /feeding/select_target
+  acquire_food: /feeding/acquire_food
+  rosout: /rosout

@@ -74,3 +74,19 @@ def test_the_ros2_launch_file_compiles_and_lists_the_graph():
         assert (REPO_ROOT / "target" / "release").exists()
         if n.get("params"):
             assert (REPO_ROOT / n["params"]).is_file(), n
+
+
+def test_the_simulator_bridge_speaks_the_graphs_names():
+    """The names the bridge publishes and serves under are graph.yaml's (the Rust side's
+    node_shell::names is checked against the same file by its own test)."""
+    import yaml
+
+    sys.path.insert(0, str(REPO_ROOT / "nodes" / "mujoco_bridge"))
+    from mujoco_bridge.transport import Topics
+
+    names = yaml.safe_load((REPO_ROOT / "launch_scripts" / "graph.yaml").read_text())["names"]
+    t = Topics()
+    pairs = {"color": "color_image", "depth": "aligned_depth", "camera_info": "color_info",
+             "joint_states": "joint_states", "wrench": "wrench", "trajectory": "joint_trajectory",
+             "trajectory_action": "follow_joint_trajectory", "clock": "clock"}
+    assert {k: getattr(t, k) for k in pairs} == {k: names[v] for k, v in pairs.items()}

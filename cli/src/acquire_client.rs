@@ -17,6 +17,7 @@ use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::drain::drain;
 use feeding_node_shell::goal_client::{GoalClient, GoalEnd, GoalEvent, GoalTiming};
+use feeding_node_shell::names;
 use feeding_node_shell::node::{Env, NodeConfig, WireActionClient};
 use feeding_node_shell::qos;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -123,7 +124,7 @@ fn shell_and_client(config: NodeConfig, what: &str) -> Result<(NodeShell, Client
         }
     };
     match shell.action_client::<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>(
-        "/feeding/acquire_food",
+        names::ACQUIRE_FOOD,
         "feeding_msgs/action/AcquireFood",
     ) {
         Ok(c) => Ok((shell, c)),
@@ -311,10 +312,10 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
         Err(code) => return code,
     };
     let subs = shell
-        .subscription::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())
+        .subscription::<FoodItemArray>(names::ITEMS_SCORED, &qos::default_qos())
         .and_then(|s| {
             shell
-                .subscription::<Image>("/feeding/debug_image", &qos::reliable(2))
+                .subscription::<Image>(names::DEBUG_IMAGE, &qos::reliable(2))
                 .map(|d| (s, d))
         });
     let (scored_sub, mut debug_sub) = match subs {
@@ -334,7 +335,7 @@ pub fn clear_plate(config: NodeConfig, o: &ClearPlateOptions) -> i32 {
         }
     };
     let clock_sub = if use_sim_time {
-        match shell.subscription::<Clock>("/clock", &qos::sensor_data()) {
+        match shell.subscription::<Clock>(names::CLOCK, &qos::sensor_data()) {
             Ok(s) => Some(s),
             Err(e) => {
                 eprintln!("feeding clear-plate: {e}");

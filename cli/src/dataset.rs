@@ -16,6 +16,7 @@
 //! what it holds and says so; a trial that cannot be matched (no target before it, its
 //! items or frame not in the bag) is listed with the reason, never dropped silently.
 
+use feeding_node_shell::names;
 use std::collections::{BTreeMap, HashMap};
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -33,11 +34,11 @@ use crate::replay::{for_each_frame, ReplayConfig, ReplayError, ReplaySummary};
 use crate::replay::{COLOR_TOPIC, DEPTH_TOPIC, INFO_TOPIC, RGBD_TOPIC};
 
 /// The scored items, as `feeding-spanet` publishes them.
-pub const SCORED_TOPIC: &str = "/feeding/food_items/scored";
+pub const SCORED_TOPIC: &str = names::ITEMS_SCORED;
 /// The selector's chosen targets.
-pub const TARGET_TOPIC: &str = "/feeding/acquisition/target";
+pub const TARGET_TOPIC: &str = names::TARGET;
 /// Arm control's trial outcomes.
-pub const TRIALS_TOPIC: &str = "/feeding/acquisition/trials";
+pub const TRIALS_TOPIC: &str = names::TRIALS;
 
 /// Why an export failed as a whole.
 #[derive(Debug, thiserror::Error)]

@@ -19,6 +19,7 @@ use feeding_cli::bag::writer::{BagWriter, Compression, SchemaStatus};
 use feeding_msgs::builtin_interfaces::Time;
 use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
 use feeding_msgs::{dds_type_name, ros_type_name};
+use feeding_node_shell::names;
 use feeding_node_shell::node::{Env, NodeConfig};
 use feeding_node_shell::qos::{self, Durability, QosProfile, Reliability};
 use feeding_node_shell::raw::{RawCdr, RawReader, RawWriter};
@@ -805,7 +806,7 @@ fn play(config: NodeConfig, shutdown: &ShutdownFlag, o: &PlayOptions) -> anyhow:
     let dp = shell.context().domain_participant();
     let clock_pub = match o.clock {
         Some(hz) if hz > 0.0 && hz.is_finite() => Some((
-            shell.publisher::<ClockMsg>("/clock", &qos::reliable(1))?,
+            shell.publisher::<ClockMsg>(names::CLOCK, &qos::reliable(1))?,
             Duration::from_secs_f64(1.0 / hz),
         )),
         Some(hz) => bail!("--clock rate must be positive, got {hz}"),
@@ -1044,7 +1045,7 @@ fn select_target(config: NodeConfig, item_id: &str, timeout_s: f64) -> i32 {
         }
     };
     let client = match shell.client::<SelectTargetRequest, SelectTargetResponse>(
-        "/feeding/select_target",
+        names::SELECT_TARGET,
         "feeding_msgs/srv/SelectTarget",
     ) {
         Ok(c) => c,

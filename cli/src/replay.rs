@@ -15,6 +15,7 @@ use feeding_msgs::cdr;
 use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_msgs::sensor_msgs::{CameraInfo, Image};
 use feeding_msgs::RosMessage;
+use feeding_node_shell::names;
 use feeding_node_shell::{qos, Params};
 use feeding_spanet::Spanet;
 
@@ -22,18 +23,18 @@ use crate::bag::reader::{scan, BagReader, ReadError};
 use crate::bag::writer::{BagWriter, Compression, WriteError};
 
 /// The input topics, as the nodes name them by default.
-pub const RGBD_TOPIC: &str = "/feeding/rgbd";
+pub const RGBD_TOPIC: &str = names::RGBD;
 /// RealSense colour.
-pub const COLOR_TOPIC: &str = "/camera/color/image_raw";
+pub const COLOR_TOPIC: &str = names::COLOR_IMAGE;
 /// RealSense aligned depth.
-pub const DEPTH_TOPIC: &str = "/camera/aligned_depth_to_color/image_raw";
+pub const DEPTH_TOPIC: &str = names::ALIGNED_DEPTH;
 /// RealSense camera info.
-pub const INFO_TOPIC: &str = "/camera/color/camera_info";
+pub const INFO_TOPIC: &str = names::COLOR_INFO;
 /// The outputs, in pipeline order.
 pub const OUTPUT_TOPICS: [&str; 3] = [
-    "/feeding/food_items/detected",
-    "/feeding/food_items/classified",
-    "/feeding/food_items/scored",
+    names::ITEMS_DETECTED,
+    names::ITEMS_CLASSIFIED,
+    names::ITEMS_SCORED,
 ];
 
 /// Why a replay cannot run.

@@ -7,6 +7,8 @@
 //! - [`qos`]: QoS presets equal to ROS 2's (ros2-client's own defaults differ);
 //! - [`node`]: the DDS context (`ROS_DOMAIN_ID`, localhost-only discovery), the node,
 //!   remapped topic names, typed publishers and subscriptions;
+//! - [`names`]: the graph's topic, service and action names, once (the same as
+//!   `launch_scripts/graph.yaml`'s `names:`);
 //! - [`logging`]: log lines to stderr and `/rosout`, and a rate limiter for repeated errors;
 //! - [`report`]: when the periodic stats line is due;
 //! - [`memory`]: the allocator policy of a long-running node (large buffers mapped on
@@ -33,6 +35,7 @@ pub mod goal_client;
 pub mod input_watch;
 pub mod logging;
 pub mod memory;
+pub mod names;
 pub mod node;
 pub mod param_services;
 pub mod params;

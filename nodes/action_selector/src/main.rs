@@ -20,6 +20,7 @@ use feeding_msgs::std_msgs::String as StringMsg;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::drain::{drain, drain_with};
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -61,12 +62,12 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
     }
 
     let mut scored: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+        shell.subscription(names::ITEMS_SCORED, &qos::default_qos())?;
     let mut joints: Subscription<JointState> =
-        shell.subscription("/joint_states", &qos::sensor_data())?;
+        shell.subscription(names::JOINT_STATES, &qos::sensor_data())?;
     let mut trials: Subscription<AcquisitionTrial> =
-        shell.subscription("/feeding/acquisition/trials", &qos::reliable(50))?;
-    let mut clock: Subscription<Clock> = shell.subscription("/clock", &qos::sensor_data())?;
+        shell.subscription(names::TRIALS, &qos::reliable(50))?;
+    let mut clock: Subscription<Clock> = shell.subscription(names::CLOCK, &qos::sensor_data())?;
     // The oracle policy (simulation only): the truth and the simulator's success table.
     let mut oracle = match &cfg.oracle_table {
         None => None,
@@ -80,11 +81,10 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
         }
     };
     let mut server = shell.server::<SelectTargetRequest, SelectTargetResponse>(
-        "/feeding/select_target",
+        names::SELECT_TARGET,
         "feeding_msgs/srv/SelectTarget",
     )?;
-    let targets =
-        shell.publisher::<AcquisitionTarget>("/feeding/acquisition/target", &qos::reliable(10))?;
+    let targets = shell.publisher::<AcquisitionTarget>(names::TARGET, &qos::reliable(10))?;
     let mut poll = Poll::new()?;
     let reg = poll.registry();
     reg.register(&mut scored, SCORED, Interest::READABLE)?;

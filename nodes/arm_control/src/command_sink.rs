@@ -13,6 +13,7 @@ use feeding_msgs::control_msgs::{
 };
 use feeding_msgs::trajectory_msgs::JointTrajectory;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::node::{Wire, WireActionClient};
 use feeding_node_shell::NodeShell;
 use ros2_client::action::GoalId;
@@ -20,9 +21,9 @@ use ros2_client::service::request_id::RmwRequestId;
 use ros2_client::Publisher;
 
 /// The default names, the real controller's.
-pub const TOPIC: &str = "/jaco_arm_controller/joint_trajectory";
+pub const TOPIC: &str = names::JOINT_TRAJECTORY;
 /// The controller's action.
-pub const ACTION: &str = "/jaco_arm_controller/follow_joint_trajectory";
+pub const ACTION: &str = names::FOLLOW_JOINT_TRAJECTORY;
 
 type FjtClient = WireActionClient<
     FollowJointTrajectoryGoal,

@@ -31,6 +31,7 @@ use feeding_msgs::sensor_msgs::JointState;
 use feeding_node_shell::clock::NodeClock;
 use feeding_node_shell::drain::{drain, drain_with};
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::node::Wire;
 use feeding_node_shell::qos::History;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -79,7 +80,7 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     // use_sim_time: the simulator's /clock, and each sample's stamp as its arrival time.
     let mut clock = NodeClock::new(p.bool("use_sim_time")?);
     let clock_sub: Option<Subscription<ClockMsg>> = if clock.is_simulated() {
-        Some(shell.subscription("/clock", &qos::sensor_data())?)
+        Some(shell.subscription(names::CLOCK, &qos::sensor_data())?)
     } else {
         None
     };
@@ -88,11 +89,11 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
     // loaded machine, a simulator catching up) is checked, none is overwritten unread.
     let burst_tolerant = qos::sensor_data().history(History::KeepLast { depth: 200 });
     let mut joints: Subscription<JointState> =
-        shell.subscription("/joint_states", &burst_tolerant)?;
+        shell.subscription(names::JOINT_STATES, &burst_tolerant)?;
     let mut wrench: Subscription<WrenchStamped> =
-        shell.subscription("/wireless_ft/ftSensor3", &burst_tolerant)?;
+        shell.subscription(names::WRENCH, &burst_tolerant)?;
     let scored: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+        shell.subscription(names::ITEMS_SCORED, &qos::default_qos())?;
     let mut commands = match output.as_str() {
         "action" => {
             let mapping = match controller_rmw.as_str() {
@@ -103,15 +104,15 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
         }
         _ => CommandSink::topic(&mut shell)?,
     };
-    let trials =
-        shell.publisher::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
-    let diagnostics = shell.publisher::<DiagnosticArray>("/diagnostics", &qos::default_qos())?;
+    let trials = shell.publisher::<AcquisitionTrial>(names::TRIALS, &qos::reliable(50))?;
+    let diagnostics =
+        shell.publisher::<DiagnosticArray>(names::DIAGNOSTICS, &qos::default_qos())?;
     let selector = shell.client::<SelectTargetRequest, SelectTargetResponse>(
-        "/feeding/select_target",
+        names::SELECT_TARGET,
         "feeding_msgs/srv/SelectTarget",
     )?;
     let server = shell.action_server::<AcquireFoodGoal, AcquireFoodResult, AcquireFoodFeedback>(
-        "/feeding/acquire_food",
+        names::ACQUIRE_FOOD,
         "feeding_msgs/action/AcquireFood",
     )?;
     let mut poll = Poll::new()?;

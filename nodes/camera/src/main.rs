@@ -14,6 +14,7 @@ use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
 use feeding_node_shell::input_watch::InputWatch;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -59,10 +60,8 @@ fn run(
 
     // image_transport names: the transport's topic is the base topic (after remapping)
     // plus `/compressed` or `/compressedDepth`.
-    let color_base = shell.config.resolve_topic("/camera/color/image_raw");
-    let depth_base = shell
-        .config
-        .resolve_topic("/camera/aligned_depth_to_color/image_raw");
+    let color_base = shell.config.resolve_topic(names::COLOR_IMAGE);
+    let depth_base = shell.config.resolve_topic(names::ALIGNED_DEPTH);
     let mut poll = Poll::new()?;
     let mut color: Option<Subscription<Image>> = None;
     let mut color_c: Option<Subscription<CompressedImage>> = None;
@@ -90,11 +89,10 @@ fn run(
             .register(&mut s, DEPTH, Interest::READABLE)?;
         depth = Some(s);
     }
-    let mut info: Subscription<CameraInfo> =
-        shell.subscription("/camera/color/camera_info", &input_qos)?;
+    let mut info: Subscription<CameraInfo> = shell.subscription(names::COLOR_INFO, &input_qos)?;
     // Reliable keep-last 10, and no more than 30 frames (45 MB) kept for a slow reliable
     // subscriber (node_shell::qos::to_dds).
-    let out = shell.publisher_bounded::<RgbdFrame>("/feeding/rgbd", &qos::default_qos(), 30)?;
+    let out = shell.publisher_bounded::<RgbdFrame>(names::RGBD, &qos::default_qos(), 30)?;
     poll.registry()
         .register(&mut info, INFO, Interest::READABLE)?;
     log::info!(target: "feeding", "colour from {color_base}{}, depth from {depth_base}{}",

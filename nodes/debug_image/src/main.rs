@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 use feeding_debug_image::annotate;
 use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Dropped, MatchedInputs};
@@ -54,8 +55,8 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     );
     let mut inputs = MatchedInputs::new(
         &mut shell,
-        "/feeding/rgbd",
-        "/feeding/food_items/scored",
+        names::RGBD,
+        names::ITEMS_SCORED,
         // Best effort, as the perception nodes take frames: a viewer never holds the camera
         // back. Reliable, its reader fell behind under load and the camera's bounded frame
         // writer then had to fail frames for every node.
@@ -64,7 +65,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
         pending,
     )?;
     // At most 6 images (5.5 MB) kept for a slow reliable viewer.
-    let out = shell.publisher_bounded::<Image>("/feeding/debug_image", &qos::reliable(2), 6)?;
+    let out = shell.publisher_bounded::<Image>(names::DEBUG_IMAGE, &qos::reliable(2), 6)?;
     let mut limiter = RateLimiter::new(Duration::from_secs(1));
     let (mut published, mut dropped_n) = (0u64, 0u64);
     let mut stats_report = Every::stats();

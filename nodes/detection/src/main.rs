@@ -13,6 +13,7 @@ use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::drain::drain;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -60,9 +61,9 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     log::info!(target: "feeding", "model {} (card {:?}), ONNX Runtime {}",
         cfg.model_path.display(), detector.card().name, detector.runtime_path.display());
 
-    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &input_qos)?;
+    let mut frames: Subscription<RgbdFrame> = shell.subscription(names::RGBD, &input_qos)?;
     let out: Publisher<FoodItemArray> =
-        shell.publisher("/feeding/food_items/detected", &qos::default_qos())?;
+        shell.publisher(names::ITEMS_DETECTED, &qos::default_qos())?;
     let mut poll = Poll::new()?;
     poll.registry()
         .register(&mut frames, FRAMES, Interest::READABLE)?;
@@ -75,7 +76,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let (limit, timeout) = flow_of(&shell.config.params)?;
     let mut flow = InFlight::new(limit, timeout);
     let mut scored: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+        shell.subscription(names::ITEMS_SCORED, &qos::default_qos())?;
     poll.registry()
         .register(&mut scored, SCORED, Interest::READABLE)?;
     let mut events = Events::with_capacity(16);

@@ -22,6 +22,7 @@ use feeding_msgs::feeding::{FoodItemArray, RgbdFrame};
 use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::flow::InFlight;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::{qos, NodeShell};
@@ -133,23 +134,22 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let frames_qos_name = p.string("frames_qos")?;
     let frames_qos = qos::by_name(&frames_qos_name)
         .with_context(|| format!("parameter 'frames_qos': unknown QoS {frames_qos_name:?}"))?;
-    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &frames_qos)?;
+    let mut frames: Subscription<RgbdFrame> = shell.subscription(names::RGBD, &frames_qos)?;
     let mut detections: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/detected", &input_qos)?;
+        shell.subscription(names::ITEMS_DETECTED, &input_qos)?;
     let mut poll = Poll::new()?;
     poll.registry()
         .register(&mut frames, FRAMES, Interest::READABLE)?;
     poll.registry()
         .register(&mut detections, DETECTIONS, Interest::READABLE)?;
     let mut scored: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/scored", &qos::default_qos())?;
+        shell.subscription(names::ITEMS_SCORED, &qos::default_qos())?;
     poll.registry()
         .register(&mut scored, SCORED, Interest::READABLE)?;
     let mut flow = InFlight::new(max_in_flight, in_flight_timeout);
     let mut events = Events::with_capacity(16);
     let mut queue = FrameQueue::new(frames_kept, pending);
-    let out =
-        shell.publisher::<FoodItemArray>("/feeding/food_items/classified", &qos::default_qos())?;
+    let out = shell.publisher::<FoodItemArray>(names::ITEMS_CLASSIFIED, &qos::default_qos())?;
     let mut node = Node {
         classifier: EnvClassifier::new(cfg)?,
         out,

@@ -23,6 +23,7 @@ use feeding_msgs::feeding::RgbdFrame;
 use feeding_msgs::feeding::{FoodItem, FoodItemArray};
 use feeding_node_shell::drain::drain_with;
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
 use feeding_node_shell::stamp_match::{Matched, StampMatcher};
@@ -164,9 +165,9 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
     log::info!(target: "feeding", "model {} (card {:?}, crop {} px), ONNX Runtime {}",
         cfg.model_path.display(), spanet.card().name, spanet.card().input.size, spanet.runtime_path.display());
 
-    let mut frames: Subscription<RgbdFrame> = shell.subscription("/feeding/rgbd", &input_qos)?;
+    let mut frames: Subscription<RgbdFrame> = shell.subscription(names::RGBD, &input_qos)?;
     let mut classified: Subscription<FoodItemArray> =
-        shell.subscription("/feeding/food_items/classified", &qos::default_qos())?;
+        shell.subscription(names::ITEMS_CLASSIFIED, &qos::default_qos())?;
     let mut poll = Poll::new()?;
     poll.registry()
         .register(&mut frames, FRAMES, Interest::READABLE)?;
@@ -174,7 +175,7 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
         .register(&mut classified, ITEMS, Interest::READABLE)?;
     let mut detected: Option<Subscription<FoodItemArray>> = None;
     if speculate {
-        let mut d = shell.subscription("/feeding/food_items/detected", &qos::default_qos())?;
+        let mut d = shell.subscription(names::ITEMS_DETECTED, &qos::default_qos())?;
         poll.registry()
             .register(&mut d, DETECTED, Interest::READABLE)?;
         detected = Some(d);
@@ -183,8 +184,7 @@ fn run(mut shell: NodeShell, cfg: SpanetConfig, shutdown: ShutdownFlag) -> anyho
     let mut matcher = StampMatcher::new(frames_kept, pending);
     // The same frames for the detections (speculation only).
     let mut ahead_matcher = StampMatcher::new(frames_kept, pending);
-    let out =
-        shell.publisher::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())?;
+    let out = shell.publisher::<FoodItemArray>(names::ITEMS_SCORED, &qos::default_qos())?;
     let mut node = Node {
         spanet,
         out,

@@ -24,6 +24,7 @@ use feeding_msgs::sensor_msgs::Image;
 use feeding_node_shell::drain::drain;
 use feeding_node_shell::goal_client::{GoalClient, GoalEnd, GoalEvent, GoalTiming};
 use feeding_node_shell::logging::RateLimiter;
+use feeding_node_shell::names;
 use feeding_node_shell::node::WireActionClient;
 use feeding_node_shell::report::Every;
 use feeding_node_shell::shutdown::ShutdownFlag;
@@ -99,17 +100,15 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
     let mut jpeg_quality = i32::try_from(p.i64("jpeg_quality")?).unwrap_or(80);
     let goal_timeout = Duration::from_secs_f64(p.f64("goal_timeout_s")?);
 
-    let mut images = shell.subscription::<Image>("/feeding/debug_image", &qos::reliable(2))?;
+    let mut images = shell.subscription::<Image>(names::DEBUG_IMAGE, &qos::reliable(2))?;
     let mut scored =
-        shell.subscription::<FoodItemArray>("/feeding/food_items/scored", &qos::default_qos())?;
+        shell.subscription::<FoodItemArray>(names::ITEMS_SCORED, &qos::default_qos())?;
     // Arm control's trials (to be judged by the person) and the person's verdicts, on the
     // same topic (reliable, as arm control publishes it).
-    let trials_sub = shell
-        .subscription::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
-    let trials_pub =
-        shell.publisher::<AcquisitionTrial>("/feeding/acquisition/trials", &qos::reliable(50))?;
+    let trials_sub = shell.subscription::<AcquisitionTrial>(names::TRIALS, &qos::reliable(50))?;
+    let trials_pub = shell.publisher::<AcquisitionTrial>(names::TRIALS, &qos::reliable(50))?;
     let client: Client =
-        shell.action_client("/feeding/acquire_food", "feeding_msgs/action/AcquireFood")?;
+        shell.action_client(names::ACQUIRE_FOOD, "feeding_msgs/action/AcquireFood")?;
     let mut poll = Poll::new()?;
     poll.registry()
         .register(&mut images, FRAMES, Interest::READABLE)?;
