@@ -98,23 +98,29 @@ pub enum GoalEvent<R, F> {
     Done(GoalEnd<R>),
 }
 
+/// A goal sent and not answered yet.
+struct Sending<G, Q, K> {
+    goal: G,
+    req: Q,
+    id: K,
+    sent: Instant,
+    first_sent: Instant,
+    cancel: bool,
+}
+
+/// An accepted goal.
+struct Running<Q, K> {
+    id: K,
+    result_req: Q,
+    last_ask: Instant,
+    accepted: Instant,
+    canceled_at: Option<Instant>,
+}
+
 enum State<G, Q, K> {
     Idle,
-    Sending {
-        goal: G,
-        req: Q,
-        id: K,
-        sent: Instant,
-        first_sent: Instant,
-        cancel: bool,
-    },
-    Running {
-        id: K,
-        result_req: Q,
-        last_ask: Instant,
-        accepted: Instant,
-        canceled_at: Option<Instant>,
-    },
+    Sending(Sending<G, Q, K>),
+    Running(Running<Q, K>),
 }
 
 /// One goal at a time (see the module doc).
@@ -139,7 +145,7 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
 
     /// Whether the running goal was accepted.
     pub fn accepted(&self) -> bool {
-        matches!(self.state, State::Running { .. })
+        matches!(self.state, State::Running(_))
     }
 
     /// Sends `goal` at `now`. Refused while another goal is busy or when it cannot be sent.
@@ -153,14 +159,14 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
         let (req, id) = t
             .send_goal(&goal)
             .map_err(|e| format!("the goal could not be sent: {e}"))?;
-        self.state = State::Sending {
+        self.state = State::Sending(Sending {
             goal,
             req,
             id,
             sent: now,
             first_sent: now,
             cancel: false,
-        };
+        });
         Ok(())
     }
 
@@ -172,18 +178,16 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
     {
         match &mut self.state {
             State::Idle => None,
-            State::Sending { cancel, .. } => {
-                *cancel = true;
+            State::Sending(s) => {
+                s.cancel = true;
                 None
             }
-            State::Running {
-                id, canceled_at, ..
-            } => {
-                if canceled_at.is_some() {
+            State::Running(r) => {
+                if r.canceled_at.is_some() {
                     return None;
                 }
-                *canceled_at = Some(now);
-                if let Err(e) = t.cancel(*id) {
+                r.canceled_at = Some(now);
+                if let Err(e) = t.cancel(r.id) {
                     log::error!(target: "feeding", "cannot cancel the goal: {e}");
                 }
                 Some(GoalEvent::CancelSent)
@@ -198,27 +202,21 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
         T: ActionTransport<G, R, F, Request = Q, Goal = K>,
     {
         let mut events = Vec::new();
-        let done = match std::mem::replace(&mut self.state, State::Idle) {
+        let done = match &mut self.state {
             State::Idle => None,
-            State::Sending {
-                goal,
-                req,
-                id,
-                sent,
-                first_sent,
-                cancel,
-            } => match t.goal_response(req) {
+            State::Sending(s) => match t.goal_response(s.req) {
                 Ok(Some(true)) => {
                     events.push(GoalEvent::Accepted);
-                    match t.request_result(id) {
+                    let cancel = s.cancel;
+                    match t.request_result(s.id) {
                         Ok(result_req) => {
-                            self.state = State::Running {
-                                id,
+                            self.state = State::Running(Running {
+                                id: s.id,
                                 result_req,
                                 last_ask: now,
                                 accepted: now,
                                 canceled_at: None,
-                            };
+                            });
                             if cancel {
                                 events.extend(self.cancel(t, now));
                             }
@@ -228,51 +226,28 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
                     }
                 }
                 Ok(Some(false)) => Some(GoalEnd::Rejected),
-                Ok(None) if now.duration_since(first_sent) >= self.timing.server_wait => {
+                Ok(None) if now.duration_since(s.first_sent) >= self.timing.server_wait => {
                     Some(GoalEnd::NoServer)
                 }
-                Ok(None) if now.duration_since(sent) >= self.timing.resend => {
-                    // A goal sent before the server matched is lost: send it again.
-                    match t.send_goal(&goal) {
+                // A goal sent before the server matched is lost: send it again.
+                Ok(None) if now.duration_since(s.sent) >= self.timing.resend => {
+                    match t.send_goal(&s.goal) {
                         Ok((req, id)) => {
-                            self.state = State::Sending {
-                                goal,
-                                req,
-                                id,
-                                sent: now,
-                                first_sent,
-                                cancel,
-                            };
+                            (s.req, s.id, s.sent) = (req, id, now);
                             None
                         }
                         Err(e) => Some(GoalEnd::Failed(format!("the goal could not be sent: {e}"))),
                     }
                 }
-                Ok(None) => {
-                    self.state = State::Sending {
-                        goal,
-                        req,
-                        id,
-                        sent,
-                        first_sent,
-                        cancel,
-                    };
-                    None
-                }
+                Ok(None) => None,
                 Err(e) => Some(GoalEnd::Failed(format!(
                     "the goal's answer does not decode: {e}"
                 ))),
             },
-            State::Running {
-                id,
-                mut result_req,
-                mut last_ask,
-                accepted,
-                canceled_at,
-            } => {
+            State::Running(r) => {
                 // Every feedback that came; one that does not decode is not the result.
                 for _ in 0..1000 {
-                    match t.feedback(id) {
+                    match t.feedback(r.id) {
                         Ok(Some(f)) => events.push(GoalEvent::Feedback(f)),
                         Ok(None) => break,
                         Err(e) => {
@@ -281,46 +256,41 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
                         }
                     }
                 }
-                match t.result(result_req) {
+                match t.result(r.result_req) {
                     Ok(Some((GoalStatusEnum::Unknown, _))) => Some(GoalEnd::Lost),
                     Ok(Some((status, result))) => Some(GoalEnd::Result { status, result }),
                     Err(e) => Some(GoalEnd::Failed(format!("the result does not decode: {e}"))),
-                    Ok(None) => {
-                        if canceled_at.is_some_and(|c| {
+                    Ok(None)
+                        if r.canceled_at.is_some_and(|c| {
                             now.duration_since(c) >= self.timing.give_up_after_cancel
-                        }) {
-                            Some(GoalEnd::NoResult)
-                        } else {
-                            // The result request may have gone out before the server
-                            // matched: ask again now and then (the server answers every
-                            // request once the goal is done).
-                            if now.duration_since(last_ask) >= self.timing.result_reask {
-                                if let Ok(r) = t.request_result(id) {
-                                    result_req = r;
-                                }
-                                last_ask = now;
+                        }) =>
+                    {
+                        Some(GoalEnd::NoResult)
+                    }
+                    Ok(None) => {
+                        // The result request may have gone out before the server matched:
+                        // ask again now and then (the server answers every request once the
+                        // goal is done).
+                        if now.duration_since(r.last_ask) >= self.timing.result_reask {
+                            if let Ok(q) = t.request_result(r.id) {
+                                r.result_req = q;
                             }
-                            self.state = State::Running {
-                                id,
-                                result_req,
-                                last_ask,
-                                accepted,
-                                canceled_at,
-                            };
-                            if self
-                                .timing
-                                .goal_timeout
-                                .is_some_and(|g| now.duration_since(accepted) >= g)
-                            {
-                                events.extend(self.cancel(t, now));
-                            }
-                            None
+                            r.last_ask = now;
                         }
+                        if self
+                            .timing
+                            .goal_timeout
+                            .is_some_and(|g| now.duration_since(r.accepted) >= g)
+                        {
+                            events.extend(self.cancel(t, now));
+                        }
+                        None
                     }
                 }
             }
         };
         if let Some(end) = done {
+            self.state = State::Idle;
             events.push(GoalEvent::Done(end));
         }
         events

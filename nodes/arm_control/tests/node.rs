@@ -135,6 +135,21 @@ impl Rig {
         assert_eq!(self.node.awaited_request(), Some(u32::from(n)));
     }
 
+    /// Goal `n` accepted, the selector's OK answer handed in, and the arm `extra_ms` into
+    /// its move above the food.
+    fn moving(&mut self, n: u8, extra_ms: u64) {
+        self.goal(n);
+        let answer = self.ok_answer();
+        assert!(self
+            .node
+            .on_selector(Some(answer), self.sim.now_ns, self.sim.now_ns)
+            .is_none());
+        while self.node.controller().phase() != Phase::MovingAbove {
+            self.step(10);
+        }
+        self.step(extra_ms);
+    }
+
     fn target(&self) -> AcquisitionTarget {
         AcquisitionTarget {
             header: Header {
@@ -434,14 +449,7 @@ fn cancel_while_selecting_while_moving_and_with_no_goal() {
     assert_eq!(rig.status_of(1), Some(GoalStatusEnum::Canceled));
     assert!(rig.sim.sent.is_empty());
     // While moving: the controller holds and backs away; the goal ends CANCELED.
-    rig.goal(2);
-    let answer = rig.ok_answer();
-    rig.node
-        .on_selector(Some(answer), rig.sim.now_ns, rig.sim.now_ns);
-    while rig.node.controller().phase() != Phase::MovingAbove {
-        rig.step(10);
-    }
-    rig.step(200);
+    rig.moving(2, 200);
     // Mid-move: a hold at shutdown would go out.
     assert!(rig.node.shutdown_hold(rig.sim.now_ns).is_some());
     assert_eq!(
@@ -502,14 +510,7 @@ fn a_result_request_for_a_goal_the_node_does_not_have_is_answered_unknown_at_onc
 #[test]
 fn a_failed_command_holds_once_and_a_failed_hold_sends_nothing() {
     let mut rig = Rig::new();
-    rig.goal(1);
-    let answer = rig.ok_answer();
-    rig.node
-        .on_selector(Some(answer), rig.sim.now_ns, rig.sim.now_ns);
-    while rig.node.controller().phase() != Phase::MovingAbove {
-        rig.step(10);
-    }
-    rig.step(100);
+    rig.moving(1, 100);
     // The refused command was a hold: the shell cancelled every goal, nothing more to send.
     assert!(rig
         .node
@@ -523,14 +524,7 @@ fn a_failed_command_holds_once_and_a_failed_hold_sends_nothing() {
         .command_failed(rig.sim.now_ns, "late", false)
         .is_none());
     // A refused motion mid-move: a hold.
-    rig.goal(2);
-    let answer = rig.ok_answer();
-    rig.node
-        .on_selector(Some(answer), rig.sim.now_ns, rig.sim.now_ns);
-    while rig.node.controller().phase() != Phase::MovingAbove {
-        rig.step(10);
-    }
-    rig.step(100);
+    rig.moving(2, 100);
     let hold = rig
         .node
         .command_failed(rig.sim.now_ns, "aborted", false)
@@ -546,13 +540,7 @@ fn a_force_spike_is_a_stop_the_diagnostics_report_as_an_error() {
         (ok.level, ok.message.as_str()),
         (DiagnosticStatus::OK, "ok")
     );
-    rig.goal(1);
-    let answer = rig.ok_answer();
-    rig.node
-        .on_selector(Some(answer), rig.sim.now_ns, rig.sim.now_ns);
-    while rig.node.controller().phase() != Phase::MovingAbove {
-        rig.step(10);
-    }
+    rig.moving(1, 0);
     let now = rig.sim.now_ns;
     rig.sim.forque.faults.spike = Some((now + 20 * MS, now + 40 * MS, 30.0));
     while rig.node.stops() == 0 {
