@@ -23,6 +23,8 @@
 //! - [`clock`]: the node's clock, system or simulated (`use_sim_time`, `/clock`);
 //! - [`goal_client`]: one action goal from the client's side (send, resend, result,
 //!   feedback, cancel, timeouts, a lost goal) as a state machine, tested without DDS;
+//! - [`goal_server`]: an action server's bookkeeping (statuses, kept results, waiting
+//!   result requests, the unknown goal);
 //! - [`flow`]: flow control through the perception chain (frames in flight);
 //! - [`input_watch`]: input liveness (a stream that stops, and comes back);
 //! - [`pixels`]: pixel arithmetic the image nodes share.
@@ -32,6 +34,7 @@ pub mod clock;
 pub mod drain;
 pub mod flow;
 pub mod goal_client;
+pub mod goal_server;
 pub mod input_watch;
 pub mod logging;
 pub mod memory;

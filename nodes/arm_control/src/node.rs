@@ -13,6 +13,7 @@ use feeding_msgs::feeding::{
     AcquireFoodFeedback, AcquireFoodGoal, AcquireFoodResult, AcquisitionTarget, AcquisitionTrial,
     FoodItemArray, SelectTargetRequest, SelectTargetResponse,
 };
+use feeding_node_shell::goal_server::{GoalBook, ResultAnswer};
 use ros2_client::action_msgs::{GoalInfo, GoalStatus, GoalStatusEnum};
 use ros2_client::builtin_interfaces::Time;
 use ros2_client::unique_identifier_msgs::UUID;
@@ -141,17 +142,6 @@ pub enum GoalAnswer {
     Accepted(SelectTargetRequest),
 }
 
-/// The answer to a result request that is due.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ResultAnswer<R> {
-    /// The result request answered.
-    pub request: R,
-    /// The goal's final status (`Unknown` for a goal this node does not have).
-    pub status: GoalStatusEnum,
-    /// Its result (the default for an unknown goal).
-    pub result: AcquireFoodResult,
-}
-
 /// What a control tick gives the shell to send.
 #[derive(Debug, Default)]
 pub struct TickEffects {
@@ -208,9 +198,7 @@ pub struct ArmNode<R> {
     cancel: bool,
     latest_js: Option<JointStateSample>,
     latest_scored: Option<FoodItemArray>,
-    statuses: VecDeque<GoalStatus>,
-    results: VecDeque<(UUID, GoalStatusEnum, AcquireFoodResult)>,
-    waiting: Vec<(UUID, R)>,
+    goals: GoalBook<AcquireFoodResult, R>,
     stops: u64,
 }
 
@@ -244,9 +232,7 @@ impl<R: Copy + PartialEq> ArmNode<R> {
             cancel: false,
             latest_js: None,
             latest_scored: None,
-            statuses: VecDeque::new(),
-            results: VecDeque::new(),
-            waiting: Vec::new(),
+            goals: GoalBook::new(KEPT_GOALS),
             stops: 0,
         }
     }
@@ -305,7 +291,8 @@ impl<R: Copy + PartialEq> ArmNode<R> {
         if self.state.goal().is_some() {
             return GoalAnswer::Rejected;
         }
-        self.set_status(goal, GoalStatusEnum::Executing, stamp);
+        self.goals
+            .set_status(goal, GoalStatusEnum::Executing, stamp);
         self.cancel = false;
         self.state = GoalState::Asking { goal };
         GoalAnswer::Accepted(SelectTargetRequest {
@@ -353,7 +340,8 @@ impl<R: Copy + PartialEq> ArmNode<R> {
     /// meant), or None when there is none (UNKNOWN_GOAL).
     pub fn on_cancel(&mut self, stamp: Time) -> Option<GoalInfo> {
         let goal = self.state.goal()?;
-        self.set_status(goal, GoalStatusEnum::Canceling, stamp);
+        self.goals
+            .set_status(goal, GoalStatusEnum::Canceling, stamp);
         self.cancel = true;
         Some(GoalInfo {
             goal_id: goal,
@@ -503,35 +491,17 @@ impl<R: Copy + PartialEq> ArmNode<R> {
     /// A result request for `goal`: answered by [`ArmNode::due_results`] once the goal is
     /// done (at once for a goal this node does not have).
     pub fn on_result_request(&mut self, goal: UUID, request: R) {
-        self.waiting.push((goal, request));
+        self.goals.on_result_request(goal, request);
     }
 
-    /// The result requests that can be answered now: finished goals with their kept
-    /// result, and goals this node does not have (never had, or no longer kept) with
-    /// STATUS_UNKNOWN, as rclcpp's servers answer, so that no client waits forever.
-    pub fn due_results(&mut self) -> Vec<ResultAnswer<R>> {
-        let current = self.state.goal();
-        let mut due = Vec::new();
-        let results = &self.results;
-        self.waiting.retain(|(goal, request)| {
-            let (status, result) = match results.iter().find(|(g, _, _)| g == goal) {
-                Some((_, status, result)) => (*status, result.clone()),
-                None if current == Some(*goal) => return true,
-                None => (GoalStatusEnum::Unknown, AcquireFoodResult::default()),
-            };
-            due.push(ResultAnswer {
-                request: *request,
-                status,
-                result,
-            });
-            false
-        });
-        due
+    /// The result requests that can be answered now ([`GoalBook::due`]).
+    pub fn due_results(&mut self) -> Vec<ResultAnswer<AcquireFoodResult, R>> {
+        self.goals.due(self.state.goal())
     }
 
     /// The kept goals' statuses (for the transient-local status topic).
     pub fn statuses(&self) -> Vec<GoalStatus> {
-        self.statuses.iter().cloned().collect()
+        self.goals.statuses()
     }
 
     /// The hold to send when the node stops with the arm moving.
@@ -568,44 +538,13 @@ impl<R: Copy + PartialEq> ArmNode<R> {
         }
     }
 
-    fn set_status(&mut self, goal: UUID, status: GoalStatusEnum, stamp: Time) {
-        if let Some(s) = self
-            .statuses
-            .iter_mut()
-            .find(|s| s.goal_info.goal_id == goal)
-        {
-            s.status = status;
-            return;
-        }
-        self.statuses.push_back(GoalStatus {
-            goal_info: GoalInfo {
-                goal_id: goal,
-                stamp,
-            },
-            status,
-        });
-        while self.statuses.len() > KEPT_GOALS {
-            self.statuses.pop_front();
-        }
-    }
-
     /// The one way a goal ends: its status, its result kept, back to idle.
     fn finish(&mut self, goal: UUID, result: AcquireFoodResult) {
         let status = goal_status_of_result(result.status);
         log::info!(target: "feeding", "goal done: status {} food on fork {} item {:?} action {}{}",
             result.status, result.food_on_fork, result.target.item_id, result.target.action,
             if result.reason.is_empty() { String::new() } else { format!(": {}", result.reason) });
-        if let Some(s) = self
-            .statuses
-            .iter_mut()
-            .find(|s| s.goal_info.goal_id == goal)
-        {
-            s.status = status;
-        }
-        self.results.push_back((goal, status, result));
-        while self.results.len() > KEPT_GOALS {
-            self.results.pop_front();
-        }
+        self.goals.finish(goal, status, result);
         self.state = GoalState::Idle;
         self.cancel = false;
     }
