@@ -74,7 +74,8 @@ fn run_goal(
     let item = AcquireFoodGoal {
         item_id: item_id.to_owned(),
     };
-    goal.send(client, item, now).map_err(GoalError::Other)?;
+    goal.send(client, item, now)
+        .map_err(|e| GoalError::Other(e.to_string()))?;
     loop {
         let now = Instant::now();
         let over = now >= deadline || shutdown.is_some_and(|s| s.requested());

@@ -16,6 +16,22 @@ use ros2_client::action_msgs::GoalStatusEnum;
 
 use crate::node::{Wire, WireActionClient};
 
+/// The transport failed (DDS), or an answer did not decode: what it said.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct TransportError(pub String);
+
+/// Why [`GoalClient::send`] sent nothing.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SendError {
+    /// One goal at a time.
+    #[error("a goal is already running")]
+    Busy,
+    /// The transport refused the goal.
+    #[error("the goal could not be sent: {0}")]
+    Transport(TransportError),
+}
+
 /// What the client needs from an action transport (a ROS 2 action client).
 pub trait ActionTransport<G, R, F> {
     /// A request's id (to match its answer).
@@ -23,17 +39,17 @@ pub trait ActionTransport<G, R, F> {
     /// A goal's id.
     type Goal: Copy + PartialEq;
     /// Sends a goal.
-    fn send_goal(&self, goal: &G) -> Result<(Self::Request, Self::Goal), String>;
+    fn send_goal(&self, goal: &G) -> Result<(Self::Request, Self::Goal), TransportError>;
     /// The answer to goal request `req`: Some(accepted) once it came.
-    fn goal_response(&self, req: Self::Request) -> Result<Option<bool>, String>;
+    fn goal_response(&self, req: Self::Request) -> Result<Option<bool>, TransportError>;
     /// Asks for a goal's result.
-    fn request_result(&self, goal: Self::Goal) -> Result<Self::Request, String>;
+    fn request_result(&self, goal: Self::Goal) -> Result<Self::Request, TransportError>;
     /// The answer to result request `req`, once it came.
-    fn result(&self, req: Self::Request) -> Result<Option<(GoalStatusEnum, R)>, String>;
+    fn result(&self, req: Self::Request) -> Result<Option<(GoalStatusEnum, R)>, TransportError>;
     /// The next feedback of a goal, if any.
-    fn feedback(&self, goal: Self::Goal) -> Result<Option<F>, String>;
+    fn feedback(&self, goal: Self::Goal) -> Result<Option<F>, TransportError>;
     /// Asks the server to cancel a goal.
-    fn cancel(&self, goal: Self::Goal) -> Result<(), String>;
+    fn cancel(&self, goal: Self::Goal) -> Result<(), TransportError>;
 }
 
 /// The client's timing.
@@ -149,16 +165,14 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
     }
 
     /// Sends `goal` at `now`. Refused while another goal is busy or when it cannot be sent.
-    pub fn send<R, F, T>(&mut self, t: &T, goal: G, now: Instant) -> Result<(), String>
+    pub fn send<R, F, T>(&mut self, t: &T, goal: G, now: Instant) -> Result<(), SendError>
     where
         T: ActionTransport<G, R, F, Request = Q, Goal = K>,
     {
         if self.busy() {
-            return Err("a goal is already running".into());
+            return Err(SendError::Busy);
         }
-        let (req, id) = t
-            .send_goal(&goal)
-            .map_err(|e| format!("the goal could not be sent: {e}"))?;
+        let (req, id) = t.send_goal(&goal).map_err(SendError::Transport)?;
         self.state = State::Sending(Sending {
             goal,
             req,
@@ -307,37 +321,38 @@ where
     type Request = ros2_client::service::request_id::RmwRequestId;
     type Goal = ros2_client::action_msgs::GoalId;
 
-    fn send_goal(&self, goal: &G) -> Result<(Self::Request, Self::Goal), String> {
+    fn send_goal(&self, goal: &G) -> Result<(Self::Request, Self::Goal), TransportError> {
         ros2_client::dds::ActionClient::send_goal(self, Wire(goal.clone()))
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 
-    fn goal_response(&self, req: Self::Request) -> Result<Option<bool>, String> {
+    fn goal_response(&self, req: Self::Request) -> Result<Option<bool>, TransportError> {
         self.receive_goal_response(req)
             .map(|r| r.map(|r| r.accepted))
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 
-    fn request_result(&self, goal: Self::Goal) -> Result<Self::Request, String> {
-        ros2_client::dds::ActionClient::request_result(self, goal).map_err(|e| format!("{e:?}"))
+    fn request_result(&self, goal: Self::Goal) -> Result<Self::Request, TransportError> {
+        ros2_client::dds::ActionClient::request_result(self, goal)
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 
-    fn result(&self, req: Self::Request) -> Result<Option<(GoalStatusEnum, R)>, String> {
+    fn result(&self, req: Self::Request) -> Result<Option<(GoalStatusEnum, R)>, TransportError> {
         self.receive_result(req)
             .map(|r| r.map(|(s, Wire(r))| (s, r)))
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 
-    fn feedback(&self, goal: Self::Goal) -> Result<Option<F>, String> {
+    fn feedback(&self, goal: Self::Goal) -> Result<Option<F>, TransportError> {
         self.receive_feedback(goal)
             .map(|f| f.map(|Wire(f)| f))
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 
-    fn cancel(&self, goal: Self::Goal) -> Result<(), String> {
+    fn cancel(&self, goal: Self::Goal) -> Result<(), TransportError> {
         self.cancel_goal(goal)
             .map(|_| ())
-            .map_err(|e| format!("{e:?}"))
+            .map_err(|e| TransportError(format!("{e:?}")))
     }
 }
 
@@ -383,16 +398,16 @@ mod tests {
     impl ActionTransport<&'static str, &'static str, &'static str> for Fake {
         type Request = u32;
         type Goal = u32;
-        fn send_goal(&self, _goal: &&'static str) -> Result<(u32, u32), String> {
+        fn send_goal(&self, _goal: &&'static str) -> Result<(u32, u32), TransportError> {
             if self.fail_send {
-                return Err("no writer".into());
+                return Err(TransportError("no writer".into()));
             }
             let id = self.id();
             self.goals_sent.borrow_mut().push(id);
             // The goal id is the request id: easy to follow.
             Ok((id, id))
         }
-        fn goal_response(&self, req: u32) -> Result<Option<bool>, String> {
+        fn goal_response(&self, req: u32) -> Result<Option<bool>, TransportError> {
             Ok(self
                 .goal_answers
                 .borrow()
@@ -400,12 +415,15 @@ mod tests {
                 .find(|(r, _)| *r == req)
                 .map(|(_, a)| *a))
         }
-        fn request_result(&self, goal: u32) -> Result<u32, String> {
+        fn request_result(&self, goal: u32) -> Result<u32, TransportError> {
             let req = self.id();
             self.results_asked.borrow_mut().push((req, goal));
             Ok(req)
         }
-        fn result(&self, req: u32) -> Result<Option<(GoalStatusEnum, &'static str)>, String> {
+        fn result(
+            &self,
+            req: u32,
+        ) -> Result<Option<(GoalStatusEnum, &'static str)>, TransportError> {
             Ok(self
                 .results
                 .borrow()
@@ -413,10 +431,10 @@ mod tests {
                 .find(|(r, _)| *r == req)
                 .map(|(_, x)| *x))
         }
-        fn feedback(&self, _goal: u32) -> Result<Option<&'static str>, String> {
+        fn feedback(&self, _goal: u32) -> Result<Option<&'static str>, TransportError> {
             Ok(self.feedback.borrow_mut().pop_front())
         }
-        fn cancel(&self, goal: u32) -> Result<(), String> {
+        fn cancel(&self, goal: u32) -> Result<(), TransportError> {
             self.cancels.borrow_mut().push(goal);
             Ok(())
         }
@@ -434,7 +452,11 @@ mod tests {
         let mut c = GoalClient::new(GoalTiming::default());
         c.send(&f, "item-1", t0).unwrap();
         assert!(c.busy() && !c.accepted());
-        assert!(c.send(&f, "item-2", t0).is_err(), "one goal at a time");
+        assert_eq!(
+            c.send(&f, "item-2", t0),
+            Err(SendError::Busy),
+            "one goal at a time"
+        );
         assert_eq!(c.poll(&f, at(t0, 500)), Vec::<Ev>::new());
         assert_eq!(f.goals_sent.borrow().len(), 1);
         // No answer in a second: sent again; the server answers the second one.
@@ -495,7 +517,10 @@ mod tests {
             fail_send: true,
             ..Fake::default()
         };
-        assert!(c.send(&broken, "x", t0).unwrap_err().contains("no writer"));
+        assert_eq!(
+            c.send(&broken, "x", t0),
+            Err(SendError::Transport(TransportError("no writer".into())))
+        );
         assert!(!c.busy());
     }
 

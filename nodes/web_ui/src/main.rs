@@ -214,7 +214,7 @@ fn run(mut shell: NodeShell, shutdown: ShutdownFlag) -> anyhow::Result<()> {
                 Ok(Some(Action::SendGoal(item_id))) => {
                     match goal.send(&client, AcquireFoodGoal { item_id }, Instant::now()) {
                         Ok(()) => goals_sent += 1,
-                        Err(why) => session.on_failed("failed", why),
+                        Err(why) => session.on_failed("failed", why.to_string()),
                     }
                 }
                 Ok(Some(Action::PublishTrial(t))) => {
