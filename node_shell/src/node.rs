@@ -525,14 +525,12 @@ impl NodeShell {
         Req: Serialize + DeserializeOwned + Clone + 'static,
         Resp: Serialize + DeserializeOwned + 'static,
     {
-        let (ros_name, resolved) = self.resolved_name(name)?;
-        let (pkg, ty) = split_type(srv_type);
-        let qos = crate::qos::reliable(10);
+        let (ros_name, resolved, ty, qos) = self.service_parts(name, srv_type)?;
         self.node
             .create_server(
                 ros2_client::ServiceMapping::Enhanced,
                 &ros_name,
-                &ros2_client::ServiceTypeName::new(pkg, ty),
+                &ty,
                 qos.clone(),
                 qos,
             )
@@ -549,14 +547,12 @@ impl NodeShell {
         Req: Serialize + DeserializeOwned + Clone + 'static,
         Resp: Serialize + DeserializeOwned + 'static,
     {
-        let (ros_name, resolved) = self.resolved_name(name)?;
-        let (pkg, ty) = split_type(srv_type);
-        let qos = crate::qos::reliable(10);
+        let (ros_name, resolved, ty, qos) = self.service_parts(name, srv_type)?;
         self.node
             .create_client(
                 ros2_client::ServiceMapping::Enhanced,
                 &ros_name,
-                &ros2_client::ServiceTypeName::new(pkg, ty),
+                &ty,
                 qos.clone(),
                 qos,
             )
@@ -579,6 +575,23 @@ fn action_qos() -> (QosProfile, QosProfile, QosProfile) {
 }
 
 impl NodeShell {
+    /// A service's resolved name (ROS name and text), type and QoS (ROS 2's service QoS:
+    /// reliable, volatile, keep last 10), for its server and its clients alike.
+    fn service_parts(
+        &self,
+        name: &str,
+        srv_type: &str,
+    ) -> Result<(Name, String, ros2_client::ServiceTypeName, QosProfile), ShellError> {
+        let (ros_name, resolved) = self.resolved_name(name)?;
+        let (pkg, ty) = split_type(srv_type);
+        Ok((
+            ros_name,
+            resolved,
+            ros2_client::ServiceTypeName::new(pkg, ty),
+            crate::qos::reliable(10),
+        ))
+    }
+
     /// `name` through the namespace and remappings, as a ROS name.
     fn resolved_name(&self, name: &str) -> Result<(Name, String), ShellError> {
         let resolved = self.config.resolve_topic(name);
