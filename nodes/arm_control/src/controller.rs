@@ -1197,6 +1197,13 @@ impl Controller {
         out
     }
 
+    /// The one way a running attempt stops from a tick: [`Controller::begin_stop`], its hold
+    /// (if any) into `out`.
+    fn stop(&mut self, out: &mut Output, now_ns: u64, status: u8, reason: String, back_away: bool) {
+        let cmd = self.begin_stop(now_ns, status, reason, back_away);
+        Self::push(out, cmd);
+    }
+
     fn push(out: &mut Output, cmd: Option<Command>) {
         if let Some(c) = cmd {
             out.commands.push(c);
@@ -1218,8 +1225,13 @@ impl Controller {
                 Some(r) => format!("canceled; no back-away: {r}"),
                 None => "canceled".to_string(),
             };
-            let cmd = self.begin_stop(now_ns, AcquireFoodResult::CANCELED, reason, lost.is_none());
-            Self::push(out, cmd);
+            self.stop(
+                out,
+                now_ns,
+                AcquireFoodResult::CANCELED,
+                reason,
+                lost.is_none(),
+            );
             return;
         }
         // The watchdog (silence), every tick.
@@ -1228,20 +1240,19 @@ impl Controller {
                 State::Stopping { .. } => {}
                 State::BackingAway { status, reason, .. } => {
                     let (status, reason) = (*status, format!("{reason}; back-away stopped: {r}"));
-                    let cmd = self.begin_stop(now_ns, status, reason.clone(), false);
-                    Self::push(out, cmd);
+                    self.stop(out, now_ns, status, reason.clone(), false);
                     out.done = self.finish(now_ns, status, reason);
                     return;
                 }
                 _ => {
                     let lost = sensor_lost(&r);
-                    let cmd = self.begin_stop(
+                    self.stop(
+                        out,
                         now_ns,
                         AcquireFoodResult::SAFETY_STOP,
                         r.to_string(),
                         !lost,
                     );
-                    Self::push(out, cmd);
                     if lost {
                         out.done =
                             self.finish(now_ns, AcquireFoodResult::SAFETY_STOP, r.to_string());
@@ -1267,13 +1278,13 @@ impl Controller {
         }
         if moving && stale {
             let reason = "joint states stale".to_string();
-            let cmd = self.begin_stop(
+            self.stop(
+                out,
                 now_ns,
                 AcquireFoodResult::SAFETY_STOP,
                 reason.clone(),
                 false,
             );
-            Self::push(out, cmd);
             out.done = self.finish(now_ns, AcquireFoodResult::SAFETY_STOP, reason);
             return;
         }
@@ -1360,13 +1371,13 @@ impl Controller {
                 if now_ns > m.deadline_ns =>
             {
                 let reason = format!("the arm did not arrive while {}", self.phase().name());
-                let cmd = self.begin_stop(
+                self.stop(
+                    out,
                     now_ns,
                     AcquireFoodResult::MOTION_FAILED,
                     reason.clone(),
                     false,
                 );
-                Self::push(out, cmd);
                 out.done = self.finish(now_ns, AcquireFoodResult::MOTION_FAILED, reason);
             }
             State::MovingAbove(m) => {
@@ -1399,13 +1410,13 @@ impl Controller {
                     }
                     Err(e) => {
                         let reason = format!("approach: {e}");
-                        let cmd = self.begin_stop(
+                        self.stop(
+                            out,
                             now_ns,
                             AcquireFoodResult::PLANNING_FAILED,
                             reason.clone(),
                             false,
                         );
-                        Self::push(out, cmd);
                         out.done = self.finish(now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
                     }
                 }
@@ -1584,13 +1595,13 @@ impl Controller {
             }
             Err(e) => {
                 let reason = format!("lift: {e}");
-                let cmd = self.begin_stop(
+                self.stop(
+                    out,
                     now_ns,
                     AcquireFoodResult::PLANNING_FAILED,
                     reason.clone(),
                     false,
                 );
-                Self::push(out, cmd);
                 out.done = self.finish(now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
             }
         }
