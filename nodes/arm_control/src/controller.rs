@@ -1204,13 +1204,22 @@ impl Controller {
         Self::push(out, cmd);
     }
 
+    /// Holds and ends the attempt now with `status` (no back-away).
+    fn hold_and_end(&mut self, out: &mut Output, now_ns: u64, status: u8, reason: String) {
+        self.stop(out, now_ns, status, reason.clone(), false);
+        out.done = self.finish(now_ns, status, reason);
+    }
+
     fn push(out: &mut Output, cmd: Option<Command>) {
         if let Some(c) = cmd {
             out.commands.push(c);
         }
     }
 
-    fn step(&mut self, now_ns: u64, cancel: bool, out: &mut Output) {
+    /// What every tick checks before the state's own step, in order: a cancel (hold, then
+    /// back away unless the force sensing is gone), the wrench watchdog, stale joint states
+    /// while the arm may move. True when one of them ended the tick.
+    fn guard(&mut self, now_ns: u64, cancel: bool, out: &mut Output) -> bool {
         let stopping = matches!(
             self.state,
             State::Stopping { .. } | State::BackingAway { .. }
@@ -1232,7 +1241,7 @@ impl Controller {
                 reason,
                 lost.is_none(),
             );
-            return;
+            return true;
         }
         // The watchdog (silence), every tick.
         if let Some(r) = self.monitor.on_tick(now_ns, self.monitor_phase()) {
@@ -1240,9 +1249,8 @@ impl Controller {
                 State::Stopping { .. } => {}
                 State::BackingAway { status, reason, .. } => {
                     let (status, reason) = (*status, format!("{reason}; back-away stopped: {r}"));
-                    self.stop(out, now_ns, status, reason.clone(), false);
-                    out.done = self.finish(now_ns, status, reason);
-                    return;
+                    self.hold_and_end(out, now_ns, status, reason);
+                    return true;
                 }
                 _ => {
                     let lost = sensor_lost(&r);
@@ -1257,7 +1265,7 @@ impl Controller {
                         out.done =
                             self.finish(now_ns, AcquireFoodResult::SAFETY_STOP, r.to_string());
                     }
-                    return;
+                    return true;
                 }
             }
         }
@@ -1274,18 +1282,18 @@ impl Controller {
                 format!("{reason}; no back-away: joint states stale"),
             );
             out.done = self.finish(now_ns, status, reason);
-            return;
+            return true;
         }
         if moving && stale {
             let reason = "joint states stale".to_string();
-            self.stop(
-                out,
-                now_ns,
-                AcquireFoodResult::SAFETY_STOP,
-                reason.clone(),
-                false,
-            );
-            out.done = self.finish(now_ns, AcquireFoodResult::SAFETY_STOP, reason);
+            self.hold_and_end(out, now_ns, AcquireFoodResult::SAFETY_STOP, reason);
+            return true;
+        }
+        false
+    }
+
+    fn step(&mut self, now_ns: u64, cancel: bool, out: &mut Output) {
+        if self.guard(now_ns, cancel, out) {
             return;
         }
         let Some(q) = self.q().map(|q| q.to_vec()) else {
@@ -1297,64 +1305,7 @@ impl Controller {
                 requested,
                 result,
                 since_ns,
-            } => match result {
-                None if !requested => {
-                    out.tare_request = true;
-                    self.state = State::Taring {
-                        requested: true,
-                        result: None,
-                        since_ns,
-                    };
-                }
-                None => {
-                    if now_ns > since_ns + self.cfg.tare_timeout_ns {
-                        out.done = self.finish(
-                            now_ns,
-                            AcquireFoodResult::SAFETY_STOP,
-                            "the F/T sensor did not confirm the tare in time".to_string(),
-                        );
-                    }
-                }
-                Some(false) => {
-                    out.done = self.finish(
-                        now_ns,
-                        AcquireFoodResult::SAFETY_STOP,
-                        "the F/T sensor tare failed".to_string(),
-                    );
-                }
-                Some(true) => {
-                    if let Err(r) = self.monitor.may_start(now_ns) {
-                        out.done = self.finish(
-                            now_ns,
-                            AcquireFoodResult::SAFETY_STOP,
-                            format!("no motion after the tare: {r}"),
-                        );
-                        return;
-                    }
-                    let q_above = self
-                        .attempt
-                        .as_ref()
-                        .map(|a| a.q_above.clone())
-                        .unwrap_or_default();
-                    match self.joint_move(&q, &q_above) {
-                        Ok((traj, d)) => {
-                            self.state = State::MovingAbove(self.motion(
-                                now_ns,
-                                Self::final_q(traj.trajectory()),
-                                d,
-                            ));
-                            out.commands.push(traj);
-                        }
-                        Err(e) => {
-                            out.done = self.finish(
-                                now_ns,
-                                AcquireFoodResult::PLANNING_FAILED,
-                                format!("move above: {e}"),
-                            );
-                        }
-                    }
-                }
-            },
+            } => self.step_taring(now_ns, &q, requested, result, since_ns, out),
             State::Skewering(m) if now_ns > m.deadline_ns => {
                 // The fork stopped short of the skewer's end with the force under the
                 // threshold (the food pinned against the rim, the plate under it): the
@@ -1371,14 +1322,7 @@ impl Controller {
                 if now_ns > m.deadline_ns =>
             {
                 let reason = format!("the arm did not arrive while {}", self.phase().name());
-                self.stop(
-                    out,
-                    now_ns,
-                    AcquireFoodResult::MOTION_FAILED,
-                    reason.clone(),
-                    false,
-                );
-                out.done = self.finish(now_ns, AcquireFoodResult::MOTION_FAILED, reason);
+                self.hold_and_end(out, now_ns, AcquireFoodResult::MOTION_FAILED, reason);
             }
             State::MovingAbove(m) => {
                 if self.arrived(&m, now_ns) {
@@ -1386,41 +1330,7 @@ impl Controller {
                     self.state = State::Settling { since_ns: now_ns };
                 }
             }
-            State::Settling { since_ns } => {
-                let until = since_ns + secs_to_ns(self.cfg.settle_s + self.cfg.baseline_s);
-                if now_ns < until {
-                    return;
-                }
-                if let Some(mean) = self.mean.get() {
-                    for (b, m) in self.baseline.iter_mut().zip(mean) {
-                        *b += m;
-                    }
-                }
-                let Some(end) = self.attempt.as_ref().map(|a| a.plan.end) else {
-                    return;
-                };
-                match self.cartesian_move(&q, &end, self.cfg.approach_speed_m_s) {
-                    Ok((traj, d)) => {
-                        self.state = State::Approaching(self.motion(
-                            now_ns,
-                            Self::final_q(traj.trajectory()),
-                            d,
-                        ));
-                        out.commands.push(traj);
-                    }
-                    Err(e) => {
-                        let reason = format!("approach: {e}");
-                        self.stop(
-                            out,
-                            now_ns,
-                            AcquireFoodResult::PLANNING_FAILED,
-                            reason.clone(),
-                            false,
-                        );
-                        out.done = self.finish(now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
-                    }
-                }
-            }
+            State::Settling { since_ns } => self.step_settling(now_ns, &q, since_ns, out),
             State::Approaching(m) => {
                 let food_z = self
                     .attempt
@@ -1445,52 +1355,7 @@ impl Controller {
                     self.state = State::Checking { since_ns: now_ns };
                 }
             }
-            State::Checking { since_ns } => {
-                if now_ns < since_ns + secs_to_ns(self.cfg.check_s) {
-                    return;
-                }
-                let weight = self.mean.get().and_then(|mean| {
-                    let r = self.chain.forward_kinematics(&q).ok()?.rotation;
-                    // Gravity in the sensor frame (forque_ft_sensor turns as forkTip).
-                    let g = r.inverse() * -Vector3::z();
-                    Some(Vector3::new(mean[0], mean[1], mean[2]).dot(&g).abs())
-                });
-                if let Some(a) = self.attempt.as_mut() {
-                    a.weight_n = weight;
-                }
-                if weight.is_none() {
-                    out.done = self.finish(
-                        now_ns,
-                        AcquireFoodResult::SUCCESS,
-                        "no wrench sample to weigh".to_string(),
-                    );
-                    return;
-                }
-                let q_start = self.attempt.as_ref().map(|a| a.q_start.clone());
-                match q_start.filter(|_| self.cfg.return_to_start) {
-                    None => {
-                        out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, String::new())
-                    }
-                    Some(q_start) => match self.joint_move(&q, &q_start) {
-                        Ok((traj, d)) => {
-                            self.state = State::Returning(self.motion(
-                                now_ns,
-                                Self::final_q(traj.trajectory()),
-                                d,
-                            ));
-                            out.commands.push(traj);
-                        }
-                        Err(e) => {
-                            // Weighed already: the attempt counts; the arm stays here.
-                            out.done = self.finish(
-                                now_ns,
-                                AcquireFoodResult::SUCCESS,
-                                format!("no return to the start: {e}"),
-                            );
-                        }
-                    },
-                }
-            }
+            State::Checking { since_ns } => self.step_checking(now_ns, &q, since_ns, out),
             State::Returning(m) => {
                 if self.arrived(&m, now_ns) {
                     out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, String::new());
@@ -1501,61 +1366,223 @@ impl Controller {
                 status,
                 reason,
                 back_away,
-            } => {
-                if now_ns < since_ns + secs_to_ns(self.cfg.hold_s) {
-                    return;
-                }
-                if !back_away {
-                    out.done = self.finish(now_ns, status, reason);
-                    return;
-                }
-                self.monitor.clear_latch();
-                if let Err(r) = self.monitor.may_start(now_ns) {
-                    let reason = format!("{reason}; no back-away: {r}");
-                    out.done = self.finish(now_ns, status, reason);
-                    return;
-                }
-                let up = self.chain.forward_kinematics(&q).map(|p| {
-                    Isometry3::from_parts(
-                        Translation3::from(
-                            p.translation.vector + Vector3::z() * self.cfg.back_away_m,
-                        ),
-                        p.rotation,
-                    )
-                });
-                let planned = up
-                    .map_err(MoveError::from)
-                    .and_then(|to| self.cartesian_move(&q, &to, self.cfg.back_away_speed_m_s));
-                match planned {
-                    Ok((traj, d)) => {
-                        let motion = self.motion(now_ns, Self::final_q(traj.trajectory()), d);
-                        self.state = State::BackingAway {
-                            motion,
-                            status,
-                            reason,
-                        };
-                        out.commands.push(traj);
-                    }
-                    Err(e) => {
-                        let reason = format!("{reason}; no back-away: {e}");
-                        out.done = self.finish(now_ns, status, reason);
-                    }
-                }
-            }
+            } => self.step_stopping(now_ns, &q, since_ns, status, reason, back_away, out),
             State::BackingAway {
                 motion,
                 status,
                 reason,
-            } => {
-                if self.arrived(&motion, now_ns) {
-                    out.done = self.finish(now_ns, status, reason);
-                } else if now_ns > motion.deadline_ns {
-                    let reason = format!("{reason}; back-away did not arrive");
-                    let cmd = self.hold_command(now_ns);
-                    Self::push(out, cmd);
-                    out.done = self.finish(now_ns, status, reason);
+            } => self.step_backing_away(now_ns, &motion, status, reason, out),
+        }
+    }
+
+    /// Taring: ask the shell once, wait for its answer (or the tare timeout), then the move
+    /// above the food.
+    fn step_taring(
+        &mut self,
+        now_ns: u64,
+        q: &[f64],
+        requested: bool,
+        result: Option<bool>,
+        since_ns: u64,
+        out: &mut Output,
+    ) {
+        match result {
+            None if !requested => {
+                out.tare_request = true;
+                self.state = State::Taring {
+                    requested: true,
+                    result: None,
+                    since_ns,
+                };
+            }
+            None => {
+                if now_ns > since_ns + self.cfg.tare_timeout_ns {
+                    out.done = self.finish(
+                        now_ns,
+                        AcquireFoodResult::SAFETY_STOP,
+                        "the F/T sensor did not confirm the tare in time".to_string(),
+                    );
                 }
             }
+            Some(false) => {
+                out.done = self.finish(
+                    now_ns,
+                    AcquireFoodResult::SAFETY_STOP,
+                    "the F/T sensor tare failed".to_string(),
+                );
+            }
+            Some(true) => {
+                if let Err(r) = self.monitor.may_start(now_ns) {
+                    out.done = self.finish(
+                        now_ns,
+                        AcquireFoodResult::SAFETY_STOP,
+                        format!("no motion after the tare: {r}"),
+                    );
+                    return;
+                }
+                let q_above = self
+                    .attempt
+                    .as_ref()
+                    .map(|a| a.q_above.clone())
+                    .unwrap_or_default();
+                match self.joint_move(q, &q_above) {
+                    Ok((traj, d)) => {
+                        self.state = State::MovingAbove(self.motion(
+                            now_ns,
+                            Self::final_q(traj.trajectory()),
+                            d,
+                        ));
+                        out.commands.push(traj);
+                    }
+                    Err(e) => {
+                        out.done = self.finish(
+                            now_ns,
+                            AcquireFoodResult::PLANNING_FAILED,
+                            format!("move above: {e}"),
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// Settling above the food, then the baseline, then the approach.
+    fn step_settling(&mut self, now_ns: u64, q: &[f64], since_ns: u64, out: &mut Output) {
+        let until = since_ns + secs_to_ns(self.cfg.settle_s + self.cfg.baseline_s);
+        if now_ns < until {
+            return;
+        }
+        if let Some(mean) = self.mean.get() {
+            for (b, m) in self.baseline.iter_mut().zip(mean) {
+                *b += m;
+            }
+        }
+        let Some(end) = self.attempt.as_ref().map(|a| a.plan.end) else {
+            return;
+        };
+        match self.cartesian_move(q, &end, self.cfg.approach_speed_m_s) {
+            Ok((traj, d)) => {
+                self.state =
+                    State::Approaching(self.motion(now_ns, Self::final_q(traj.trajectory()), d));
+                out.commands.push(traj);
+            }
+            Err(e) => {
+                let reason = format!("approach: {e}");
+                self.hold_and_end(out, now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
+            }
+        }
+    }
+
+    /// Weighing after the lift, then the return to the start (or the end).
+    fn step_checking(&mut self, now_ns: u64, q: &[f64], since_ns: u64, out: &mut Output) {
+        if now_ns < since_ns + secs_to_ns(self.cfg.check_s) {
+            return;
+        }
+        let weight = self.mean.get().and_then(|mean| {
+            let r = self.chain.forward_kinematics(q).ok()?.rotation;
+            // Gravity in the sensor frame (forque_ft_sensor turns as forkTip).
+            let g = r.inverse() * -Vector3::z();
+            Some(Vector3::new(mean[0], mean[1], mean[2]).dot(&g).abs())
+        });
+        if let Some(a) = self.attempt.as_mut() {
+            a.weight_n = weight;
+        }
+        if weight.is_none() {
+            out.done = self.finish(
+                now_ns,
+                AcquireFoodResult::SUCCESS,
+                "no wrench sample to weigh".to_string(),
+            );
+            return;
+        }
+        let q_start = self.attempt.as_ref().map(|a| a.q_start.clone());
+        match q_start.filter(|_| self.cfg.return_to_start) {
+            None => out.done = self.finish(now_ns, AcquireFoodResult::SUCCESS, String::new()),
+            Some(q_start) => match self.joint_move(q, &q_start) {
+                Ok((traj, d)) => {
+                    self.state =
+                        State::Returning(self.motion(now_ns, Self::final_q(traj.trajectory()), d));
+                    out.commands.push(traj);
+                }
+                Err(e) => {
+                    // Weighed already: the attempt counts; the arm stays here.
+                    out.done = self.finish(
+                        now_ns,
+                        AcquireFoodResult::SUCCESS,
+                        format!("no return to the start: {e}"),
+                    );
+                }
+            },
+        }
+    }
+
+    /// Holding after a stop for `hold_s`, then the back-away (or the end).
+    #[allow(clippy::too_many_arguments)]
+    fn step_stopping(
+        &mut self,
+        now_ns: u64,
+        q: &[f64],
+        since_ns: u64,
+        status: u8,
+        reason: String,
+        back_away: bool,
+        out: &mut Output,
+    ) {
+        if now_ns < since_ns + secs_to_ns(self.cfg.hold_s) {
+            return;
+        }
+        if !back_away {
+            out.done = self.finish(now_ns, status, reason);
+            return;
+        }
+        self.monitor.clear_latch();
+        if let Err(r) = self.monitor.may_start(now_ns) {
+            let reason = format!("{reason}; no back-away: {r}");
+            out.done = self.finish(now_ns, status, reason);
+            return;
+        }
+        let up = self.chain.forward_kinematics(q).map(|p| {
+            Isometry3::from_parts(
+                Translation3::from(p.translation.vector + Vector3::z() * self.cfg.back_away_m),
+                p.rotation,
+            )
+        });
+        let planned = up
+            .map_err(MoveError::from)
+            .and_then(|to| self.cartesian_move(q, &to, self.cfg.back_away_speed_m_s));
+        match planned {
+            Ok((traj, d)) => {
+                let motion = self.motion(now_ns, Self::final_q(traj.trajectory()), d);
+                self.state = State::BackingAway {
+                    motion,
+                    status,
+                    reason,
+                };
+                out.commands.push(traj);
+            }
+            Err(e) => {
+                let reason = format!("{reason}; no back-away: {e}");
+                out.done = self.finish(now_ns, status, reason);
+            }
+        }
+    }
+
+    /// Backing away: the end once arrived, a hold and the end past its deadline.
+    fn step_backing_away(
+        &mut self,
+        now_ns: u64,
+        motion: &Motion,
+        status: u8,
+        reason: String,
+        out: &mut Output,
+    ) {
+        if self.arrived(motion, now_ns) {
+            out.done = self.finish(now_ns, status, reason);
+        } else if now_ns > motion.deadline_ns {
+            let reason = format!("{reason}; back-away did not arrive");
+            let cmd = self.hold_command(now_ns);
+            Self::push(out, cmd);
+            out.done = self.finish(now_ns, status, reason);
         }
     }
 
@@ -1595,14 +1622,7 @@ impl Controller {
             }
             Err(e) => {
                 let reason = format!("lift: {e}");
-                self.stop(
-                    out,
-                    now_ns,
-                    AcquireFoodResult::PLANNING_FAILED,
-                    reason.clone(),
-                    false,
-                );
-                out.done = self.finish(now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
+                self.hold_and_end(out, now_ns, AcquireFoodResult::PLANNING_FAILED, reason);
             }
         }
     }
