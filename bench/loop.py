@@ -3,10 +3,14 @@
 Starts from the SPANet trained without carrot, celery and bell pepper (the paper's
 out-of-class setting, models/spanet_out_of_class.onnx) and:
 
-1. explores: ``--explore`` seeded plates rich in those three foods, cleared with
-   epsilon-greedy, each session recorded and exported (`feeding dataset export`);
-2. fine-tunes SPANet on those records (training/finetune.py, the performed action's
-   outcome only: what a robot learns from its own tries);
+1. explores: ``--explore-seeds`` seeded plates rich in those three foods (``--explore-foods``),
+   cleared with epsilon-greedy (``--epsilon``; a second round ``--more-explore-seeds`` at
+   ``--more-epsilon``), each session's generator seeded by its plate, each session recorded
+   and exported (`feeding dataset export`);
+2. fine-tunes SPANet on those records (training/finetune.py with ``--finetune-args``; by
+   default the paper's per-food, per-environment success vectors with the starting model's
+   rates as a prior worth three trials, the whole head: the configuration that did best
+   when cross-validated by bench/offline_regret.py);
 3. clears ``--fresh`` new plates (other seeds, same mix) greedily with the starting model
    and with the fine-tuned one;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
@@ -107,6 +111,31 @@ def bootstrap_ratio(new, old, n=4000, seed=0):
     return (out[int(0.025 * len(out))], out[int(0.975 * len(out)) - 1]) if out else (math.nan, math.nan)
 
 
+def short_command(cmd: str) -> str:
+    """finetune.py's command with its list of export directories abbreviated."""
+    words, out, k = cmd.split(), [], 0
+    while k < len(words):
+        out.append(words[k])
+        if words[k] == "--records":
+            dirs = []
+            while k + 1 < len(words) and not words[k + 1].startswith("--"):
+                k += 1
+                dirs.append(words[k])
+            out.append(f"<{len(dirs)} export directories in {Path(dirs[0]).parent}>" if dirs else "")
+        k += 1
+    return " ".join(out)
+
+
+def one_action_floor(runs, action="VS90"):
+    """Mean regret over the held-out contacts of ``runs`` had ``action`` been performed on
+    each (the simulator's table): what a policy that never tells these foods apart gets."""
+    import yaml
+
+    table = yaml.safe_load((ROOT / "config" / "food_success_rates.yaml").read_text())["foods"]
+    reg = [c["best_rate"] - table[c["food"]][c["environment"]][action]["rate"] for c in contacts(runs, HELD_OUT)]
+    return sum(reg) / len(reg) if reg else math.nan
+
+
 def report(a, docs, ft):
     f2 = plates.f2
     rows = {f"exploration (epsilon-greedy {a.epsilon}, starting model)": docs["explore"]["runs"]}
@@ -163,7 +192,12 @@ def report(a, docs, ft):
         f"- **Held-out regret on the fresh plates, fine-tuned over starting model: {f2(ratio)}** "
         f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
         f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
-        f"- Fine-tuning (`{ft['command']}`): {ft['train_attempts']} attempts from {ft['train_bags']} sessions, "
+        f"- The floor under the starting model: VS90 performed on every held-out contact of its fresh plates would "
+        f"have had a regret of {f2(one_action_floor(docs['fresh_old']['runs']))} (its own: "
+        f"{f2(figs['fresh plates, greedy, starting model']['held_out_regret'][0])}). Halving it needs the actions "
+        "that beat VS90 by 0.1 (TV0 on bell pepper at the rim, VS0 or TV90 on celery at the rim, TV0 on celery on "
+        "lettuce) told apart from binary outcomes.",
+        f"- Fine-tuning (`{short_command(ft['command'])}`): {ft['train_attempts']} attempts from {ft['train_bags']} sessions, "
         f"{ft['held_out_attempts']} from {ft['held_out_bags']} held out; {ft['minutes']} min. On the held-out "
         f"attempts the performed action's predicted rate against its outcome: Brier "
         f"{c['held_out']['before']['brier']:.3f} -> {c['held_out']['after']['brier']:.3f}, log loss "
@@ -197,17 +231,18 @@ def plot(figs, path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--explore-seeds", type=int, nargs="+", default=list(range(400001, 400016)))
+    ap.add_argument("--explore-seeds", type=int, nargs="+", default=list(range(420001, 420031)))
     ap.add_argument("--fresh-seeds", type=int, nargs="+", default=list(range(410001, 410016)))
     ap.add_argument("--foods", default=FOODS, help="the fresh plates' foods (and LinUCB's)")
     ap.add_argument("--explore-foods", default=EXPLORE_FOODS, help="the exploration plates' foods")
-    ap.add_argument("--epsilon", type=float, default=0.3)
-    ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=[],
+    ap.add_argument("--epsilon", type=float, default=0.8)
+    ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=list(range(420031, 420046)),
                     help="a second exploration round (its sessions are fine-tuned on too)")
-    ap.add_argument("--more-epsilon", type=float, default=0.6)
+    ap.add_argument("--more-epsilon", type=float, default=1.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
-    ap.add_argument("--finetune-args", default="", help="extra arguments of training/finetune.py")
+    ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 3 --train-layers head",
+                    help="arguments of training/finetune.py")
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
     ap.add_argument("--steps", default="linucb,explore,finetune,fresh",
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
