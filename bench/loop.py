@@ -164,7 +164,8 @@ def report(a, docs, ft):
         "# The learning loop on the simulator",
         "",
         f"Run {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())} on {os.cpu_count()} cores, Linux {platform.release()}, "
-        f"{wall / 60:.0f} min of running. Command: `bench/loop.py {' '.join(sys.argv[1:])}` (commit {plates.COMMIT}). "
+        f"{wall / 60:.0f} min of running. Command: `bench/loop.py {' '.join(sys.argv[1:])}` (report at commit {plates.COMMIT}; the sessions ran at "
+        f"{', '.join(sorted({r.get('commit', '?') for d in docs.values() for r in d['runs']}))}). "
         f"Start: `{START_MODEL.relative_to(ROOT)}`, trained without {', '.join(HELD_OUT)}. Plates: random, "
         f"drawn from {a.foods} on the fresh plates (each held-out food three times: about half the items) "
         f"and {a.explore_foods} on the exploration plates. Exploration seeds "
