@@ -1,4 +1,5 @@
-//! Draining a subscription, written once: every sample waiting, up to a budget (so one busy
+//! Draining a subscription (or anything polled by a call: service requests and answers,
+//! action goals), written once: every sample waiting, up to a budget (so one busy
 //! topic cannot starve a node's other work), each handed to the caller; a sample that does
 //! not decode is handed to the caller's error report and the drain goes on with the next.
 
@@ -50,12 +51,24 @@ pub fn drain_with<S: Take, C: ?Sized>(
     sub: &S,
     budget: usize,
     ctx: &mut C,
-    mut each: impl FnMut(&mut C, S::Item),
-    mut bad: impl FnMut(&mut C, &S::Error),
+    each: impl FnMut(&mut C, S::Item),
+    bad: impl FnMut(&mut C, &S::Error),
+) -> Drained {
+    drain_calls(budget, ctx, || sub.take_one(), each, bad)
+}
+
+/// [`drain_with`] over any source polled by a call (a service's requests or answers, an
+/// action's goals): `next` until it has nothing, up to `budget` calls.
+pub fn drain_calls<T, E, C: ?Sized>(
+    budget: usize,
+    ctx: &mut C,
+    mut next: impl FnMut() -> Result<Option<T>, E>,
+    mut each: impl FnMut(&mut C, T),
+    mut bad: impl FnMut(&mut C, &E),
 ) -> Drained {
     let mut d = Drained::default();
     for _ in 0..budget {
-        match sub.take_one() {
+        match next() {
             Ok(Some(m)) => {
                 d.taken += 1;
                 each(ctx, m);

@@ -260,16 +260,14 @@ impl<G: Clone, Q: Copy + PartialEq, K: Copy + PartialEq> GoalClient<G, Q, K> {
             },
             State::Running(r) => {
                 // Every feedback that came; one that does not decode is not the result.
-                for _ in 0..1000 {
-                    match t.feedback(r.id) {
-                        Ok(Some(f)) => events.push(GoalEvent::Feedback(f)),
-                        Ok(None) => break,
-                        Err(e) => {
-                            log::warn!(target: "feeding", "feedback does not decode: {e}");
-                            break;
-                        }
-                    }
-                }
+                let id = r.id;
+                crate::drain::drain_calls(
+                    1000,
+                    &mut events,
+                    || t.feedback(id),
+                    |events, f| events.push(GoalEvent::Feedback(f)),
+                    |_, e| log::warn!(target: "feeding", "feedback does not decode: {e}"),
+                );
                 match t.result(r.result_req) {
                     Ok(Some((GoalStatusEnum::Unknown, _))) => Some(GoalEnd::Lost),
                     Ok(Some((status, result))) => Some(GoalEnd::Result { status, result }),

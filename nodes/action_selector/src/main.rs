@@ -18,7 +18,7 @@ use feeding_msgs::rosgraph_msgs::Clock;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_msgs::std_msgs::String as StringMsg;
 use feeding_node_shell::clock::NodeClock;
-use feeding_node_shell::drain::{drain, drain_with};
+use feeding_node_shell::drain::{drain, drain_calls, drain_with};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::names;
 use feeding_node_shell::node::Wire;
@@ -165,33 +165,29 @@ fn run(mut shell: NodeShell, cfg: CoreConfig, shutdown: ShutdownFlag) -> anyhow:
             },
             |e| limiter.warn("trials", format_args!("trial does not decode: {e:?}")),
         );
-        loop {
-            match server.receive_request() {
-                Ok(Some((id, Wire(req)))) => {
-                    let now = Time::from_nanos(node_clock.now_ns().min(i64::MAX as u64) as i64);
-                    let resp = core.request(&req.item_id, now);
-                    if resp.success {
-                        answered += 1;
-                        log::info!(target: "feeding", "target: {}", resp.message);
-                        if let Err(e) = targets.publish(resp.target.clone()) {
-                            limiter
-                                .warn("publish", format_args!("cannot publish the target: {e:?}"));
-                        }
-                    } else {
-                        refused += 1;
-                        log::warn!(target: "feeding", "no target for request {:?}: {}", req.item_id, resp.message);
+        drain_calls(
+            100,
+            &mut limiter,
+            || server.receive_request(),
+            |limiter, (id, Wire(req))| {
+                let now = Time::from_nanos(node_clock.now_ns().min(i64::MAX as u64) as i64);
+                let resp = core.request(&req.item_id, now);
+                if resp.success {
+                    answered += 1;
+                    log::info!(target: "feeding", "target: {}", resp.message);
+                    if let Err(e) = targets.publish(resp.target.clone()) {
+                        limiter.warn("publish", format_args!("cannot publish the target: {e:?}"));
                     }
-                    if let Err(e) = server.send_response(id, Wire(resp)) {
-                        limiter.warn("respond", format_args!("cannot answer a request: {e:?}"));
-                    }
+                } else {
+                    refused += 1;
+                    log::warn!(target: "feeding", "no target for request {:?}: {}", req.item_id, resp.message);
                 }
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn("request", format_args!("request does not decode: {e:?}"));
-                    break;
+                if let Err(e) = server.send_response(id, Wire(resp)) {
+                    limiter.warn("respond", format_args!("cannot answer a request: {e:?}"));
                 }
-            }
-        }
+            },
+            |limiter, e| limiter.warn("request", format_args!("request does not decode: {e:?}")),
+        );
     }
     log::info!(target: "feeding", "shutting down: {answered} targets given, {refused} requests refused");
     Ok(())

@@ -12,6 +12,7 @@ use feeding_msgs::control_msgs::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
 };
 use feeding_msgs::trajectory_msgs::JointTrajectory;
+use feeding_node_shell::drain::drain_calls;
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::names;
 use feeding_node_shell::node::{Wire, WireActionClient};
@@ -126,42 +127,33 @@ impl CommandSink {
             return Vec::new();
         };
         let mut events = Vec::new();
-        for _ in 0..100 {
-            match client.goal_client().receive_response() {
-                Ok(Some((req, resp))) => events.extend(goals.goal_response(&req, resp.accepted)),
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn(
-                        "fjt_goal",
-                        format_args!(
-                            "a follow_joint_trajectory goal response does not decode: {e:?}"
-                        ),
-                    );
-                    break;
-                }
-            }
-        }
-        for _ in 0..100 {
-            match client.result_client().receive_response() {
-                Ok(Some((req, resp))) => {
-                    let Wire(r) = resp.result;
-                    events.extend(goals.result(
-                        &req,
-                        resp.status as i8,
-                        r.error_code,
-                        &r.error_string,
-                    ));
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn(
-                        "fjt_result",
-                        format_args!("a follow_joint_trajectory result does not decode: {e:?}"),
-                    );
-                    break;
-                }
-            }
-        }
+        drain_calls(
+            100,
+            limiter,
+            || client.goal_client().receive_response(),
+            |_, (req, resp)| events.extend(goals.goal_response(&req, resp.accepted)),
+            |limiter, e| {
+                limiter.warn(
+                    "fjt_goal",
+                    format_args!("a follow_joint_trajectory goal response does not decode: {e:?}"),
+                )
+            },
+        );
+        drain_calls(
+            100,
+            limiter,
+            || client.result_client().receive_response(),
+            |_, (req, resp)| {
+                let Wire(r) = resp.result;
+                events.extend(goals.result(&req, resp.status as i8, r.error_code, &r.error_string));
+            },
+            |limiter, e| {
+                limiter.warn(
+                    "fjt_result",
+                    format_args!("a follow_joint_trajectory result does not decode: {e:?}"),
+                )
+            },
+        );
         // Cancel answers carry nothing the node acts on; feedback neither (the joint
         // states are read directly): drain both so they do not pile up.
         while let Ok(Some(_)) = client.cancel_client().receive_response() {}

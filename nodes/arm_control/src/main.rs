@@ -29,7 +29,7 @@ use feeding_msgs::geometry_msgs::WrenchStamped;
 use feeding_msgs::rosgraph_msgs::Clock as ClockMsg;
 use feeding_msgs::sensor_msgs::JointState;
 use feeding_node_shell::clock::NodeClock;
-use feeding_node_shell::drain::{drain, drain_with};
+use feeding_node_shell::drain::{drain, drain_calls, drain_with};
 use feeding_node_shell::logging::RateLimiter;
 use feeding_node_shell::names;
 use feeding_node_shell::node::Wire;
@@ -193,83 +193,81 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             |e| limiter.warn("scored", format_args!("scored items do not decode: {e:?}")),
         );
         // New goals: one at a time.
-        loop {
-            match server.receive_goal() {
-                Ok(Some((req_id, req))) => {
-                    let Wire(g) = &req.goal;
-                    let answer = node.on_goal(req.goal_id, g, Time::now());
-                    let resp = ros2_client::action::SendGoalResponse {
-                        accepted: answer != GoalAnswer::Rejected,
-                        stamp: Time::now(),
-                    };
-                    if let Err(e) = server.send_goal_response(req_id, resp) {
-                        limiter.warn("goal_response", format_args!("cannot answer a goal: {e:?}"));
+        drain_calls(
+            100,
+            &mut limiter,
+            || server.receive_goal(),
+            |limiter, (req_id, req)| {
+                let Wire(g) = &req.goal;
+                let answer = node.on_goal(req.goal_id, g, Time::now());
+                let resp = ros2_client::action::SendGoalResponse {
+                    accepted: answer != GoalAnswer::Rejected,
+                    stamp: Time::now(),
+                };
+                if let Err(e) = server.send_goal_response(req_id, resp) {
+                    limiter.warn("goal_response", format_args!("cannot answer a goal: {e:?}"));
+                }
+                match answer {
+                    GoalAnswer::Rejected => {
+                        log::warn!(target: "feeding", "goal rejected: another goal is running")
                     }
-                    match answer {
-                        GoalAnswer::Rejected => {
-                            log::warn!(target: "feeding", "goal rejected: another goal is running")
-                        }
-                        GoalAnswer::Accepted(request) => {
-                            log::info!(target: "feeding", "goal accepted (item {:?}): asking the action selector", request.item_id);
-                            let sent = selector
-                                .send_request(Wire(request))
-                                .map_err(|e| format!("{e:?}"));
-                            node.selector_asked(sent, mono_ns());
-                        }
+                    GoalAnswer::Accepted(request) => {
+                        log::info!(target: "feeding", "goal accepted (item {:?}): asking the action selector", request.item_id);
+                        let sent = selector
+                            .send_request(Wire(request))
+                            .map_err(|e| format!("{e:?}"));
+                        node.selector_asked(sent, mono_ns());
                     }
                 }
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn("goal", format_args!("goal request does not decode: {e:?}"));
-                    break;
-                }
-            }
-        }
+            },
+            |limiter, e| limiter.warn("goal", format_args!("goal request does not decode: {e:?}")),
+        );
         // Cancel requests apply to the current goal.
-        loop {
-            match server.receive_cancel_request() {
-                Ok(Some((req_id, _req))) => {
-                    let canceling = node.on_cancel(Time::now());
-                    let resp = CancelGoalResponse {
-                        return_code: if canceling.is_some() {
-                            log::info!(target: "feeding", "cancel requested");
-                            CancelGoalResponseEnum::None
-                        } else {
-                            CancelGoalResponseEnum::UnknownGoal
-                        },
-                        goals_canceling: canceling.into_iter().collect(),
-                    };
-                    if let Err(e) = server.send_cancel_response(req_id, resp) {
-                        limiter.warn("cancel", format_args!("cannot answer a cancel: {e:?}"));
-                    }
+        drain_calls(
+            100,
+            &mut limiter,
+            || server.receive_cancel_request(),
+            |limiter, (req_id, _req)| {
+                let canceling = node.on_cancel(Time::now());
+                let resp = CancelGoalResponse {
+                    return_code: if canceling.is_some() {
+                        log::info!(target: "feeding", "cancel requested");
+                        CancelGoalResponseEnum::None
+                    } else {
+                        CancelGoalResponseEnum::UnknownGoal
+                    },
+                    goals_canceling: canceling.into_iter().collect(),
+                };
+                if let Err(e) = server.send_cancel_response(req_id, resp) {
+                    limiter.warn("cancel", format_args!("cannot answer a cancel: {e:?}"));
                 }
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn(
-                        "cancel_decode",
-                        format_args!("cancel request does not decode: {e:?}"),
-                    );
-                    break;
-                }
-            }
-        }
+            },
+            |limiter, e| {
+                limiter.warn(
+                    "cancel_decode",
+                    format_args!("cancel request does not decode: {e:?}"),
+                )
+            },
+        );
         // The selector's answer.
         if let Some(request) = node.awaited_request() {
             let mut answer = None;
-            loop {
-                match selector.receive_response() {
-                    Ok(Some((rid, Wire(resp)))) if rid == request => answer = Some(resp),
-                    Ok(Some(_)) => {}
-                    Ok(None) => break,
-                    Err(e) => {
-                        limiter.warn(
-                            "select",
-                            format_args!("selector answer does not decode: {e:?}"),
-                        );
-                        break;
+            drain_calls(
+                100,
+                &mut limiter,
+                || selector.receive_response(),
+                |_, (rid, Wire(resp))| {
+                    if rid == request {
+                        answer = Some(resp);
                     }
-                }
-            }
+                },
+                |limiter, e| {
+                    limiter.warn(
+                        "select",
+                        format_args!("selector answer does not decode: {e:?}"),
+                    )
+                },
+            );
             node.on_selector(answer, clock.now_ns(), mono_ns());
         }
         // The control tick.
@@ -305,19 +303,18 @@ fn run(mut shell: NodeShell, cfg: ControllerConfig, shutdown: ShutdownFlag) -> a
             }
         }
         // Result requests: answered when the goal is done.
-        loop {
-            match server.receive_result_request() {
-                Ok(Some((rid, req))) => node.on_result_request(req.goal_id, rid),
-                Ok(None) => break,
-                Err(e) => {
-                    limiter.warn(
-                        "result",
-                        format_args!("result request does not decode: {e:?}"),
-                    );
-                    break;
-                }
-            }
-        }
+        drain_calls(
+            100,
+            &mut limiter,
+            || server.receive_result_request(),
+            |_, (rid, req)| node.on_result_request(req.goal_id, rid),
+            |limiter, e| {
+                limiter.warn(
+                    "result",
+                    format_args!("result request does not decode: {e:?}"),
+                )
+            },
+        );
         for due in node.due_results() {
             let resp = ros2_client::action::GetResultResponse {
                 status: due.status,
