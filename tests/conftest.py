@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 # MuJoCo picks its GL backend when first imported: CPU rendering (OSMesa), no display.
 os.environ.setdefault("MUJOCO_GL", "osmesa")
@@ -29,6 +30,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "nodes" / "mujoco_bridge"))
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+# The graph's topic, service and action names (launch_scripts/graph.yaml `names:`, the same
+# as node_shell::names on the Rust side: a test on each side checks it).
+NAMES = yaml.safe_load((REPO_ROOT / "launch_scripts" / "graph.yaml").read_text())["names"]
 RELEASE_DIR = Path(os.environ.get("FEEDING_BIN_DIR") or REPO_ROOT / "target" / "release")
 _domain_ids = itertools.count(10)
 

@@ -22,7 +22,7 @@ import time
 
 import pytest
 
-from conftest import REPO_ROOT, start_sim_graph, wait_until
+from conftest import NAMES, REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
@@ -40,9 +40,9 @@ class Rig:
         self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id)}
         self.truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(depth=5))
         self.cmds = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory",
-                              "/jaco_arm_controller/joint_trajectory", rt.qos(depth=100))
+                              NAMES["joint_trajectory"], rt.qos(depth=100))
         self.faults = rt.writer(participant, "std_msgs/msg/String", "/sim/faults", rt.qos(depth=10))
-        self.scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
+        self.scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"],
                                 rt.qos(depth=5))
         self.graph = start_sim_graph(launch, SCENE, max_restarts=3)
         self.wait_scored()

@@ -11,7 +11,7 @@ import subprocess
 import threading
 import time
 
-from conftest import REPO_ROOT, ros_time_now, scored_item, wait_matched, wait_until
+from conftest import NAMES, REPO_ROOT, ros_time_now, scored_item, wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
@@ -20,9 +20,9 @@ Q = [0.0, 2.9, 1.3, 4.2, 1.4, 1.4]
 def test_select_target_over_dds(participant, launch, bin_path, domain_id):
     node = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file",
                    REPO_ROOT / "config/action_selector.yaml"], tag="selector")
-    joints = rt.writer(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(reliable=False, depth=5))
-    scored = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=5))
-    targets = rt.reader(participant, "feeding_msgs/msg/AcquisitionTarget", "/feeding/acquisition/target",
+    joints = rt.writer(participant, "sensor_msgs/msg/JointState", NAMES["joint_states"], rt.qos(reliable=False, depth=5))
+    scored = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"], rt.qos(depth=5))
+    targets = rt.reader(participant, "feeding_msgs/msg/AcquisitionTarget", NAMES["target"],
                         rt.qos(depth=10))
     stop = threading.Event()
     # Perception refreshes the scored items at the camera rate; `age` makes them stale.

@@ -7,7 +7,7 @@ import json
 import os
 import subprocess
 
-from conftest import REPO_ROOT, wait_until
+from conftest import NAMES, REPO_ROOT, wait_until
 from mujoco_bridge import ros2_types as rt
 
 PERCEPTION_FAILED = 4
@@ -19,9 +19,9 @@ def test_goal_without_perception_fails_cleanly_and_never_moves(participant, laun
                  tag="arm_control")
     sel = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file", cfg / "action_selector.yaml"],
                  tag="selector")
-    commands = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
+    commands = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", NAMES["joint_trajectory"],
                          rt.qos(depth=10))
-    diag = rt.reader(participant, "diagnostic_msgs/msg/DiagnosticArray", "/diagnostics", rt.qos(depth=5))
+    diag = rt.reader(participant, "diagnostic_msgs/msg/DiagnosticArray", NAMES["diagnostics"], rt.qos(depth=5))
     wait_until(lambda: "action /feeding/acquire_food" in arm.stderr() or not arm.running(), timeout=20,
                what="arm control start")
     r = subprocess.run([str(bin_path("feeding")), "acquire", "--timeout", "30"], capture_output=True, text=True,
@@ -33,7 +33,7 @@ def test_goal_without_perception_fails_cleanly_and_never_moves(participant, laun
     assert result and result[0]["status"] == PERCEPTION_FAILED, (r.stdout, arm.describe())
     assert "no scored items" in arm.stderr() or "no scored items" in sel.stderr()
     got = []
-    wait_until(lambda: got.extend(rt.take_all(diag)) or got, timeout=10, what="/diagnostics")
+    wait_until(lambda: got.extend(rt.take_all(diag)) or got, timeout=10, what=NAMES["diagnostics"])
     assert got[0].status[0].name == "arm_control: safety"
     assert rt.take_all(commands) == [], "the arm was commanded without perception"
     assert arm.running() and sel.running()

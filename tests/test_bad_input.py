@@ -7,7 +7,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import wait_until
+from conftest import NAMES, wait_until
 
 
 def run(args, timeout=20, env=None):
@@ -33,7 +33,7 @@ def test_non_mcap_and_corrupt_files(bin_path, tmp_path):
 def test_corrupt_bag_is_an_error_not_a_panic(bin_path, launch, tmp_path):
     feeding, probe = bin_path("feeding"), bin_path("feeding-msg-probe")
     bag = tmp_path / "ok.mcap"
-    rec = launch([feeding, "bag", "record", "-o", bag, "--topics", "/camera/color/camera_info",
+    rec = launch([feeding, "bag", "record", "-o", bag, "--topics", NAMES["color_info"],
                   "--chunk-size", "2000"], tag="rec")
     cam = launch([probe, "realsense", "--rate", "30", "--duration", "2", "--width", "32", "--height", "24"])
     wait_until(lambda: not cam.running(), timeout=30, what="the synthetic camera")

@@ -7,13 +7,13 @@ from collections import defaultdict
 
 import numpy as np
 import pytest
-from conftest import started_recording, wait_until
+from conftest import NAMES, started_recording, wait_until
 from mcap.reader import make_reader
 
 CAMERA_TOPICS = [
-    "/camera/color/image_raw",
-    "/camera/aligned_depth_to_color/image_raw",
-    "/camera/color/camera_info",
+    NAMES["color_image"],
+    NAMES["aligned_depth"],
+    NAMES["color_info"],
 ]
 
 
@@ -68,17 +68,17 @@ def test_record_then_play_reproduces_every_message(bin_path, launch, tmp_path):
 def test_rate_option_halves_the_duration(bin_path, launch, tmp_path):
     feeding, probe = bin_path("feeding"), bin_path("feeding-msg-probe")
     original, replayed = tmp_path / "o.mcap", tmp_path / "r.mcap"
-    rec = launch([feeding, "bag", "record", "-o", original, "--topics", "/camera/color/camera_info"], tag="rec1")
+    rec = launch([feeding, "bag", "record", "-o", original, "--topics", NAMES["color_info"]], tag="rec1")
     cam = launch([probe, "realsense", "--rate", "20", "--duration", "2", "--width", "64", "--height", "48"])
     wait_until(lambda: not cam.running(), timeout=30, what="the synthetic camera")
     rec.interrupt()
-    rec2 = launch([feeding, "bag", "record", "-o", replayed, "--topics", "/camera/color/camera_info"], tag="rec2")
+    rec2 = launch([feeding, "bag", "record", "-o", replayed, "--topics", NAMES["color_info"]], tag="rec2")
     play = launch([feeding, "bag", "play", original, "--rate", "2", "--start-delay", "3"], tag="play")
     wait_until(lambda: not play.running(), timeout=30, what="the replay")
     rec2.interrupt()
     a, b = read_bag(original), read_bag(replayed)
-    ta = [m[0] for m in a["/camera/color/camera_info"]]
-    tb = [m[1] for m in b["/camera/color/camera_info"]]
+    ta = [m[0] for m in a[NAMES["color_info"]]]
+    tb = [m[1] for m in b[NAMES["color_info"]]]
     assert len(tb) == len(ta) == 40
     assert (tb[-1] - tb[0]) == pytest.approx((ta[-1] - ta[0]) / 2, rel=0.05)
 
@@ -87,7 +87,7 @@ def test_truncated_bag_plays_every_complete_message(bin_path, launch, tmp_path):
     """A recorder killed with SIGKILL leaves a file without footer: info and play still work."""
     feeding, probe = bin_path("feeding"), bin_path("feeding-msg-probe")
     bag = tmp_path / "killed.mcap"
-    rec = launch([feeding, "bag", "record", "-o", bag, "--topics", "/camera/color/image_raw",
+    rec = launch([feeding, "bag", "record", "-o", bag, "--topics", NAMES["color_image"],
                   "--chunk-size", "100000"], tag="rec")
     cam = launch([probe, "realsense", "--rate", "30", "--duration", "3", "--width", "160", "--height", "120"])
     wait_until(lambda: not cam.running(), timeout=30, what="the synthetic camera")
@@ -105,13 +105,13 @@ def test_truncated_bag_plays_every_complete_message(bin_path, launch, tmp_path):
     count = int(out.split("Count: ")[1].split()[0])
     assert count > 50, out
 
-    rec2 = launch([feeding, "bag", "record", "-o", tmp_path / "again.mcap", "--topics", "/camera/color/image_raw"], tag="rec2")
+    rec2 = launch([feeding, "bag", "record", "-o", tmp_path / "again.mcap", "--topics", NAMES["color_image"]], tag="rec2")
     play = launch([feeding, "bag", "play", bag, "--start-delay", "3"], tag="play")
     wait_until(lambda: not play.running(), timeout=30, what="the replay")
     assert play.popen.returncode == 0, play.describe()
     assert "truncated" in play.stderr() and f"replayed {count} messages" in play.stderr(), play.describe()
     rec2.interrupt()
-    assert len(read_bag(tmp_path / "again.mcap")["/camera/color/image_raw"]) == count
+    assert len(read_bag(tmp_path / "again.mcap")[NAMES["color_image"]]) == count
     assert "panicked" not in play.stderr() + info.stderr()
 
 
@@ -126,7 +126,7 @@ def test_a_foreign_bag_of_any_message_length_replays_byte_for_byte(bin_path, lau
 
     ts = get_typestore(Stores.ROS2_JAZZY)
     T = ts.types
-    info_topic, chatter = "/camera/color/camera_info", "/chatter"
+    info_topic, chatter = NAMES["color_info"], "/chatter"
     out = tmp_path / "foreign"
     sizes = {}
     with Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as w:

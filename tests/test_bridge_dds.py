@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from conftest import REPO_ROOT, wait_matched, wait_until  # noqa: E402
+from conftest import NAMES, REPO_ROOT, wait_matched, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 
 ARM = [f"j2n6s200_joint_{i}" for i in range(1, 7)]
@@ -43,7 +43,7 @@ def trajectory(names, points, sec=0):
 def test_camera_stream_reaches_the_rust_camera_node(participant, launch, bin_path):
     camera = launch([bin_path("feeding-camera")], tag="camera")
     bridge = launch(bridge_cmd("--seed", "4", "--camera-rate", "10"), env=BRIDGE_ENV, tag="bridge")
-    rd = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=10))
+    rd = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=10))
     frames = []
 
     def got_frames():
@@ -63,8 +63,8 @@ def test_camera_stream_reaches_the_rust_camera_node(participant, launch, bin_pat
 
 def test_trajectories_over_dds_and_bad_ones_refused(participant, launch):
     bridge = launch(bridge_cmd("--seed", "1", "--camera-rate", "0"), env=BRIDGE_ENV, tag="bridge")
-    js = rt.reader(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(depth=50))
-    w = rt.writer(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
+    js = rt.reader(participant, "sensor_msgs/msg/JointState", NAMES["joint_states"], rt.qos(depth=50))
+    w = rt.writer(participant, "trajectory_msgs/msg/JointTrajectory", NAMES["joint_trajectory"],
                   rt.qos(depth=10))
     store = {}
     wait_until(lambda: latest_joints(js, store) is not None, timeout=60, what="/joint_states from the bridge")
@@ -95,7 +95,7 @@ def test_tare_service_and_wrench_stream(participant, launch):
     from cyclonedds.topic import Topic
 
     launch(bridge_cmd("--seed", "2", "--camera-rate", "0"), env=BRIDGE_ENV, tag="bridge")
-    wr = rt.reader(participant, "geometry_msgs/msg/WrenchStamped", "/wireless_ft/ftSensor3",
+    wr = rt.reader(participant, "geometry_msgs/msg/WrenchStamped", NAMES["wrench"],
                    rt.qos(reliable=False, depth=50))
     rq, rr = rt.service_topics("/wireless_ft/set_bias")
     req_w = DataWriter(participant, Topic(participant, rq, rt.SetBoolRequest), qos=rt.qos(depth=10))
@@ -143,7 +143,7 @@ def test_clock_and_ground_truth_topics(participant, launch):
 
     launch(bridge_cmd("--scene", str(REPO_ROOT / "config/scenes/demo_plate.yaml"), "--camera-rate", "0", "--clock"),
            env=BRIDGE_ENV, tag="bridge")
-    clock = rt.reader(participant, "rosgraph_msgs/msg/Clock", "/clock", rt.qos(depth=100))
+    clock = rt.reader(participant, "rosgraph_msgs/msg/Clock", NAMES["clock"], rt.qos(depth=100))
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(transient_local=True, depth=1))
     ticks, docs = [], []
 

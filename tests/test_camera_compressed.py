@@ -11,7 +11,7 @@ import time
 import numpy as np
 from PIL import Image as PILImage
 
-from conftest import wait_matched, wait_until
+from conftest import NAMES, wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 W, H = 320, 240
@@ -36,7 +36,7 @@ def test_compressed_colour_and_depth(participant, launch, bin_path):
     w_color = rt.writer(participant, "sensor_msgs/msg/CompressedImage", COLOR + "/compressed", q)
     w_depth = rt.writer(participant, "sensor_msgs/msg/CompressedImage", DEPTH + "/compressedDepth", q)
     w_info = rt.writer(participant, "sensor_msgs/msg/CameraInfo", "/local/camera/color/camera_info", q)
-    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=20))
+    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=20))
     rng = np.random.default_rng(5)
     color = rng.integers(0, 256, (H, W, 3), dtype=np.uint8)
     color[:, :W // 2] = [200, 30, 40]  # a flat region, so JPEG is close there
@@ -93,10 +93,10 @@ def test_an_input_that_stops_is_logged_and_so_is_its_return(participant, launch,
     node = launch([bin_path("feeding-camera"), "--ros-args", "-p", "input_timeout_s:=1.0",
                    "-p", "input_qos:=default"], tag="camera")
     q = rt.qos(depth=10)
-    w_color = rt.writer(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw", q)
-    w_depth = rt.writer(participant, "sensor_msgs/msg/Image", "/camera/aligned_depth_to_color/image_raw", q)
-    w_info = rt.writer(participant, "sensor_msgs/msg/CameraInfo", "/camera/color/camera_info", q)
-    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=50))
+    w_color = rt.writer(participant, "sensor_msgs/msg/Image", NAMES["color_image"], q)
+    w_depth = rt.writer(participant, "sensor_msgs/msg/Image", NAMES["aligned_depth"], q)
+    w_info = rt.writer(participant, "sensor_msgs/msg/CameraInfo", NAMES["color_info"], q)
+    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=50))
     wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20, what="camera")
     time.sleep(2.5)
     assert "no colour image" not in node.stderr(), "reported an input that never came"

@@ -17,15 +17,15 @@ import numpy as np
 import pytest
 
 from mujoco_bridge import ros2_types as rt
-from conftest import wait_probe_catalogue
+from conftest import NAMES, wait_probe_catalogue
 
 W, H = 640, 480
 K = [615.0, 0.0, 320.0, 0.0, 615.0, 240.0, 0.0, 0.0, 1.0]
 FRAME_ID = "camera_color_optical_frame"
-COLOR_TOPIC = "/camera/color/image_raw"
-DEPTH_TOPIC = "/camera/aligned_depth_to_color/image_raw"
-INFO_TOPIC = "/camera/color/camera_info"
-RGBD_TOPIC = "/feeding/rgbd"
+COLOR_TOPIC = NAMES["color_image"]
+DEPTH_TOPIC = NAMES["aligned_depth"]
+INFO_TOPIC = NAMES["color_info"]
+RGBD_TOPIC = NAMES["rgbd"]
 FIRST_FRAME_TIMEOUT = 15.0  # discovery + the first synchronised frame
 RATE_HZ = 15.0
 TEST_FRAMES = 20

@@ -25,7 +25,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.msg import get_types_from_msg
 
-from conftest import REPO_ROOT
+from conftest import NAMES, REPO_ROOT
 from mujoco_bridge import ros2_types as rt
 
 sys.path.insert(0, str(REPO_ROOT / "training"))
@@ -61,7 +61,7 @@ def session(bin_path, tmp_path):
     r = subprocess.run([str(bin_path("feeding")), "replay", str(GOLDEN), "-o", str(scored_bag)],
                        capture_output=True, text=True, timeout=300, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stderr
-    scored = [(m.log_time, ros) for topic, m, ros in decoded(scored_bag) if topic == "/feeding/food_items/scored"]
+    scored = [(m.log_time, ros) for topic, m, ros in decoded(scored_bag) if topic == NAMES["items_scored"]]
     assert len(scored) > max(a[0] for a in ATTEMPTS)
 
     ts = get_typestore(Stores.ROS2_JAZZY)
@@ -74,7 +74,7 @@ def session(bin_path, tmp_path):
     for topic, schema, m in raw(GOLDEN):
         messages.append((m.log_time, topic, schema.name, m.data))
     for topic, schema, m in raw(scored_bag):
-        if topic == "/feeding/food_items/scored":
+        if topic == NAMES["items_scored"]:
             messages.append((m.log_time, topic, schema.name, m.data))
     targets = []
     for k, (index, action, success, force) in enumerate(ATTEMPTS):
@@ -91,16 +91,16 @@ def session(bin_path, tmp_path):
         trial = T["feeding_msgs/msg/AcquisitionTrial"](
             stamp=trial_stamp, food=item.label, environment=item.environment, action=action,
             success=success, peak_force_n=force, item_id=item.id, decided_by=0)
-        messages.append((log_time + 1_000_000, "/feeding/acquisition/target", "feeding_msgs/msg/AcquisitionTarget",
+        messages.append((log_time + 1_000_000, NAMES["target"], "feeding_msgs/msg/AcquisitionTarget",
                          bytes(ts.serialize_cdr(target, "feeding_msgs/msg/AcquisitionTarget"))))
-        messages.append((log_time + 2_000_000, "/feeding/acquisition/trials", "feeding_msgs/msg/AcquisitionTrial",
+        messages.append((log_time + 2_000_000, NAMES["trials"], "feeding_msgs/msg/AcquisitionTrial",
                          bytes(ts.serialize_cdr(trial, "feeding_msgs/msg/AcquisitionTrial"))))
         if k == PERSON_JUDGED:
             # The person said otherwise on the web page: the same trial, decided by them.
             verdict = T["feeding_msgs/msg/AcquisitionTrial"](
                 stamp=trial_stamp, food=item.label, environment=item.environment, action=action,
                 success=not success, peak_force_n=force, item_id=item.id, decided_by=1)
-            messages.append((log_time + 3_000_000, "/feeding/acquisition/trials", "feeding_msgs/msg/AcquisitionTrial",
+            messages.append((log_time + 3_000_000, NAMES["trials"], "feeding_msgs/msg/AcquisitionTrial",
                              bytes(ts.serialize_cdr(verdict, "feeding_msgs/msg/AcquisitionTrial"))))
         targets.append((array, item))
     messages.sort(key=lambda m: m[0])
@@ -124,7 +124,7 @@ def export(bin_path, bags, out):
 def frames_by_stamp(bag):
     out = {}
     for topic, _, ros in decoded(bag):
-        if topic == "/camera/color/image_raw":
+        if topic == NAMES["color_image"]:
             out[(ros.header.stamp.sec, ros.header.stamp.nanosec)] = ros
     return out
 
@@ -188,7 +188,7 @@ def test_a_cut_bag_exports_what_it_holds(session, bin_path, tmp_path):
 def test_a_bag_without_the_trials_is_refused_by_topic(bin_path, tmp_path):
     r = export(bin_path, [GOLDEN], tmp_path / "out")
     assert r.returncode == 1
-    for topic in ("/feeding/food_items/scored", "/feeding/acquisition/target", "/feeding/acquisition/trials"):
+    for topic in (NAMES["items_scored"], NAMES["target"], NAMES["trials"]):
         assert topic in r.stderr, r.stderr
     assert not (tmp_path / "out").exists()
     r = export(bin_path, [tmp_path / "missing.mcap"], tmp_path / "out")

@@ -18,7 +18,7 @@ import pytest
 from cyclonedds.idl import IdlStruct
 from cyclonedds.idl import types as t
 
-from conftest import REPO_ROOT, wait_until
+from conftest import NAMES, REPO_ROOT, wait_until
 
 EXAMPLES = REPO_ROOT / "target" / "release" / "examples"
 
@@ -97,7 +97,7 @@ def test_every_node_of_the_graph_is_listed(bin_path, participant, domain_id, tmp
                    what=f"all nodes in ros_discovery_info (have {sorted(seen)})")
         # The camera's publisher of /feeding/rgbd, as Cyclone's discovery sees it, is among the
         # camera node's writer Gids.
-        rgbd = publication_guids(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd")
+        rgbd = publication_guids(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"])
         assert rgbd, "Cyclone did not discover the camera's /feeding/rgbd writer"
         _, camera = seen[("/", "camera")]
         camera_writers = {bytes(g.data) for g in camera.writer_gid_seq}

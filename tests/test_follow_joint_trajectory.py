@@ -24,7 +24,7 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 pytest.importorskip("mujoco")
 
-from conftest import REPO_ROOT, start_sim_graph, wait_until  # noqa: E402
+from conftest import NAMES, REPO_ROOT, start_sim_graph, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 from mujoco_bridge import trajectory_action as ta  # noqa: E402
 from rmw_cyclone import FOLLOW_JOINT_TRAJECTORY_TYPES, AcquireFoodClient, ActionClient  # noqa: E402
@@ -32,7 +32,7 @@ from mujoco_bridge.sim import ARM_JOINTS  # noqa: E402
 from test_sim import make_sim  # noqa: E402
 from test_sim import table  # noqa: E402,F401  (the fixture)
 
-ACTION = "/jaco_arm_controller/follow_joint_trajectory"
+ACTION = NAMES["follow_joint_trajectory"]
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
 FJT_PARAMS = REPO_ROOT / "tests" / "data" / "arm_control_fjt_action.yaml"
 BRIDGE_ENV = {"PYTHONPATH": str(REPO_ROOT / "nodes" / "mujoco_bridge"), "MUJOCO_GL": "osmesa"}
@@ -161,11 +161,11 @@ def fjt_client(participant):
 def test_the_simulator_serves_rmw_cyclonedds_clients(participant, launch):
     bridge = launch([os.sys.executable, "-m", "mujoco_bridge", "--seed", "1", "--camera-rate", "0"],
                     env=BRIDGE_ENV, tag="bridge")
-    js = rt.reader(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(depth=50))
+    js = rt.reader(participant, "sensor_msgs/msg/JointState", NAMES["joint_states"], rt.qos(depth=50))
     client = fjt_client(participant)
     client.wait_for_server(60)
     got = []
-    wait_until(lambda: got.extend(rt.take_all(js)) or got, timeout=60, what="/joint_states")
+    wait_until(lambda: got.extend(rt.take_all(js)) or got, timeout=60, what=NAMES["joint_states"])
     q0 = np.array(got[-1].position)
 
     # Empty: rejected.
@@ -198,7 +198,7 @@ def test_the_simulator_serves_rmw_cyclonedds_clients(participant, launch):
     assert res.status == ta.CANCELED, res
     time.sleep(1.0)
     got.clear()
-    wait_until(lambda: got.extend(rt.take_all(js)) or len(got) > 5, timeout=5, what="/joint_states")
+    wait_until(lambda: got.extend(rt.take_all(js)) or len(got) > 5, timeout=5, what=NAMES["joint_states"])
     assert max(abs(v) for v in got[-1].velocity) < 0.02, "the arm still moves after the cancel"
     assert got[-1].position[5] > target[5] - 0.7, "the cancel did not stop the arm short of the target"
     statuses = rt.take_all(client.status)
@@ -218,14 +218,14 @@ def acquire(client, timeout=240):
 
 def test_arm_control_drives_the_controller_through_the_action(participant, launch, bin_path):
     bin_path("feeding-arm-control")
-    topic = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
+    topic = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", NAMES["joint_trajectory"],
                       rt.qos(depth=100))
     fjt = fjt_client(participant)  # reads the server's status and feedback only
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 3", ros_args=("--params-file", FJT_PARAMS))
     assert "commands: action /jaco_arm_controller/follow_joint_trajectory" in graph.stderr()
     client = AcquireFoodClient(participant)
     client.wait_for_server()
-    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
+    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"],
                        rt.qos(reliable=False, depth=2))
     wait_until(lambda: any(m.items for m in rt.take_all(scored)), timeout=90, what="scored items")
 

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from conftest import REPO_ROOT, wait_until
+from conftest import NAMES, REPO_ROOT, wait_until
 from mujoco_bridge import ros2_types as rt
 
 NAN, INF = float("nan"), float("inf")
@@ -130,24 +130,24 @@ def test_the_graph_survives_a_hostile_peer_and_never_moves_the_arm(participant, 
     wait_until(lambda: "action /feeding/acquire_food" in graph.stderr() or not graph.running(), timeout=60,
                what="the graph to start")
     assert graph.running(), graph.describe()
-    commands = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", "/jaco_arm_controller/joint_trajectory",
+    commands = rt.reader(participant, "trajectory_msgs/msg/JointTrajectory", NAMES["joint_trajectory"],
                          rt.qos(depth=100))
-    rgbd_out = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=10))
+    rgbd_out = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=10))
     big = rt.qos(depth=50)
     w = {
-        "color": rt.writer(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw", big),
-        "depth": rt.writer(participant, "sensor_msgs/msg/Image", "/camera/aligned_depth_to_color/image_raw", big),
-        "info": rt.writer(participant, "sensor_msgs/msg/CameraInfo", "/camera/color/camera_info", big),
-        "rgbd": rt.writer(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", big),
-        "detected": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected", big),
-        "classified": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/classified", big),
-        "scored": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", big),
-        "debug": rt.writer(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", big),
-        "joints": rt.writer(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(depth=100)),
-        "wrench": rt.writer(participant, "geometry_msgs/msg/WrenchStamped", "/wireless_ft/ftSensor3",
+        "color": rt.writer(participant, "sensor_msgs/msg/Image", NAMES["color_image"], big),
+        "depth": rt.writer(participant, "sensor_msgs/msg/Image", NAMES["aligned_depth"], big),
+        "info": rt.writer(participant, "sensor_msgs/msg/CameraInfo", NAMES["color_info"], big),
+        "rgbd": rt.writer(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], big),
+        "detected": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_detected"], big),
+        "classified": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_classified"], big),
+        "scored": rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"], big),
+        "debug": rt.writer(participant, "sensor_msgs/msg/Image", NAMES["debug_image"], big),
+        "joints": rt.writer(participant, "sensor_msgs/msg/JointState", NAMES["joint_states"], rt.qos(depth=100)),
+        "wrench": rt.writer(participant, "geometry_msgs/msg/WrenchStamped", NAMES["wrench"],
                             rt.qos(reliable=False, depth=100)),
-        "trials": rt.writer(participant, "feeding_msgs/msg/AcquisitionTrial", "/feeding/acquisition/trials", big),
-        "clock": rt.writer(participant, "rosgraph_msgs/msg/Clock", "/clock", rt.qos(depth=100)),
+        "trials": rt.writer(participant, "feeding_msgs/msg/AcquisitionTrial", NAMES["trials"], big),
+        "clock": rt.writer(participant, "rosgraph_msgs/msg/Clock", NAMES["clock"], rt.qos(depth=100)),
     }
     time.sleep(2.0)  # discovery
     tried = {}

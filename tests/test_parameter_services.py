@@ -13,7 +13,7 @@ item passes) and debug_image's rate limit.
 
 import time
 
-from conftest import REPO_ROOT, start_sim_graph, wait_until
+from conftest import NAMES, REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 from rmw_cyclone import ServiceClient
 
@@ -127,7 +127,7 @@ def test_every_node_lists_gets_and_sets_parameters_for_an_rmw_cyclonedds_client(
 
     # The effect: no detection scores 1.0 or more, so the detector's output empties; back
     # at 0.2 (config/detection.yaml) the items return.
-    detected = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected",
+    detected = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_detected"],
                          rt.qos(depth=10))
 
     def newest_count():
@@ -141,7 +141,7 @@ def test_every_node_lists_gets_and_sets_parameters_for_an_rmw_cyclonedds_client(
     wait_until(lambda: (newest_count() or 0) > 0, timeout=20, what="detections back at 0.2")
 
     # debug_image at most 2 images per second (the camera gives 10).
-    debug = rt.reader(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", rt.qos(depth=50))
+    debug = rt.reader(participant, "sensor_msgs/msg/Image", NAMES["debug_image"], rt.qos(depth=50))
     wait_until(lambda: len(rt.take_all(debug)) > 0, timeout=30, what="debug images")
     assert clients["debug_image"].set_one("max_rate_hz", DOUBLE, 2.0).successful
     time.sleep(1.0)

@@ -10,7 +10,7 @@ import signal
 import sys
 import time
 
-from conftest import REPO_ROOT, wait_until
+from conftest import NAMES, REPO_ROOT, wait_until
 from mujoco_bridge import ros2_types as rt
 
 DRIVER = r"""
@@ -45,7 +45,7 @@ def test_the_camera_takes_the_stream_again_after_its_driver_outlived_its_lease(p
     node = launch([bin_path("feeding-camera"), "--ros-args", "-p", "input_timeout_s:=2.0"], tag="camera")
     driver = launch([sys.executable, "-c", DRIVER, str(domain_id)],
                     env={"PYTHONPATH": str(REPO_ROOT / "nodes" / "mujoco_bridge")}, tag="driver")
-    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=50))
+    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=50))
     got = []
 
     def newest():

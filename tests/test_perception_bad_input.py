@@ -7,7 +7,7 @@ logged reason, and the node keeps running."""
 import subprocess
 import time
 
-from conftest import REPO_ROOT, wait_matched, wait_until
+from conftest import NAMES, REPO_ROOT, wait_matched, wait_until
 from mujoco_bridge import ros2_types as rt
 
 W, H = 640, 480
@@ -64,10 +64,10 @@ def item(id_, x, y, w, h, env=1):
 def test_spanet_node_keeps_running_on_bad_frames_and_items(participant, launch, bin_path):
     node = launch([bin_path("feeding-spanet"), "--ros-args", "-p", "model_path:=models/test_spanet.onnx"],
                   tag="spanet")
-    frames = rt.writer(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=5))
-    items = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/classified",
+    frames = rt.writer(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=5))
+    items = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_classified"],
                       rt.qos(depth=10))
-    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
+    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"],
                        rt.qos(depth=20))
     out = {}
 
@@ -109,8 +109,8 @@ def test_spanet_node_keeps_running_on_bad_frames_and_items(participant, launch, 
 def test_detection_node_keeps_running_on_an_empty_frame(participant, launch, bin_path):
     node = launch([bin_path("feeding-detection"), "--ros-args", "-p", "model_path:=models/test_detector.onnx"],
                   tag="detection")
-    frames = rt.writer(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=5))
-    detected = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected",
+    frames = rt.writer(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=5))
+    detected = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_detected"],
                          rt.qos(depth=20))
     wait_until(lambda: "started on ROS domain" in node.stderr() or not node.running(), timeout=20,
                what="detection start")

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from conftest import REPO_ROOT, wait_until  # noqa: E402
+from conftest import NAMES, REPO_ROOT, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 
 ENV = {"isolated": 1, "wall": 2, "stack": 3}
@@ -25,12 +25,12 @@ def test_simulated_plate_through_camera_and_env_classifier(participant, launch, 
                      "/feeding/food_items/scored:=/feeding/food_items/classified"], tag="debug_image")
     launch([sys.executable, "-m", "mujoco_bridge", "--scene", str(REPO_ROOT / "config/scenes/demo_plate.yaml"),
             "--camera-rate", "5"], env=BRIDGE_ENV, tag="bridge")
-    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd", rt.qos(depth=5))
+    frames = rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"], rt.qos(depth=5))
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(transient_local=True, depth=1))
-    detected = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/detected", rt.qos(depth=10))
-    classified = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/classified",
+    detected = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_detected"], rt.qos(depth=10))
+    classified = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_classified"],
                            rt.qos(depth=10))
-    debug = rt.reader(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", rt.qos(depth=2))
+    debug = rt.reader(participant, "sensor_msgs/msg/Image", NAMES["debug_image"], rt.qos(depth=2))
     state = {"truth": None, "out": [], "debug": []}
 
     def step():

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from conftest import REPO_ROOT, wait_until  # noqa: E402
+from conftest import NAMES, REPO_ROOT, wait_until  # noqa: E402
 from mujoco_bridge import ros2_types as rt  # noqa: E402
 
 ENV = {"isolated": 1, "wall": 2, "stack": 3}
@@ -43,8 +43,8 @@ def test_simulated_plate_through_the_whole_perception_graph(participant, launch,
     launch([sys.executable, "-m", "mujoco_bridge", "--scene", str(cfg / "scenes/demo_plate.yaml"),
             "--camera-rate", "5"], env=BRIDGE_ENV, tag="bridge")
     truth = rt.reader(participant, "std_msgs/msg/String", "/sim/ground_truth", rt.qos(transient_local=True, depth=1))
-    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=10))
-    debug = rt.reader(participant, "sensor_msgs/msg/Image", "/feeding/debug_image", rt.qos(depth=2))
+    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"], rt.qos(depth=10))
+    debug = rt.reader(participant, "sensor_msgs/msg/Image", NAMES["debug_image"], rt.qos(depth=2))
     state = {"truth": None, "out": [], "debug": []}
 
     def step():

@@ -13,7 +13,7 @@ import subprocess
 import threading
 import time
 
-from conftest import REPO_ROOT, ros_time_now, scored_item, start_sim_graph, wait_until
+from conftest import NAMES, REPO_ROOT, ros_time_now, scored_item, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 from rmw_cyclone import AcquireFoodClient, ServiceClient, with_user_data
 
@@ -26,8 +26,8 @@ SUCCEEDED, CANCELED, ABORTED = 4, 5, 6
 def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, launch, bin_path, domain_id):
     node = launch([bin_path("feeding-action-selector"), "--ros-args", "--params-file",
                    REPO_ROOT / "config/action_selector.yaml"], tag="selector")
-    joints = rt.writer(participant, "sensor_msgs/msg/JointState", "/joint_states", rt.qos(reliable=False, depth=5))
-    scored = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored", rt.qos(depth=5))
+    joints = rt.writer(participant, "sensor_msgs/msg/JointState", NAMES["joint_states"], rt.qos(reliable=False, depth=5))
+    scored = rt.writer(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"], rt.qos(depth=5))
     stop = threading.Event()
 
     def publish():
@@ -46,9 +46,9 @@ def test_select_target_answers_rmw_cyclonedds_and_enhanced_clients(participant, 
     try:
         wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
         # Two rclcpp-style clients at once: each gets its own reply, with its own header.
-        c1 = ServiceClient(participant, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+        c1 = ServiceClient(participant, NAMES["select_target"], rt.SelectTargetRequest, rt.SelectTargetResponse,
                            client_guid=0x0123456789ABCDEF)
-        c2 = ServiceClient(participant, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+        c2 = ServiceClient(participant, NAMES["select_target"], rt.SelectTargetRequest, rt.SelectTargetResponse,
                            client_guid=0xFEDCBA9876543210)
         c1.wait_for_service()
         c2.wait_for_service()
@@ -109,7 +109,7 @@ def test_a_reply_waits_for_the_reader_of_the_client_that_asked(launch, bin_path,
                    REPO_ROOT / "config/action_selector.yaml"], tag="selector")
     wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
     dp = DomainParticipant(domain_id)
-    asking = ServiceClient(dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+    asking = ServiceClient(dp, NAMES["select_target"], rt.SelectTargetRequest, rt.SelectTargetResponse,
                            client_guid=0x3333, with_reader=False)
     # The other client's reply reader alone: its request writer comes later, if ever.
     other = DataReader(dp, asking.reply_topic, qos=with_user_data(rt.qos(depth=10), b"clientid=another.client;"))
@@ -138,12 +138,12 @@ def test_a_reply_waits_for_the_clients_reply_reader(launch, bin_path, domain_id)
                    REPO_ROOT / "config/action_selector.yaml"], tag="selector")
     wait_until(lambda: "policy greedy" in node.stderr() or not node.running(), timeout=20, what="selector start")
     late_dp, mute_dp = DomainParticipant(domain_id), DomainParticipant(domain_id)
-    late = ServiceClient(late_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+    late = ServiceClient(late_dp, NAMES["select_target"], rt.SelectTargetRequest, rt.SelectTargetResponse,
                          client_guid=0x1111, with_reader=False)
     late.wait_for_service()
     s1 = answered_before_the_reader_opens(node, late, "late_reader")
 
-    mute = ServiceClient(mute_dp, "/feeding/select_target", rt.SelectTargetRequest, rt.SelectTargetResponse,
+    mute = ServiceClient(mute_dp, NAMES["select_target"], rt.SelectTargetRequest, rt.SelectTargetResponse,
                          client_guid=0x2222, with_reader=False)
     mute.wait_for_service()
     mute.send(item_id="never_read")
@@ -164,7 +164,7 @@ def test_acquire_food_goal_feedback_result_and_cancel_from_rmw_cyclonedds(partic
     client = AcquireFoodClient(participant)
     client.wait_for_server()
     # As a robot's UI would: wait until perception has scored the plate.
-    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", "/feeding/food_items/scored",
+    scored = rt.reader(participant, "feeding_msgs/msg/FoodItemArray", NAMES["items_scored"],
                        rt.qos(reliable=False, depth=2))
     wait_until(lambda: any(m.items for m in rt.take_all(scored)), timeout=90, what="scored items")
 

@@ -29,12 +29,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
-from conftest import REPO_ROOT, started_recording, wait_until
+from conftest import NAMES, REPO_ROOT, started_recording, wait_until
 from mujoco_bridge import ros2_types as rt
 
 MAKE_KEYSTORE = REPO_ROOT / "scripts" / "make_keystore.sh"
 CAMERA_BAG = REPO_ROOT / "tests" / "golden" / "plate_demo.mcap"
-TRAJECTORY = "/jaco_arm_controller/joint_trajectory"
+TRAJECTORY = NAMES["joint_trajectory"]
 
 
 def make_keystore(path: Path, enclaves: list[str], *options: str) -> None:
@@ -47,7 +47,7 @@ def keystores(tmp_path_factory):
     root = tmp_path_factory.mktemp("keystores")
     good, rogue = root / "keystore", root / "rogue_keystore"
     make_keystore(good, ["/feeding/camera", "/feeding/driver", "/feeding/recorder", "/feeding/arm_control"])
-    make_keystore(good, ["/viewer"], "--read-only", "/feeding/debug_image")
+    make_keystore(good, ["/viewer"], "--read-only", NAMES["debug_image"])
     make_keystore(rogue, ["/feeding/recorder", "/feeding/driver", "/feeding/arm_control"], "--ca-name", "rogueCA")
     return good, rogue
 
@@ -70,7 +70,7 @@ def recorded(path: Path) -> dict[str, list]:
 def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, participant, tmp_path):
     good, rogue = keystores
     feeding = bin_path("feeding")
-    topics = ["/feeding/rgbd", "/camera/color/image_raw"]
+    topics = [NAMES["rgbd"], NAMES["color_image"]]
     camera = launch([bin_path("feeding-camera")], env=secure(good, "/feeding/camera"), tag="camera")
     readers = {
         "certified": secure(good, "/feeding/recorder"),
@@ -81,19 +81,19 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
     recorders = {name: launch([feeding, "bag", "record", "-o", tmp_path / f"{name}.mcap", "--topics", *topics,
                                "--duration", "32"], env=env, tag=f"record-{name}")
                  for name, env in readers.items()}
-    cyclone = [rt.reader(participant, "feeding_msgs/msg/RgbdFrame", "/feeding/rgbd",
+    cyclone = [rt.reader(participant, "feeding_msgs/msg/RgbdFrame", NAMES["rgbd"],
                          rt.qos(reliable=False, depth=50)),
-               rt.reader(participant, "sensor_msgs/msg/Image", "/camera/color/image_raw",
+               rt.reader(participant, "sensor_msgs/msg/Image", NAMES["color_image"],
                          rt.qos(reliable=False, depth=50))]
     # The camera's topics are volatile: frames written before the certified recorder has
     # authenticated and matched are not for it, and under load authenticating and discovering
     # a new participant has taken 6 s. So the player starts once the recorder has matched the
     # camera, and it plays until the recorders stop (their --duration), however long that took.
-    wait_until(lambda: started_recording(recorders["certified"], ["/feeding/rgbd"]), timeout=20,
+    wait_until(lambda: started_recording(recorders["certified"], [NAMES["rgbd"]]), timeout=20,
                what="the certified recorder to match the camera's /feeding/rgbd")
     player = launch([feeding, "bag", "play", CAMERA_BAG, "--loop", "--start-delay", "3"],
                     env=secure(good, "/feeding/driver"), tag="player")
-    wait_until(lambda: started_recording(recorders["certified"], ["/camera/color/image_raw"]),
+    wait_until(lambda: started_recording(recorders["certified"], [NAMES["color_image"]]),
                timeout=20, what="the certified recorder to match the player's colour image")
     got_cyclone = [0, 0]
     deadline = time.monotonic() + 40.0
@@ -117,9 +117,9 @@ def test_only_certified_enclaves_read_the_camera(keystores, launch, bin_path, pa
             for name in readers}
     counts = {name: {t: len(bags[name].get(t, [])) for t in topics} for name in readers}
     print("messages read:", counts, "cyclone (rgbd, image):", got_cyclone)
-    assert counts["certified"]["/feeding/rgbd"] >= 5, counts
-    assert counts["certified"]["/camera/color/image_raw"] >= 5, counts
-    frame = bags["certified"]["/feeding/rgbd"][0]
+    assert counts["certified"][NAMES["rgbd"]] >= 5, counts
+    assert counts["certified"][NAMES["color_image"]] >= 5, counts
+    frame = bags["certified"][NAMES["rgbd"]][0]
     assert (frame.color.width, frame.color.height) == (640, 480)
     for name in ("rogue_ca", "viewer", "no_security"):
         assert counts[name] == {t: 0 for t in topics}, f"{name} read the camera: {counts}"

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO_ROOT, start_sim_graph, wait_until
+from conftest import NAMES, REPO_ROOT, start_sim_graph, wait_until
 from mujoco_bridge import ros2_types as rt
 
 SCENE = REPO_ROOT / "config" / "scenes" / "ci_plate.yaml"
@@ -56,7 +56,7 @@ def test_the_person_taps_an_item_and_the_arm_acquires_it(launch, bin_path, tmp_p
     params = tmp_path / "web_ui.yaml"
     params.write_text(f"web_ui:\n  ros__parameters:\n    port: 0\n    bind: 127.0.0.1\n    token: {token}\n"
                       "    image_rate_hz: 4.0\n")
-    trials = rt.reader(participant, "feeding_msgs/msg/AcquisitionTrial", "/feeding/acquisition/trials",
+    trials = rt.reader(participant, "feeding_msgs/msg/AcquisitionTrial", NAMES["trials"],
                        rt.qos(depth=50))
     graph = start_sim_graph(launch, SCENE, "--outcome-seed 3", ros_args=["--params-file", str(params)])
     wait_until(lambda: re.search(r"page on http://127\.0\.0\.1:(\d+)/", graph.stderr()), timeout=30,
