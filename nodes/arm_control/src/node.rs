@@ -315,6 +315,7 @@ impl<R: Copy + PartialEq> ArmNode<R> {
                 }
             }
             Err(why) => {
+                log::warn!(target: "feeding", "cannot ask the action selector: {why}");
                 let result = AcquireFoodResult {
                     reason: format!("cannot ask the action selector: {why}"),
                     ..result_with(
@@ -392,6 +393,9 @@ impl<R: Copy + PartialEq> ArmNode<R> {
         } else {
             return None;
         };
+        if result.status != AcquireFoodResult::CANCELED {
+            log::warn!(target: "feeding", "goal not started: {}", result.reason);
+        }
         self.finish(goal, result.clone());
         Some((goal, result))
     }
