@@ -237,6 +237,7 @@ pub struct NodeShell {
     /// The ROS 2 node.
     pub node: Node,
     context: Context,
+    republisher: Option<DiscoveryRepublisher>,
     status_drain: Option<StatusDrain>,
     live: crate::param_services::LiveParams,
     param_services: Option<crate::param_services::ParamServices>,
@@ -288,8 +289,55 @@ impl Drop for StatusDrain {
     }
 }
 
+/// Publishes the participant's `ros_discovery_info` again every [`REPUBLISH_PERIOD`]
+/// (ros2-client patch 0005): RustDDS does not always deliver the transient-local sample
+/// from the writer's history to a reader that matches late, and `ros2 node list` would
+/// then miss a running node for good.
+struct DiscoveryRepublisher {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// How often a node publishes its `ros_discovery_info` again.
+const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(5);
+
+impl DiscoveryRepublisher {
+    fn start(context: Context) -> std::io::Result<Self> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("ros-discovery-info".into())
+            .spawn(move || {
+                let mut last = std::time::Instant::now();
+                while !flag.load(Ordering::Relaxed) {
+                    std::thread::sleep(std::time::Duration::from_millis(100));
+                    if last.elapsed() >= REPUBLISH_PERIOD {
+                        last = std::time::Instant::now();
+                        context.republish_node_infos();
+                    }
+                }
+            })?;
+        Ok(Self {
+            stop,
+            thread: Some(thread),
+        })
+    }
+}
+
+impl Drop for DiscoveryRepublisher {
+    fn drop(&mut self) {
+        // It holds the context: stop it first, so the participant can go.
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
 impl Drop for NodeShell {
     fn drop(&mut self) {
+        self.republisher.take();
         self.param_services.take();
         self.status_drain.take();
     }
@@ -391,10 +439,13 @@ impl NodeShell {
         log::info!(target: "feeding", "node {} started on ROS domain {domain}{}{}", node.fully_qualified_name(),
             if env.localhost_only() { " (localhost only)" } else { "" },
             secure.map(|e| format!(", secure (enclave {e})")).unwrap_or_default());
+        let republisher = DiscoveryRepublisher::start(context.clone())
+            .map_err(|e| ShellError::Dds(format!("ros_discovery_info thread: {e}")))?;
         Ok(Self {
             config,
             node,
             context,
+            republisher: Some(republisher),
             status_drain: Some(status_drain),
             live,
             param_services,
