@@ -237,63 +237,24 @@ pub struct NodeShell {
     /// The ROS 2 node.
     pub node: Node,
     context: Context,
-    republisher: Option<DiscoveryRepublisher>,
-    status_drain: Option<StatusDrain>,
+    housekeeping: Option<Housekeeping>,
     live: crate::param_services::LiveParams,
     param_services: Option<crate::param_services::ParamServices>,
 }
 
-/// Takes the participant's discovery events as they come (logged at debug level).
+/// The node's DDS housekeeping, one named thread holding the context:
 ///
-/// RustDDS queues every discovery event (a participant, reader, writer or topic found or
-/// lost, each with its full description) for a status listener, up to 2048 of them, and
-/// ros2-client reads them only in its spinner, which the nodes do not run. Unread, they
-/// stay in memory: a freshly started action selector held 0.7 MB less with this drain
-/// (18.1 against 18.8 MB).
-struct StatusDrain {
-    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
-    thread: Option<std::thread::JoinHandle<()>>,
-}
-
-impl StatusDrain {
-    fn start(participant: &rustdds::DomainParticipant) -> std::io::Result<Self> {
-        use rustdds::StatusEvented;
-        use std::sync::atomic::{AtomicBool, Ordering};
-        let stop = std::sync::Arc::new(AtomicBool::new(false));
-        let listener = participant.status_listener();
-        let flag = stop.clone();
-        let thread = std::thread::Builder::new()
-            .name("dds-status".into())
-            .spawn(move || {
-                while !flag.load(Ordering::Relaxed) {
-                    while let Some(ev) = listener.try_recv_status() {
-                        log::debug!(target: "feeding::dds", "{ev:?}");
-                    }
-                    std::thread::sleep(std::time::Duration::from_millis(100));
-                }
-            })?;
-        Ok(Self {
-            stop,
-            thread: Some(thread),
-        })
-    }
-}
-
-impl Drop for StatusDrain {
-    fn drop(&mut self) {
-        // The listener holds the participant: stop it first, so the participant can go.
-        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
-    }
-}
-
-/// Publishes the participant's `ros_discovery_info` again every [`REPUBLISH_PERIOD`]
-/// (ros2-client patch 0005): RustDDS does not always deliver the transient-local sample
-/// from the writer's history to a reader that matches late, and `ros2 node list` would
-/// then miss a running node for good.
-struct DiscoveryRepublisher {
+/// - It takes the participant's discovery events as they come (logged at debug level).
+///   RustDDS queues every discovery event (a participant, reader, writer or topic found or
+///   lost, each with its full description) for a status listener, up to 2048 of them, and
+///   ros2-client reads them only in its spinner, which the nodes do not run. Unread, they
+///   stay in memory: a freshly started action selector held 0.7 MB less with this drain
+///   (18.1 against 18.8 MB).
+/// - It publishes the participant's `ros_discovery_info` again every [`REPUBLISH_PERIOD`]
+///   (ros2-client patch 0005): RustDDS does not always deliver the transient-local sample
+///   from the writer's history to a reader that matches late, and `ros2 node list` would
+///   then miss a running node for good.
+struct Housekeeping {
     stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
@@ -301,21 +262,27 @@ struct DiscoveryRepublisher {
 /// How often a node publishes its `ros_discovery_info` again.
 const REPUBLISH_PERIOD: std::time::Duration = std::time::Duration::from_secs(5);
 
-impl DiscoveryRepublisher {
+impl Housekeeping {
     fn start(context: Context) -> std::io::Result<Self> {
+        use rustdds::StatusEvented;
         use std::sync::atomic::{AtomicBool, Ordering};
         let stop = std::sync::Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
         let thread = std::thread::Builder::new()
-            .name("ros-discovery-info".into())
+            .name("dds-housekeeping".into())
             .spawn(move || {
+                let participant = context.domain_participant();
+                let listener = participant.status_listener();
                 let mut last = std::time::Instant::now();
                 while !flag.load(Ordering::Relaxed) {
-                    std::thread::sleep(std::time::Duration::from_millis(100));
+                    while let Some(ev) = listener.try_recv_status() {
+                        log::debug!(target: "feeding::dds", "{ev:?}");
+                    }
                     if last.elapsed() >= REPUBLISH_PERIOD {
                         last = std::time::Instant::now();
                         context.republish_node_infos();
                     }
+                    std::thread::sleep(std::time::Duration::from_millis(100));
                 }
             })?;
         Ok(Self {
@@ -325,9 +292,10 @@ impl DiscoveryRepublisher {
     }
 }
 
-impl Drop for DiscoveryRepublisher {
+impl Drop for Housekeeping {
     fn drop(&mut self) {
-        // It holds the context: stop it first, so the participant can go.
+        // It holds the context and the participant's listener: stop it first, so the
+        // participant can go.
         self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
@@ -337,9 +305,8 @@ impl Drop for DiscoveryRepublisher {
 
 impl Drop for NodeShell {
     fn drop(&mut self) {
-        self.republisher.take();
+        self.housekeeping.take();
         self.param_services.take();
-        self.status_drain.take();
     }
 }
 
@@ -405,8 +372,6 @@ impl NodeShell {
             )),
             None => ShellError::Dds(format!("participant: {e:?}")),
         })?;
-        let status_drain = StatusDrain::start(&participant)
-            .map_err(|e| ShellError::Dds(format!("status thread: {e}")))?;
         let context = Context::from_domain_participant(participant)
             .map_err(|e| ShellError::Dds(format!("context: {e:?}")))?;
         let node_name =
@@ -439,14 +404,13 @@ impl NodeShell {
         log::info!(target: "feeding", "node {} started on ROS domain {domain}{}{}", node.fully_qualified_name(),
             if env.localhost_only() { " (localhost only)" } else { "" },
             secure.map(|e| format!(", secure (enclave {e})")).unwrap_or_default());
-        let republisher = DiscoveryRepublisher::start(context.clone())
-            .map_err(|e| ShellError::Dds(format!("ros_discovery_info thread: {e}")))?;
+        let housekeeping = Housekeeping::start(context.clone())
+            .map_err(|e| ShellError::Dds(format!("housekeeping thread: {e}")))?;
         Ok(Self {
             config,
             node,
             context,
-            republisher: Some(republisher),
-            status_drain: Some(status_drain),
+            housekeeping: Some(housekeeping),
             live,
             param_services,
         })
