@@ -5,8 +5,9 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
 
 1. explores: ``--explore-seeds`` seeded plates rich in those three foods (``--explore-foods``),
    cleared with epsilon-greedy (``--epsilon``; a second round ``--more-explore-seeds`` at
-   ``--more-epsilon``), each session's generator seeded by its plate, each session recorded
-   and exported (`feeding dataset export`);
+   ``--more-epsilon``; a third, ``--rich-explore-seeds``, of plates of the three foods alone,
+   ``--rich-explore-foods`` at ``--rich-epsilon``), each session's generator seeded by its
+   plate, each session recorded and exported (`feeding dataset export`);
 2. fine-tunes SPANet on those records (training/finetune.py with ``--finetune-args``; by
    default the paper's per-food, per-environment success vectors with the starting model's
    rates as a prior worth three trials, the whole head: the configuration that did best
@@ -49,6 +50,10 @@ FOODS = ",".join([*HELD_OUT, *HELD_OUT, *HELD_OUT, "apple", "banana", "broccoli"
 # two thirds of the items): the trials are what the fine-tune learns the three foods from.
 EXPLORE_FOODS = ",".join([*HELD_OUT * 5, "apple", "banana", "broccoli", "cantaloupe", "cherry_tomato", "grape", "kiwi",
                           "strawberry"])
+# The third round's plates: the three foods alone. On the mixed plates a held-out food got
+# about 3.5 contacts a plate; the trials per (food, environment, action) decide whether the
+# fine-tune can tell an action at 1.0 from VS90 at 0.9 (bench/LOOP.md).
+RICH_FOODS = ",".join(HELD_OUT)
 START_MODEL = ROOT / "models" / "spanet_out_of_class.onnx"
 
 
@@ -66,9 +71,12 @@ def run_plates(a, name, policy, seeds, model, extra=(), foods=None):
         print(f"loop: {out} exists, kept", file=sys.stderr)
         return json.loads(out.read_text())
     t0 = time.monotonic()
+    # An interrupted step keeps the sessions it finished (plates.py writes its JSON after
+    # each) and runs only the rest when started again.
+    resume = ["--resume"] if out.with_suffix(".tmp.json").exists() else []
     sh([sys.executable, ROOT / "bench" / "plates.py", "--first", "fixed", "--no-demo", "--no-paper",
         "--policies", policy, "--seeds", *seeds, "--foods", foods or a.foods, "--spanet-model", model,
-        "--out", out.with_suffix(".tmp.json"), *extra], a.work / "loop.log")
+        "--out", out.with_suffix(".tmp.json"), *resume, *extra], a.work / "loop.log")
     doc = json.loads(out.with_suffix(".tmp.json").read_text())
     doc["loop_wall_s"] = time.monotonic() - t0
     out.write_text(json.dumps(doc, indent=1))
@@ -136,11 +144,42 @@ def one_action_floor(runs, action="VS90"):
     return sum(reg) / len(reg) if reg else math.nan
 
 
+def per_cell(runs):
+    """Per held-out (food, environment): contacts, mean regret and the actions performed."""
+    from collections import Counter
+
+    out = {}
+    for c in contacts(runs, HELD_OUT):
+        out.setdefault((c["food"], c["environment"]), []).append(c)
+    return {k: (len(v), sum(c["best_rate"] - c["rate"] for c in v) / len(v), Counter(c["action"] for c in v))
+            for k, v in sorted(out.items())}
+
+
+def cell_table(named_runs):
+    """Markdown: the held-out contacts of each run, per (food, environment)."""
+    cells = {name: per_cell(runs) for name, runs in named_runs.items()}
+    keys = sorted({k for c in cells.values() for k in c})
+    lines = ["| food, environment (simulator) | " + " | ".join(cells) + " |", "|---" * (len(cells) + 1) + "|"]
+    for k in keys:
+        row = []
+        for c in cells.values():
+            if k in c:
+                n, r, acts = c[k]
+                row.append(f"{n}: regret {r:.2f}; " + ", ".join(f"{a} {m}" for a, m in acts.most_common()))
+            else:
+                row.append("")
+        lines.append(f"| {k[0]}, {k[1]} | " + " | ".join(row) + " |")
+    return lines
+
+
 def report(a, docs, ft):
     f2 = plates.f2
     rows = {f"exploration (epsilon-greedy {a.epsilon}, starting model)": docs["explore"]["runs"]}
     if "explore_more" in docs:
         rows[f"more exploration (epsilon-greedy {a.more_epsilon}, starting model)"] = docs["explore_more"]["runs"]
+    if "explore_rich" in docs:
+        rows[f"exploration, plates of the three foods alone (epsilon-greedy {a.rich_epsilon}, starting model)"] = \
+            docs["explore_rich"]["runs"]
     rows |= {
             "fresh plates, greedy, starting model": docs["fresh_old"]["runs"],
             "fresh plates, greedy, fine-tuned model": docs["fresh_new"]["runs"]}
@@ -148,7 +187,8 @@ def report(a, docs, ft):
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
-    rows["LinUCB, state kept, on the exploration plates"] = docs["linucb_explore"]["runs"]
+    rows["LinUCB, state kept, on the exploration plates"] = docs["linucb_explore"]["runs"] + \
+        docs.get("linucb_explore_rich", {}).get("runs", [])
     rows["LinUCB, state kept, then on the fresh plates"] = docs["linucb_fresh"]["runs"]
     figs = {k: figures(v) for k, v in rows.items()}
     old = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_old"]["runs"], HELD_OUT)]
@@ -171,7 +211,9 @@ def report(a, docs, ft):
         f"and {a.explore_foods} on the exploration plates. Exploration seeds "
         f"{a.explore_seeds[0]}..{a.explore_seeds[-1]} ({n_ex} plates, epsilon-greedy, epsilon {a.epsilon})"
         + (f" and {a.more_explore_seeds[0]}..{a.more_explore_seeds[-1]} ({len(a.more_explore_seeds)} plates, "
-           f"epsilon {a.more_epsilon})" if a.more_explore_seeds else "") + "; "
+           f"epsilon {a.more_epsilon})" if a.more_explore_seeds else "")
+        + (f" and {a.rich_explore_seeds[0]}..{a.rich_explore_seeds[-1]} ({len(a.rich_explore_seeds)} plates of "
+           f"{a.rich_explore_foods} alone, epsilon {a.rich_epsilon})" if a.rich_explore_seeds else "") + "; "
         f"fresh seeds {a.fresh_seeds[0]}..{a.fresh_seeds[-1]} ({len(a.fresh_seeds)} plates). "
         "Rates are the simulator's (config/food_success_rates.yaml, from the paper's trials) for the item's "
         "food in the environment it was in before the fork touched it; regret is best rate minus the true rate "
@@ -204,6 +246,13 @@ def report(a, docs, ft):
         f"{c['held_out']['before']['brier']:.3f} -> {c['held_out']['after']['brier']:.3f}, log loss "
         f"{c['held_out']['before']['log_loss']:.3f} -> {c['held_out']['after']['log_loss']:.3f}."
         if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
+        "",
+        "",
+        "The held-out contacts of the fresh plates, per food and environment as the simulator judged them "
+        "(contacts: mean regret; the actions the simulator saw performed):",
+        "",
+        *cell_table({"starting model": docs["fresh_old"]["runs"], "fine-tuned": docs["fresh_new"]["runs"],
+                     "LinUCB, state kept": docs["linucb_fresh"]["runs"]}),
         "",
         "![Success per attempt and regret per run, with 95 % intervals](loop.png)",
         "",
@@ -240,10 +289,17 @@ def main():
     ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=list(range(420031, 420046)),
                     help="a second exploration round (its sessions are fine-tuned on too)")
     ap.add_argument("--more-epsilon", type=float, default=1.0)
+    ap.add_argument("--rich-explore-seeds", type=int, nargs="*", default=list(range(420046, 420246)),
+                    help="a third exploration round, on plates of --rich-explore-foods alone")
+    ap.add_argument("--rich-explore-foods", default=RICH_FOODS)
+    ap.add_argument("--rich-epsilon", type=float, default=0.8)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
     ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 3 --train-layers head",
                     help="arguments of training/finetune.py")
+    ap.add_argument("--no-person-labels", dest="person_labels", action="store_false",
+                    help="fine-tune on the detector's labels (default: the person corrects the tried items' "
+                         "labels first, bench/person_labels.py)")
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
     ap.add_argument("--steps", default="linucb,explore,finetune,fresh",
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
@@ -269,6 +325,9 @@ def main():
             keep = ["--jobs", "1", "--state-file", state]
             docs["linucb_explore"] = run_plates(a, "linucb_explore", "linucb", a.explore_seeds + a.more_explore_seeds,
                                                 START_MODEL, keep, a.explore_foods)
+            if a.rich_explore_seeds:
+                docs["linucb_explore_rich"] = run_plates(a, "linucb_explore_rich", "linucb", a.rich_explore_seeds,
+                                                         START_MODEL, keep, a.rich_explore_foods)
             docs["linucb_fresh"] = run_plates(a, "linucb_fresh", "linucb", a.fresh_seeds, START_MODEL, keep)
         if "explore" in steps:
             docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
@@ -282,8 +341,20 @@ def main():
                                                   START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
                                                                 "--record", a.work / "explore"],
                                                   a.explore_foods)
+            if a.rich_explore_seeds:
+                docs["explore_rich"] = run_plates(a, "explore_rich", "epsilon_greedy", a.rich_explore_seeds,
+                                                  START_MODEL, [*jobs, "--epsilon", str(a.rich_epsilon),
+                                                                "--record", a.work / "explore"],
+                                                  a.rich_explore_foods)
         if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
+            if a.person_labels:
+                # The person's corrections of the tried items' labels in each coco.json
+                # (the detector calls a third of the celery and bell pepper carrot), which
+                # the per-food vectors group by.
+                sh([sys.executable, ROOT / "bench" / "person_labels.py", "--records", a.work / "explore",
+                    "--results", *[a.work / f"{k}.json" for k in ("explore", "explore_more", "explore_rich")
+                                   if (a.work / f"{k}.json").exists()]], a.work / "loop.log")
             py = ROOT / ".venv-train" / "bin" / "python"
             if not py.exists():
                 sys.exit("loop: .venv-train is missing (training/setup.sh)")
@@ -292,7 +363,9 @@ def main():
         if "fresh" in steps:
             docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
-    for k in ("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh") + (("explore_more",) if a.more_explore_seeds else ()):
+    for k in (("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh")
+              + (("explore_more",) if a.more_explore_seeds else ())
+              + (("explore_rich", "linucb_explore_rich") if a.rich_explore_seeds else ())):
         if k not in docs:
             path = a.work / f"{k}.json"
             if not path.exists():

@@ -48,18 +48,67 @@ from spanet import (ACTIONS, ENV_ORDER, OUTPUT_LAYOUT, build_model, card_path_of
 ENV_INDEX = {1: 0, 2: 1, 3: 2}
 
 
+def iou(a, b) -> float:
+    """Intersection over union of two [x, y, w, h] boxes."""
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    union = a[2] * a[3] + b[2] * b[3] - inter
+    return inter / union if union > 0 else 0.0
+
+
+def coco_boxes(d: Path) -> dict:
+    """The export's ``coco.json`` as image id -> [(box [x, y, w, h], category name)]: where
+    a person corrects the labels (in a labelling tool, or by hand) for the detector and for
+    the paper's per-food vectors alike. {} when the directory has no COCO file."""
+    path = d / "coco.json"
+    if not path.is_file():
+        return {}
+    out: dict = {}
+    try:
+        doc = json.loads(path.read_text())
+        cats = {int(c["id"]): str(c["name"]) for c in doc["categories"]}
+        for a in doc["annotations"]:
+            box = [float(v) for v in a["bbox"]]
+            if len(box) != 4:
+                raise ValueError(f"annotation {a.get('id', '?')}: bbox of {len(box)} numbers")
+            out.setdefault(int(a["image_id"]), []).append((box, cats[int(a["category_id"])]))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+        raise DatasetError(f"{path}: not a COCO file of `feeding dataset export` ({e})") from None
+    return out
+
+
+def coco_label(boxes: dict, image_id, box) -> str | None:
+    """The COCO label of an attempt's item: the annotation of its frame that overlaps its
+    box most (IoU at least 0.5: a corrected box may have moved a little); None if none."""
+    try:
+        anns = boxes.get(int(image_id), [])
+        b = [float(v) for v in box]
+    except (ValueError, TypeError):
+        return None
+    best = max(anns, key=lambda a: iou(a[0], b), default=None)
+    return best[1] if best is not None and len(b) == 4 and iou(best[0], b) >= 0.5 else None
+
+
 def load_records(dirs) -> dict:
     """Every record of the export directories: crops (uint8 [N, S, S, 3]), env index,
     action index, success, label, bag, decided_by. Records of an UNKNOWN environment
-    (SPANet has no input for it) are counted and left out, never silently."""
+    (SPANet has no input for it) are counted and left out, never silently.
+
+    A record's label is its item's label in the directory's ``coco.json`` (the annotation
+    of the attempt's frame over the item's box), so the labels a person corrected there
+    are the ones the per-food vectors group by; the detector's label in ``attempts.jsonl``
+    where the COCO file has no such annotation. How many labels the COCO file changed is
+    logged and returned (``relabelled``)."""
     from PIL import Image
 
     images, env, action, success, label, bag, decided = [], [], [], [], [], [], []
-    skipped = 0
+    skipped = relabelled = 0
     for d in map(Path, dirs):
         path = d / "attempts.jsonl"
         if not path.is_file():
             raise DatasetError(f"{d}: no attempts.jsonl (not a `feeding dataset export` directory)")
+        boxes = coco_boxes(d)
         for n, line in enumerate(path.read_text().splitlines(), 1):
             if not line.strip():
                 continue
@@ -81,7 +130,10 @@ def load_records(dirs) -> dict:
             env.append(ENV_INDEX[env_code])
             action.append(act)
             success.append(1.0 if ok else 0.0)
-            label.append(str(r.get("label", "")))
+            detected = str(r.get("label", ""))
+            corrected = coco_label(boxes, r.get("coco_image_id"), r.get("box")) if boxes else None
+            relabelled += corrected is not None and corrected != detected
+            label.append(corrected if corrected is not None else detected)
             bag.append(Path(str(r.get("bag") or d)).name)
             decided.append(str(r.get("decided_by", "force check")))
     if not images:
@@ -92,9 +144,11 @@ def load_records(dirs) -> dict:
         raise DatasetError(f"crops of different sizes {sorted(sizes)}: export with one model")
     if skipped:
         log(f"left out {skipped} records whose environment is UNKNOWN (SPANet has no input for it)")
+    if relabelled:
+        log(f"{relabelled} of {len(images)} records take a corrected label from coco.json")
     return {"images": np.stack(images), "env": np.array(env), "action": np.array(action),
             "success": np.array(success, np.float32), "label": np.array(label), "bag": np.array(bag),
-            "decided_by": np.array(decided), "skipped_unknown_env": skipped}
+            "decided_by": np.array(decided), "skipped_unknown_env": skipped, "relabelled": relabelled}
 
 
 def subset(d: dict, mask) -> dict:
@@ -144,7 +198,26 @@ def model_from_onnx(path: Path):
     return model, card
 
 
-def group_vectors(d: dict, prior=None, prior_trials: float = 0.0):
+def calibrated(p0: np.ndarray, trials: np.ndarray, successes: float) -> np.ndarray:
+    """``p0`` shifted by one constant in log-odds so that, over the actions performed
+    (``trials`` of each), it expects as many successes as there were: the starting model's
+    ranking of the actions kept, its level set by the group's own trials (a model that
+    never saw a food is often sure of it: 0.98 for VS90 on carrot at the rim, true 0.4)."""
+    logit = np.log(np.clip(p0, 1e-4, 1 - 1e-4) / np.clip(1 - p0, 1e-4, 1))
+    if trials.sum() == 0:
+        return p0
+    target = min(max(successes, 0.5), trials.sum() - 0.5)  # a finite shift when all or none worked
+    lo, hi = -12.0, 12.0
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        if (trials / (1 + np.exp(-(logit + mid)))).sum() < target:
+            lo = mid
+        else:
+            hi = mid
+    return 1 / (1 + np.exp(-(logit + (lo + hi) / 2)))
+
+
+def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: bool = False):
     """The paper's targets: per (label, environment), the success rate of each action over
     its trials, and which actions have any.
 
@@ -152,7 +225,9 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0):
     rate is (k * p0 + successes) / (k + trials), p0 the starting model's mean rate over the
     group's crops: a Beta prior worth k trials centred on what the model believed. Every
     action then has a target (an untried one keeps the model's belief), and two lucky
-    tries do not make an action certain."""
+    tries do not make an action certain. With ``calibrate``, p0 is first moved to the
+    group's level of success ([`calibrated`]), so the prior says which action the starting
+    model ranks first without its confidence."""
     n = len(d["action"])
     target = np.zeros((n, len(ACTIONS)), np.float32)
     seen = np.zeros((n, len(ACTIONS)), bool)
@@ -160,10 +235,15 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0):
     shrink = prior is not None and prior_trials > 0
     for key in set(keys):
         idx = np.array([k == key for k in keys])
+        if shrink:
+            p0s = prior[idx].mean(0)
+            if calibrate:
+                trials = np.array([(idx & (d["action"] == a)).sum() for a in range(len(ACTIONS))], float)
+                p0s = calibrated(p0s, trials, float(d["success"][idx].sum()))
         for a in range(len(ACTIONS)):
             m = idx & (d["action"] == a)
             if shrink:
-                p0 = float(prior[idx, a].mean())
+                p0 = float(p0s[a])
                 target[idx, a] = (prior_trials * p0 + d["success"][m].sum()) / (prior_trials + m.sum())
                 seen[idx, a] = True
             elif m.any():
@@ -232,7 +312,7 @@ def train(a) -> dict:
     act = torch.as_tensor(tr["action"])
     y = torch.as_tensor(tr["success"])
     if a.targets == "vectors":
-        vt, vs = group_vectors(tr, before_tr[:, 4:], a.prior_trials)
+        vt, vs = group_vectors(tr, before_tr[:, 4:], a.prior_trials, a.calibrate_prior)
         vt, vs = torch.from_numpy(vt), torch.from_numpy(vs)
     # The image features do not change (the base is fixed): computed once.
     with torch.no_grad():
@@ -307,12 +387,13 @@ def train(a) -> dict:
     info = {
         "command": " ".join([".venv-train/bin/python", "training/finetune.py"] + sys.argv[1:]),
         "init": str(a.init), "targets": a.targets, "seed": a.seed, "epochs": a.epochs, "lr": a.lr,
-        "anchor": a.anchor, "prior_trials": a.prior_trials, "date": common.today(), "git": common.git_rev(),
+        "anchor": a.anchor, "prior_trials": a.prior_trials, "calibrate_prior": a.calibrate_prior, "date": common.today(), "git": common.git_rev(),
         "minutes": round((time.monotonic() - t0) / 60, 2),
         "train_attempts": int(n), "train_bags": len(set(tr["bag"])),
         "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
         "decided_by_person": int((d["decided_by"] == "person").sum()),
         "skipped_unknown_env": int(d["skipped_unknown_env"]),
+        "relabelled_from_coco": int(d["relabelled"]),
         "train_layers": a.train_layers, "best_epoch": best[1] if len(va["action"]) else len(history) - 1,
         "loss_history": [round(v, 5) for v in history], "val_history": [round(v, 5) for v in val_history],
         "comparison": comparison,
@@ -358,6 +439,9 @@ def main(argv=None) -> int:
     p.add_argument("--prior-trials", type=float, default=0.0,
                    help="vectors: the starting model's rates count as this many trials of each action "
                         "in each (label, environment) (0: the trials alone, untried actions anchored)")
+    p.add_argument("--calibrate-prior", action="store_true",
+                   help="vectors: the prior keeps the starting model's ranking of the actions at the level of "
+                        "success of each group's trials (one shift in log-odds per group)")
     p.add_argument("--epochs", type=int, default=200)
     p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out log loss")
     p.add_argument("--train-layers", choices=["linear", "head"], default="linear",

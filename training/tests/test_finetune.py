@@ -100,3 +100,65 @@ def test_bad_records_give_a_clear_error(tmp_path, capsys):
     few = write_export(tmp_path / "few", rng, 3, TA0, False)
     assert finetune.main(["--init", str(INIT), "--records", str(few), "--out", str(tmp_path / "y.onnx")]) == 2
     assert "too few" in capsys.readouterr().err
+
+
+def write_coco(d, labels, moved=0):
+    """A coco.json over write_export's records: attempt k's item in frame k at the record's
+    box (``moved`` px off, as a person's redrawn box), labelled ``labels[k]``."""
+    lines = (d / "attempts.jsonl").read_text().splitlines()
+    recs = [json.loads(line) for line in lines]
+    names = sorted(set(labels))
+    anns = []
+    for k, r in enumerate(recs):
+        r["coco_image_id"], r["box"] = k + 1, [100, 80, 40, 60]
+        # Another item in the same frame, labelled otherwise, that the attempt's box misses.
+        anns.append({"id": 2 * k + 1, "image_id": k + 1, "bbox": [300, 300, 30, 30], "category_id": 1, "iscrowd": 0})
+        anns.append({"id": 2 * k + 2, "image_id": k + 1, "bbox": [100 + moved, 80, 40, 60],
+                     "category_id": names.index(labels[k]) + 1, "iscrowd": 0})
+    (d / "attempts.jsonl").write_text("\n".join(json.dumps(r) for r in recs) + "\n")
+    (d / "coco.json").write_text(json.dumps({
+        "images": [{"id": k + 1, "file_name": f"frames/frame_{k + 1:05d}.png", "width": 640, "height": 480}
+                   for k in range(len(recs))],
+        "annotations": anns, "categories": [{"id": i + 1, "name": n} for i, n in enumerate(names)]}))
+
+
+def test_labels_a_person_corrected_in_the_coco_file_group_the_vectors(tmp_path):
+    """The detector called every item carrot; in coco.json a person made half of them
+    celery (one box redrawn 4 px off). The records take the corrected labels, the paper's
+    vectors are per corrected label, and the count of changed labels is reported."""
+    rng = np.random.default_rng(3)
+    d = write_export(tmp_path / "s0", rng, 8, TA0, True, label="carrot")
+    fixed = ["celery" if k % 2 else "carrot" for k in range(8)]
+    write_coco(d, fixed, moved=4)
+    rec = finetune.load_records([d])
+    assert list(rec["label"]) == fixed
+    assert rec["relabelled"] == 4
+    # No COCO file: the detector's labels.
+    plain = write_export(tmp_path / "s1", rng, 3, TA0, False, label="carrot")
+    assert list(finetune.load_records([plain])["label"]) == ["carrot"] * 3
+    # A box the person moved too far from the item's no longer names it: the detector's label.
+    far = write_export(tmp_path / "s2", rng, 2, TA0, False, label="carrot")
+    write_coco(far, ["celery", "celery"], moved=30)
+    assert list(finetune.load_records([far])["label"]) == ["carrot", "carrot"]
+
+
+def test_a_broken_coco_file_is_refused_by_name(tmp_path):
+    rng = np.random.default_rng(4)
+    d = write_export(tmp_path / "s0", rng, 2, TA0, True)
+    (d / "coco.json").write_text('{"images": [], "annotations": [{"image_id": 1}], "categories": []}')
+    with pytest.raises(DatasetError, match=r"s0/coco.json: not a COCO file"):
+        finetune.load_records([d])
+
+
+def test_a_calibrated_prior_keeps_the_ranking_at_the_groups_level():
+    """The starting model is sure of a food it never saw (0.98 for the action it ranks
+    first); 24 of 119 trials worked. The calibrated prior keeps its order of the six
+    actions and expects those 24 successes over the actions as performed."""
+    p0 = np.array([0.18, 0.98, 0.15, 0.25, 0.51, 0.92])
+    n = np.array([16, 36, 18, 14, 17, 18.0])
+    c = finetune.calibrated(p0, n, 24.0)
+    assert list(np.argsort(c)) == list(np.argsort(p0))
+    assert abs((c * n).sum() - 24.0) < 1e-3
+    assert c[1] < 0.7
+    # All trials worked: a finite shift, still below certainty.
+    assert (finetune.calibrated(p0, n, n.sum()) < 1).all()
