@@ -8,10 +8,12 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    ``--more-epsilon``; a third, ``--rich-explore-seeds``, of plates of the three foods alone,
    ``--rich-explore-foods`` at ``--rich-epsilon``), each session's generator seeded by its
    plate, each session recorded and exported (`feeding dataset export`);
-2. fine-tunes SPANet on those records (training/finetune.py with ``--finetune-args``; by
-   default the paper's per-food, per-environment success vectors with the starting model's
-   rates as a prior worth three trials, the whole head: the configuration that did best
-   when cross-validated by bench/offline_regret.py);
+2. has the person correct the tried items' labels in each export's coco.json
+   (bench/person_labels.py, the simulator playing the person) and fine-tunes SPANet on
+   those records (training/finetune.py with ``--finetune-args``; by default the paper's
+   per-food, per-environment success vectors with the starting model's ranking of the
+   actions, at each group's level of success, as a prior worth three trials, the whole
+   head: the configuration that did best when cross-validated by bench/offline_regret.py);
 3. clears ``--fresh`` new plates (other seeds, same mix) greedily with the starting model
    and with the fine-tuned one;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
@@ -295,7 +297,7 @@ def main():
     ap.add_argument("--rich-epsilon", type=float, default=0.8)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
-    ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 3 --train-layers head",
+    ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 3 --calibrate-prior --train-layers head",
                     help="arguments of training/finetune.py")
     ap.add_argument("--no-person-labels", dest="person_labels", action="store_false",
                     help="fine-tune on the detector's labels (default: the person corrects the tried items' "
