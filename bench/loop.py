@@ -189,9 +189,12 @@ def report(a, docs, ft):
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
-    rows["LinUCB, state kept, on the exploration plates"] = docs["linucb_explore"]["runs"] + \
-        docs.get("linucb_explore_rich", {}).get("runs", [])
-    rows["LinUCB, state kept, then on the fresh plates"] = docs["linucb_fresh"]["runs"]
+    lin_explore = docs["linucb_explore"]["runs"] + docs.get("linucb_explore_rich", {}).get("runs", [])
+    n_seq = n_ex + len(a.more_explore_seeds) + len(a.rich_explore_seeds)
+    partial = any(d.get("partial") for k, d in docs.items() if k.startswith("linucb"))
+    rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial else "")] = lin_explore
+    rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(docs['linucb_fresh']['runs'])} of {len(a.fresh_seeds)})" if partial else "")] = \
+        docs["linucb_fresh"]["runs"]
     figs = {k: figures(v) for k, v in rows.items()}
     old = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_old"]["runs"], HELD_OUT)]
     new = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_new"]["runs"], HELD_OUT)]
@@ -308,6 +311,8 @@ def main():
     ap.add_argument("--also", nargs="*", default=[], metavar="LABEL=JSON",
                     help="more runs for the table (bench/plates.py results, e.g. an earlier fine-tune's)")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--partial-linucb", action="store_true",
+                    help="report LinUCB's finished sessions when its sequence has not run to the end")
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     model = a.work / "spanet_loop.onnx"
@@ -370,6 +375,12 @@ def main():
               + (("explore_rich", "linucb_explore_rich") if a.rich_explore_seeds else ())):
         if k not in docs:
             path = a.work / f"{k}.json"
+            if not path.exists() and k.startswith("linucb") and a.partial_linucb:
+                # LinUCB's sessions run one at a time: report the ones it has finished.
+                tmp = path.with_suffix(".tmp.json")
+                docs[k] = json.loads(tmp.read_text()) if tmp.exists() else {"runs": []}
+                docs[k]["partial"] = True
+                continue
             if not path.exists():
                 # A step run on its own (linucb beside the others): the report comes once
                 # every step has run.

@@ -78,12 +78,21 @@ def main() -> int:
     a = ap.parse_args()
     total = Counter()
     for path in a.results:
-        for run in json.loads(path.read_text())["runs"]:
+        try:
+            runs = json.loads(path.read_text())["runs"]
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            print(f"person_labels: {path}: not a bench/plates.py result ({e})", file=sys.stderr)
+            return 2
+        for run in runs:
             export = a.records / f"dataset_{session_tag(run)}"
             if not (export / "coco.json").is_file():
                 total["sessions without an export"] += 1
                 continue
-            total += correct(export, run)
+            try:
+                total += correct(export, run)
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                print(f"person_labels: {export}: {e}", file=sys.stderr)
+                return 2
     print("person_labels: " + ", ".join(f"{k} {v}" for k, v in sorted(total.items())))
     return 0
 

@@ -226,7 +226,7 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: boo
     group's crops: a Beta prior worth k trials centred on what the model believed. Every
     action then has a target (an untried one keeps the model's belief), and two lucky
     tries do not make an action certain. With ``calibrate``, p0 is first moved to the
-    group's level of success ([`calibrated`]), so the prior says which action the starting
+    group's level of success (``calibrated``), so the prior says which action the starting
     model ranks first without its confidence."""
     n = len(d["action"])
     target = np.zeros((n, len(ACTIONS)), np.float32)
