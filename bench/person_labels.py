@@ -23,12 +23,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "training"))
-from finetune import iou  # noqa: E402
-
-
-def session_tag(run: dict) -> str:
-    """bench/plates.py's name of a session's recording and export."""
-    return f"{run['policy']}_{run['kind']}_{run['seed']}"
+from finetune import over_box  # noqa: E402
+from plates import session_tag  # noqa: E402
 
 
 def try_of(record: dict, tries: list) -> dict | None:
@@ -58,15 +54,15 @@ def correct(export: Path, run: dict) -> Counter:
             continue
         food = tr["sim"][0]["food"]
         anns = [a for a in doc["annotations"] if a["image_id"] == rec.get("coco_image_id")]
-        best = max(anns, key=lambda a: iou(a["bbox"], rec["box"]), default=None)
-        if best is None or iou(best["bbox"], rec["box"]) < 0.5:
+        k = over_box([a["bbox"] for a in anns], rec["box"])
+        if k is None:
             n["no annotation over the item"] += 1
             continue
         if food not in ids:
             ids[food] = max(ids.values(), default=0) + 1
             doc["categories"].append({"id": ids[food], "name": food})
-        n["corrected" if names.get(best["category_id"], ids.get(food)) != food else "already right"] += 1
-        best["category_id"] = ids[food]
+        n["already right" if names.get(anns[k]["category_id"]) == food else "corrected"] += 1
+        anns[k]["category_id"] = ids[food]
     (export / "coco.json").write_text(json.dumps(doc, indent=1))
     return n
 
@@ -84,7 +80,7 @@ def main() -> int:
             print(f"person_labels: {path}: not a bench/plates.py result ({e})", file=sys.stderr)
             return 2
         for run in runs:
-            export = a.records / f"dataset_{session_tag(run)}"
+            export = a.records / f"dataset_{session_tag(run['policy'], run['kind'], run['seed'])}"
             if not (export / "coco.json").is_file():
                 total["sessions without an export"] += 1
                 continue

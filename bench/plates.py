@@ -90,10 +90,15 @@ def class_names_unknown():
     return ["lettuce" if n == "lettuce" else "unknown" for n in card["class_names"]]
 
 
+def session_tag(policy: str, kind: str, seed: int) -> str:
+    """A session's name: its recording is ``<tag>.mcap``, its export ``dataset_<tag>``."""
+    return f"{policy}_{kind}_{seed}"
+
+
 def run(plate, policy, a, tmp, domain):
     """One clear-plate session; returns its record (robot attempts joined with the
     simulator's contacts)."""
-    tag = f"{policy}_{plate['kind']}_{plate['seed']}"
+    tag = session_tag(policy, plate["kind"], plate["seed"])
     params = tmp / f"{tag}.yaml"
     # The exploration generator seeded by the plate: with the node's default seed every
     # session drew the same short sequence of (item, action) picks (in 30 plates of

@@ -48,13 +48,20 @@ from spanet import (ACTIONS, ENV_ORDER, OUTPUT_LAYOUT, build_model, card_path_of
 ENV_INDEX = {1: 0, 2: 1, 3: 2}
 
 
-def iou(a, b) -> float:
-    """Intersection over union of two [x, y, w, h] boxes."""
-    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
-    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
-    inter = ix * iy
-    union = a[2] * a[3] + b[2] * b[3] - inter
-    return inter / union if union > 0 else 0.0
+def over_box(boxes, box) -> int | None:
+    """Which of ``boxes`` (COCO [x, y, w, h]) is the item at ``box``: the one that overlaps
+    it most, if by IoU at least 0.5 (a corrected box may have moved a little); None if none."""
+    from detector import iou_matrix
+
+    def xyxy(r):
+        b = np.asarray(r, np.float64).reshape(-1, 4)
+        return np.concatenate([b[:, :2], b[:, :2] + b[:, 2:]], 1)
+
+    if len(boxes) == 0:
+        return None
+    m = iou_matrix(xyxy(box), xyxy(boxes))[0]
+    k = int(np.argmax(m))
+    return k if m[k] >= 0.5 else None
 
 
 def coco_boxes(d: Path) -> dict:
@@ -86,8 +93,8 @@ def coco_label(boxes: dict, image_id, box) -> str | None:
         b = [float(v) for v in box]
     except (ValueError, TypeError):
         return None
-    best = max(anns, key=lambda a: iou(a[0], b), default=None)
-    return best[1] if best is not None and len(b) == 4 and iou(best[0], b) >= 0.5 else None
+    k = over_box([a[0] for a in anns], b) if len(b) == 4 else None
+    return anns[k][1] if k is not None else None
 
 
 def load_records(dirs) -> dict:
