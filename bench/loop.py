@@ -69,20 +69,29 @@ def sh(cmd, log):
 
 def run_plates(a, name, policy, seeds, model, extra=(), foods=None):
     out = a.work / f"{name}.json"
+    tmp = out.with_suffix(".tmp.json")
     if out.exists():
-        print(f"loop: {out} exists, kept", file=sys.stderr)
-        return json.loads(out.read_text())
+        doc = json.loads(out.read_text())
+        missing = sorted(set(seeds) - {r["seed"] for r in doc["runs"]})
+        if not missing:
+            print(f"loop: {out} exists, kept", file=sys.stderr)
+            return doc
+        # More seeds asked of a finished step (a longer round): its sessions are kept and
+        # only the new seeds run.
+        print(f"loop: {out} lacks {len(missing)} of the {len(seeds)} seeds: running them", file=sys.stderr)
+        out.rename(tmp)
     t0 = time.monotonic()
     # An interrupted step keeps the sessions it finished (plates.py writes its JSON after
     # each) and runs only the rest when started again.
-    resume = ["--resume"] if out.with_suffix(".tmp.json").exists() else []
+    resume = ["--resume"] if tmp.exists() else []
     sh([sys.executable, ROOT / "bench" / "plates.py", "--first", "fixed", "--no-demo", "--no-paper",
         "--policies", policy, "--seeds", *seeds, "--foods", foods or a.foods, "--spanet-model", model,
-        "--out", out.with_suffix(".tmp.json"), *resume, *extra], a.work / "loop.log")
-    doc = json.loads(out.with_suffix(".tmp.json").read_text())
-    doc["loop_wall_s"] = time.monotonic() - t0
+        "--out", tmp, *resume, *extra], a.work / "loop.log")
+    doc = json.loads(tmp.read_text())
+    # plates.py's wall time adds up the resumed runs.
+    doc["loop_wall_s"] = doc.get("wall_s", time.monotonic() - t0)
     out.write_text(json.dumps(doc, indent=1))
-    out.with_suffix(".tmp.json").unlink()
+    tmp.unlink()
     return doc
 
 
@@ -294,7 +303,7 @@ def main():
     ap.add_argument("--more-explore-seeds", type=int, nargs="*", default=list(range(420031, 420046)),
                     help="a second exploration round (its sessions are fine-tuned on too)")
     ap.add_argument("--more-epsilon", type=float, default=1.0)
-    ap.add_argument("--rich-explore-seeds", type=int, nargs="*", default=list(range(420046, 420246)),
+    ap.add_argument("--rich-explore-seeds", type=int, nargs="*", default=list(range(420046, 420446)),
                     help="a third exploration round, on plates of --rich-explore-foods alone")
     ap.add_argument("--rich-explore-foods", default=RICH_FOODS)
     ap.add_argument("--rich-epsilon", type=float, default=0.8)
@@ -349,9 +358,10 @@ def main():
                                                                 "--record", a.work / "explore"],
                                                   a.explore_foods)
             if a.rich_explore_seeds:
+                # 400 recordings would not fit on the disk; the exports are what the fine-tune reads.
                 docs["explore_rich"] = run_plates(a, "explore_rich", "epsilon_greedy", a.rich_explore_seeds,
                                                   START_MODEL, [*jobs, "--epsilon", str(a.rich_epsilon),
-                                                                "--record", a.work / "explore"],
+                                                                "--record", a.work / "explore", "--drop-bags"],
                                                   a.rich_explore_foods)
         if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))

@@ -160,6 +160,9 @@ def run(plate, policy, a, tmp, domain):
                            capture_output=True, text=True, cwd=ROOT, timeout=300)
         if x.returncode != 0:
             print(f"{tag}: dataset export failed: {x.stderr.strip()}", file=sys.stderr, flush=True)
+        elif a.drop_bags:
+            # Exported: the recording (about 170 MB) goes; a failed export keeps it.
+            (a.record / f"{tag}.mcap").unlink(missing_ok=True)
     wall = time.monotonic() - t0
     # Where the session's wall time went: the graph starting, clear-plate, the graph stopping.
     phases = {"start": t_ready - t0, "clear_plate": t_done - t_ready, "stop": time.monotonic() - t_done}
@@ -377,6 +380,8 @@ def main():
                     help="the selector's state file, carried from session to session (run with --jobs 1)")
     ap.add_argument("--record", type=Path, default=None,
                     help="record each session to DIR/<session>.mcap and export it to DIR/dataset_<session>")
+    ap.add_argument("--drop-bags", action="store_true",
+                    help="with --record: delete each session's recording once its export succeeded (disk)")
     ap.add_argument("--no-demo", action="store_true")
     ap.add_argument("--no-paper", action="store_true")
     ap.add_argument("--unknown-labels", action="store_true",
