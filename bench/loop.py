@@ -8,14 +8,15 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    ``--more-epsilon``; a third, ``--rich-explore-seeds``, of plates of the three foods alone,
    ``--rich-explore-foods`` at ``--rich-epsilon``), each session's generator seeded by its
    plate, each session recorded and exported (`feeding dataset export`);
-2. has the person correct the tried items' labels in each export's coco.json
+2. clears ``--fresh`` new plates (other seeds, same mix) greedily with the starting model,
+   recorded and exported: the held-out plates the fine-tune's card scores both models on;
+3. has the person correct the tried items' labels in each exploration export's coco.json
    (bench/person_labels.py, the simulator playing the person) and fine-tunes SPANet on
    those records (training/finetune.py with ``--finetune-args``; by default the paper's
    per-food, per-environment success vectors with the starting model's ranking of the
-   actions, at each group's level of success, as a prior worth three trials, the whole
-   head: the configuration that did best when cross-validated by bench/offline_regret.py);
-3. clears ``--fresh`` new plates (other seeds, same mix) greedily with the starting model
-   and with the fine-tuned one;
+   actions, at each group's level of success, as a prior worth one trial, the whole head,
+   30 epochs without an early stop: the configuration that did best when cross-validated
+   by bench/offline_regret.py), then clears the fresh plates with the fine-tuned model;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
    plates, then the fresh ones), as a robot that learns online would.
 
@@ -135,7 +136,7 @@ def short_command(cmd: str) -> str:
     words, out, k = cmd.split(), [], 0
     while k < len(words):
         out.append(words[k])
-        if words[k] == "--records":
+        if words[k] in ("--records", "--val"):
             dirs = []
             while k + 1 < len(words) and not words[k + 1].startswith("--"):
                 k += 1
@@ -201,7 +202,9 @@ def report(a, docs, ft):
     lin_explore = docs["linucb_explore"]["runs"] + docs.get("linucb_explore_rich", {}).get("runs", [])
     n_seq = n_ex + len(a.more_explore_seeds) + len(a.rich_explore_seeds)
     partial = any(d.get("partial") for k, d in docs.items() if k.startswith("linucb"))
-    rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial else "")] = lin_explore
+    rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial
+                                                            else f" (the first {len(lin_explore)})"
+                                                            if len(lin_explore) < n_seq else "")] = lin_explore
     rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(docs['linucb_fresh']['runs'])} of {len(a.fresh_seeds)})" if partial else "")] = \
         docs["linucb_fresh"]["runs"]
     figs = {k: figures(v) for k, v in rows.items()}
@@ -255,12 +258,16 @@ def report(a, docs, ft):
         "that beat VS90 by 0.1 (TV0 on bell pepper at the rim, VS0 or TV90 on celery at the rim, TV0 on celery on "
         "lettuce) told apart from binary outcomes.",
         f"- Fine-tuning (`{short_command(ft['command'])}`): {ft['train_attempts']} attempts from {ft['train_bags']} sessions, "
-        f"{ft['held_out_attempts']} from {ft['held_out_bags']} held out; {ft['minutes']} min. On the held-out "
-        f"attempts the performed action's predicted rate against its outcome: Brier "
+        f"{ft['held_out_attempts']} from {ft['held_out_bags']} held out"
+        + (" (the starting model's fresh sessions, scored, not trained on)" if " --val " in ft["command"] else "")
+        + f"; {ft['minutes']} min. On the held-out attempts the performed action's predicted rate against its "
+        "outcome: Brier "
         f"{c['held_out']['before']['brier']:.3f} -> {c['held_out']['after']['brier']:.3f}, log loss "
         f"{c['held_out']['before']['log_loss']:.3f} -> {c['held_out']['after']['log_loss']:.3f}."
         if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
-        "",
+        *([f"- LinUCB's state went over the first {len(lin_explore)} of the {n_seq} exploration plates, then the fresh "
+           "ones: the exploration plates after those were run once its sequence had ended."]
+          if len(lin_explore) < n_seq and not partial else []),
         "",
         "The held-out contacts of the fresh plates, per food and environment as the simulator judged them "
         "(contacts: mean regret; the actions the simulator saw performed):",
@@ -309,7 +316,8 @@ def main():
     ap.add_argument("--rich-epsilon", type=float, default=0.8)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
-    ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 3 --calibrate-prior --train-layers head",
+    ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 1 --calibrate-prior --train-layers head "
+                                               "--vector-loss bce --stop-on none --epochs 30",
                     help="arguments of training/finetune.py")
     ap.add_argument("--no-person-labels", dest="person_labels", action="store_false",
                     help="fine-tune on the detector's labels (default: the person corrects the tried items' "
@@ -339,6 +347,14 @@ def main():
             # One session at a time, in order: each starts from the state the last one left,
             # over the exploration plates (their foods) and then the fresh ones.
             keep = ["--jobs", "1", "--state-file", state]
+            lin_done = {r["seed"] for k in ("linucb_explore", "linucb_explore_rich")
+                        if (a.work / f"{k}.json").exists() for r in json.loads((a.work / f"{k}.json").read_text())["runs"]}
+            if (a.work / "linucb_fresh.json").exists() and \
+                    not set(a.explore_seeds + a.more_explore_seeds + a.rich_explore_seeds) <= lin_done:
+                # The state file has seen the fresh plates: more exploration plates now
+                # would not be the sequence the fine-tune saw.
+                sys.exit(f"loop: LinUCB's state in {state} is past the fresh plates; delete it and "
+                         f"{a.work}/linucb_*.json to run its sequence over the longer exploration again")
             docs["linucb_explore"] = run_plates(a, "linucb_explore", "linucb", a.explore_seeds + a.more_explore_seeds,
                                                 START_MODEL, keep, a.explore_foods)
             if a.rich_explore_seeds:
@@ -363,6 +379,11 @@ def main():
                                                   START_MODEL, [*jobs, "--epsilon", str(a.rich_epsilon),
                                                                 "--record", a.work / "explore", "--drop-bags"],
                                                   a.rich_explore_foods)
+        if "fresh" in steps:
+            # The starting model's fresh sessions are recorded: their attempts are the
+            # held-out plates the fine-tune's card scores both models on.
+            docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL,
+                                           [*jobs, "--record", a.work / "fresh", "--drop-bags"])
         if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
             if a.person_labels:
@@ -375,10 +396,10 @@ def main():
             py = ROOT / ".venv-train" / "bin" / "python"
             if not py.exists():
                 sys.exit("loop: .venv-train is missing (training/setup.sh)")
+            held = sorted((a.work / "fresh").glob("dataset_*"))
             sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
-                "--out", model, *a.finetune_args.split()], a.work / "loop.log")
+                *(["--val", *held] if held else []), "--out", model, *a.finetune_args.split()], a.work / "loop.log")
         if "fresh" in steps:
-            docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL, jobs)
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
     for k in (("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh")
               + (("explore_more",) if a.more_explore_seeds else ())

@@ -7,7 +7,8 @@ can be judged before a fresh-plate run; on a robot there is no table.
 
 ``--folds K --configs NAME=ARGS...`` cross-validates fine-tune configurations: the
 directories are split into K folds by bag, each configuration is fine-tuned
-(training/finetune.py) on K-1 and scored, with the starting model, on the fold left out.
+(training/finetune.py) on K-1 and scored, with the starting model, on the fold left out
+(the fine-tune's early stop holds out bags of its own K-1 folds, never the scored one).
 
     .venv-train/bin/python bench/offline_regret.py --records out/loop/explore/dataset_* \\
         --folds 4 --configs "outcome=" "vectors-head=--targets vectors --prior-trials 3 --train-layers head"
@@ -83,7 +84,7 @@ def main() -> int:
                     for name, args in configs.items():
                         out = Path(tmp) / f"{name}_{k}.onnx"
                         subprocess.run([sys.executable, ROOT / "training" / "finetune.py", "--init", a.init,
-                                        "--records", *train, "--val", *val, "--out", out, *shlex.split(args)],
+                                        "--records", *train, "--out", out, *shlex.split(args)],
                                        check=True, capture_output=True)
                         models[name] = out
                     for name, m in models.items():

@@ -19,7 +19,9 @@ come with batch norm folded in, so the conv base is loaded as it is and kept fix
 default only the last linear layer is fine-tuned (``--train-layers head`` adds the fully
 convolutional head: with a few hundred attempts it learns them by heart). Records are
 split by bag: ``--val-fraction`` of the bags (or the bags of ``--val``) are held out; the
-epoch with the best held-out log loss is kept (none: the starting weights), and the run
+epoch with the best held-out figure is kept (none: the starting weights; the figure is the
+performed action's log loss, or with vectors the squared error against the training groups'
+vectors, ``--stop-on``), and the run
 reports, on them, the starting and the fine-tuned model's Brier score and log loss of the
 performed action's predicted rate against its outcome. Each run writes the ONNX, its card
 (data, seed, metrics, the comparison) and ``<out>.train.json``.
@@ -259,6 +261,20 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: boo
     return target, seen
 
 
+def held_out_targets(tr: dict, target: np.ndarray, seen: np.ndarray, va: dict):
+    """The training groups' vectors for the held-out attempts: each takes its (label,
+    environment) group's target and mask; a group the training trials lack has none."""
+    by_key = {}
+    for i, key in enumerate(zip(tr["label"], tr["env"])):
+        by_key.setdefault(key, i)
+    t = np.zeros((len(va["action"]), len(ACTIONS)), np.float32)
+    m = np.zeros((len(va["action"]), len(ACTIONS)), bool)
+    for j, key in enumerate(zip(va["label"], va["env"])):
+        if key in by_key:
+            t[j], m[j] = target[by_key[key]], seen[by_key[key]]
+    return t, m
+
+
 def scores(pred: np.ndarray, d: dict) -> dict:
     """How well the performed action's predicted rate matches its outcome."""
     p = np.clip(pred[np.arange(len(d["action"])), 4 + d["action"]], 1e-4, 1 - 1e-4)
@@ -319,8 +335,14 @@ def train(a) -> dict:
     act = torch.as_tensor(tr["action"])
     y = torch.as_tensor(tr["success"])
     if a.targets == "vectors":
-        vt, vs = group_vectors(tr, before_tr[:, 4:], a.prior_trials, a.calibrate_prior)
-        vt, vs = torch.from_numpy(vt), torch.from_numpy(vs)
+        vt_np, vs_np = group_vectors(tr, before_tr[:, 4:], a.prior_trials, a.calibrate_prior)
+        vt, vs = torch.from_numpy(vt_np), torch.from_numpy(vs_np)
+    stop_on = a.stop_on if a.stop_on != "auto" else a.targets
+    if stop_on == "vectors" and a.targets != "vectors":
+        raise DatasetError("--stop-on vectors needs --targets vectors")
+    if stop_on == "vectors" and len(va["action"]):
+        va_t, va_m = held_out_targets(tr, vt_np, vs_np, va)
+        va_t, va_m = torch.from_numpy(va_t), torch.from_numpy(va_m)
     # The image features do not change (the base is fixed): computed once.
     with torch.no_grad():
         feats = model.image_features(x_all)
@@ -330,13 +352,20 @@ def train(a) -> dict:
     va_act, va_y = torch.as_tensor(va["action"]), torch.as_tensor(va["success"])
 
     def val_loss():
-        """The held-out attempts' log loss of the performed action (the early stop)."""
+        """The early stop's figure on the held-out attempts: the log loss of the performed
+        action's outcome, or (``--stop-on vectors``) the squared error against the vectors
+        their (label, environment) groups have in the training trials: whether the fit
+        carries to crops it did not see, without one outcome's noise per attempt."""
         with torch.no_grad():
             f = torch.flatten(model.head(va_h[:, :, None, None]), 1)
-            r = torch.sigmoid(model.linear(f))[:, 4:][torch.arange(len(va_act)), va_act].clamp(1e-5, 1 - 1e-5)
+            rates = torch.sigmoid(model.linear(f))[:, 4:]
+            if stop_on == "vectors":
+                return float(((rates - va_t) ** 2 * va_m).sum() / va_m.sum().clamp(min=1))
+            r = rates[torch.arange(len(va_act)), va_act].clamp(1e-5, 1 - 1e-5)
             return float(torch.nn.functional.binary_cross_entropy(r, va_y))
 
-    best = (val_loss() if len(va["action"]) else math.inf, -1, copy.deepcopy(model.state_dict()))
+    best = (val_loss() if len(va["action"]) and stop_on != "none" else math.inf, -1,
+            copy.deepcopy(model.state_dict()))
     val_history = []
     rng = np.random.default_rng(a.seed)
     history = []
@@ -358,7 +387,14 @@ def train(a) -> dict:
                 free[rows, act[idx]] = False
             else:
                 m = vs[idx]
-                fit = ((rates - vt[idx]) ** 2 * m).sum() / m.sum().clamp(min=1)
+                if a.vector_loss == "bce":
+                    # Each rate against its group's: a soft-target cross-entropy, whose
+                    # pull does not fade near 0 and 1 where these foods' rates sit.
+                    r = rates.clamp(1e-5, 1 - 1e-5)
+                    err = -(vt[idx] * r.log() + (1 - vt[idx]) * (1 - r).log())
+                else:
+                    err = (rates - vt[idx]) ** 2
+                fit = (err * m).sum() / m.sum().clamp(min=1)
                 free = ~m
             keep_rates = ((rates - keep) ** 2 * free).sum() / free.sum().clamp(min=1)
             keep_points = ((out[:, :4] - anchor[idx, :4]) ** 2).mean()
@@ -368,16 +404,16 @@ def train(a) -> dict:
             opt.step()
             total += float(loss.detach()) * len(idx)
         history.append(total / n)
-        if len(va["action"]):
+        if len(va["action"]) and stop_on != "none":
             v = val_loss()
             val_history.append(v)
             if v < best[0] - 1e-6:
                 best = (v, epoch, copy.deepcopy(model.state_dict()))
             elif epoch - best[1] >= a.patience:
-                log(f"early stop after epoch {epoch}: held-out log loss best at epoch {best[1]} ({best[0]:.4f})")
+                log(f"early stop after epoch {epoch}: held-out {stop_on} figure best at epoch {best[1]} ({best[0]:.4f})")
                 break
-    if len(va["action"]):
-        # The epoch with the best held-out log loss (-1: none beat the starting model).
+    if len(va["action"]) and stop_on != "none":
+        # The epoch with the best held-out figure (-1: none beat the starting model).
         model.load_state_dict(best[2])
     model.eval()
     after_va = predict(model, va["images"], va["env"], mean, std) if len(va["action"]) else None
@@ -394,14 +430,15 @@ def train(a) -> dict:
     info = {
         "command": " ".join([".venv-train/bin/python", "training/finetune.py"] + sys.argv[1:]),
         "init": str(a.init), "targets": a.targets, "seed": a.seed, "epochs": a.epochs, "lr": a.lr,
-        "anchor": a.anchor, "prior_trials": a.prior_trials, "calibrate_prior": a.calibrate_prior, "date": common.today(), "git": common.git_rev(),
+        "anchor": a.anchor, "stop_on": stop_on, "vector_loss": a.vector_loss, "prior_trials": a.prior_trials, "calibrate_prior": a.calibrate_prior, "date": common.today(), "git": common.git_rev(),
         "minutes": round((time.monotonic() - t0) / 60, 2),
         "train_attempts": int(n), "train_bags": len(set(tr["bag"])),
         "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
         "decided_by_person": int((d["decided_by"] == "person").sum()),
         "skipped_unknown_env": int(d["skipped_unknown_env"]),
         "relabelled_from_coco": int(d["relabelled"]),
-        "train_layers": a.train_layers, "best_epoch": best[1] if len(va["action"]) else len(history) - 1,
+        "train_layers": a.train_layers,
+        "best_epoch": best[1] if len(va["action"]) and stop_on != "none" else len(history) - 1,
         "loss_history": [round(v, 5) for v in history], "val_history": [round(v, 5) for v in val_history],
         "comparison": comparison,
     }
@@ -423,7 +460,10 @@ def write_card(out: Path, init_card: dict, info: dict) -> Path:
         f"recorded sessions (`feeding dataset export`; targets: {info['targets']}; "
         f"{info['decided_by_person']} outcomes decided by the person), {info['epochs']} epochs, "
         f"{info['minutes']} min; only its {info['train_layers']} layer(s) trained, the rest as in "
-        f"{Path(info['init']).name}; best held-out epoch {info['best_epoch']}. Its "
+        f"{Path(info['init']).name}; "
+        + (f"all {info['best_epoch'] + 1} epochs kept (no early stop)" if info["stop_on"] == "none"
+           else f"best held-out epoch {info['best_epoch']} ({info['stop_on']})")
+        + ". Its "
         f"start: {init_card.get('provenance', '?')}")
     card["outputs"] = {"rates": {"name": "output", "layout": OUTPUT_LAYOUT}, **{
         k: v for k, v in init_card.get("outputs", {}).items() if k != "rates"}}
@@ -450,7 +490,13 @@ def main(argv=None) -> int:
                    help="vectors: the prior keeps the starting model's ranking of the actions at the level of "
                         "success of each group's trials (one shift in log-odds per group)")
     p.add_argument("--epochs", type=int, default=200)
-    p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out log loss")
+    p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out figure")
+    p.add_argument("--stop-on", choices=["auto", "outcome", "vectors", "none"], default="auto",
+                   help="the early stop's held-out figure: the performed action's log loss (outcome) or the "
+                        "squared error against the training groups' vectors (vectors); auto: as --targets; "
+                        "none: all --epochs, the held-out bags only scored")
+    p.add_argument("--vector-loss", choices=["mse", "bce"], default="mse",
+                   help="with --targets vectors: squared error or soft-target cross-entropy per rate")
     p.add_argument("--train-layers", choices=["linear", "head"], default="linear",
                    help="what is fine-tuned: the last linear layer (default: a few hundred attempts "
                         "cannot fit more without learning them by heart) or the whole head")

@@ -162,3 +162,47 @@ def test_a_calibrated_prior_keeps_the_ranking_at_the_groups_level():
     assert c[1] < 0.7
     # All trials worked: a finite shift, still below certainty.
     assert (finetune.calibrated(p0, n, n.sum()) < 1).all()
+
+
+def test_the_early_stop_on_vectors_scores_held_out_crops_against_their_training_group(tmp_path, capsys):
+    """Held-out crops take the vector their (label, environment) group has in the training
+    trials; a group the training trials lack is not scored; stopping on vectors learnt from
+    single outcomes is refused by name."""
+    rng = np.random.default_rng(3)
+    train = [write_export(tmp_path / f"s{k}", rng, 6, TA0, k % 2 == 0) for k in range(4)]
+    held = [write_export(tmp_path / "h0", rng, 4, TA0, True),
+            write_export(tmp_path / "h1", rng, 3, TA0, True, label="celery")]
+    tr, va = finetune.load_records(train), finetune.load_records(held)
+    target, seen = finetune.group_vectors(tr)
+    t, m = finetune.held_out_targets(tr, target, seen, va)
+    carrot = va["label"] == "carrot"
+    assert np.allclose(t[carrot, TA0], 0.5) and m[carrot, TA0].all()
+    assert not m[carrot][:, np.arange(6) != TA0].any()
+    assert not m[~carrot].any()
+    out = tmp_path / "ft.onnx"
+    assert finetune.main(["--init", str(INIT), "--records", *map(str, train), "--val", *map(str, held),
+                          "--targets", "vectors", "--stop-on", "vectors", "--epochs", "30", "--out", str(out)]) == 0
+    info = json.loads(out.with_suffix(".train.json").read_text())
+    assert info["stop_on"] == "vectors" and info["best_epoch"] >= 0, info
+    assert finetune.main(["--init", str(INIT), "--records", *map(str, train), "--targets", "outcome",
+                          "--stop-on", "vectors", "--out", str(tmp_path / "x.onnx")]) == 2
+    assert "--stop-on vectors needs --targets vectors" in capsys.readouterr().err
+
+
+def test_without_an_early_stop_every_epoch_is_kept_and_the_held_out_bags_only_scored(tmp_path):
+    """--stop-on none trains all --epochs (the soft-target cross-entropy learns the group's
+    0.5), and the held-out bags appear in the comparison, not in the choice of epoch."""
+    rng = np.random.default_rng(4)
+    dirs = [write_export(tmp_path / f"s{k}", rng, 6, TA0, k % 2 == 0) for k in range(4)]
+    held = write_export(tmp_path / "held", rng, 6, TA0, True)
+    out = tmp_path / "ft.onnx"
+    assert finetune.main(["--init", str(INIT), "--records", *map(str, dirs), "--val", str(held),
+                          "--targets", "vectors", "--vector-loss", "bce", "--stop-on", "none",
+                          "--epochs", "40", "--out", str(out)]) == 0
+    info = json.loads(out.with_suffix(".train.json").read_text())
+    assert info["best_epoch"] == 39 and info["val_history"] == [] and info["held_out_attempts"] == 6, info
+    assert "all 40 epochs kept" in out.with_name("ft.card.yaml").read_text()
+    rec = finetune.load_records(dirs)
+    m1, card = finetune.model_from_onnx(out)
+    p1 = finetune.predict(m1, rec["images"], rec["env"], card["input"]["mean"], card["input"]["std"])
+    assert abs(p1[:, 4 + TA0].mean() - 0.5) < 0.1
