@@ -18,7 +18,9 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    30 epochs without an early stop: the configuration that did best when cross-validated
    by bench/offline_regret.py), then clears the fresh plates with the fine-tuned model;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
-   plates, then the fresh ones), as a robot that learns online would.
+   plates, then the fresh ones), as a robot that learns online would;
+5. clears ``--confirm-seeds`` more fresh plates with both models once the fine-tune is
+   fixed (step ``confirm``): whether the ratio holds on plates nobody had looked at.
 
 Every session is a real graph over DDS with the MuJoCo bridge (bench/plates.py). The
 figures are the simulator's own record of each contact: regret is the best rate for the
@@ -195,6 +197,10 @@ def report(a, docs, ft):
     rows |= {
             "fresh plates, greedy, starting model": docs["fresh_old"]["runs"],
             "fresh plates, greedy, fine-tuned model": docs["fresh_new"]["runs"]}
+    confirm = "confirm_old" in docs and "confirm_new" in docs
+    if confirm:
+        rows |= {"more fresh plates, greedy, starting model": docs["confirm_old"]["runs"],
+                 "more fresh plates, greedy, fine-tuned model": docs["confirm_new"]["runs"]}
     for spec in a.also:
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
@@ -212,6 +218,15 @@ def report(a, docs, ft):
     new = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_new"]["runs"], HELD_OUT)]
     ratio = (sum(new) / len(new)) / (sum(old) / len(old)) if old and new and sum(old) > 0 else math.nan
     ratio_ci = bootstrap_ratio(new, old) if old and new else (math.nan, math.nan)
+    confirm_lines = []
+    if confirm:
+        c_old = [c["best_rate"] - c["rate"] for c in contacts(docs["confirm_old"]["runs"], HELD_OUT)]
+        c_new = [c["best_rate"] - c["rate"] for c in contacts(docs["confirm_new"]["runs"], HELD_OUT)]
+        for label, o, n in (("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old, new + c_new)):
+            if o and n and sum(o) > 0:
+                lo, hi = bootstrap_ratio(n, o)
+                confirm_lines.append(f"- On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
+                                     f"{f2((sum(n) / len(n)) / (sum(o) / len(o)))} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]).")
     two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
                                     figs["fresh plates, greedy, fine-tuned model"]["tries"],
                                     figs["fresh plates, greedy, starting model"]["acquired"],
@@ -251,6 +266,7 @@ def report(a, docs, ft):
         "",
         f"- **Held-out regret on the fresh plates, fine-tuned over starting model: {f2(ratio)}** "
         f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
+        *confirm_lines,
         f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
         f"- The floor under the starting model: VS90 performed on every held-out contact of its fresh plates would "
         f"have had a regret of {f2(one_action_floor(docs['fresh_old']['runs']))} (its own: "
@@ -273,7 +289,9 @@ def report(a, docs, ft):
         "(contacts: mean regret; the actions the simulator saw performed):",
         "",
         *cell_table({"starting model": docs["fresh_old"]["runs"], "fine-tuned": docs["fresh_new"]["runs"],
-                     "LinUCB, state kept": docs["linucb_fresh"]["runs"]}),
+                     "LinUCB, state kept": docs["linucb_fresh"]["runs"],
+                     **({"more fresh plates, starting model": docs["confirm_old"]["runs"],
+                         "more fresh plates, fine-tuned": docs["confirm_new"]["runs"]} if confirm else {})}),
         "",
         "![Success per attempt and regret per run, with 95 % intervals](loop.png)",
         "",
@@ -323,7 +341,9 @@ def main():
                     help="fine-tune on the detector's labels (default: the person corrects the tried items' "
                          "labels first, bench/person_labels.py)")
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
-    ap.add_argument("--steps", default="linucb,explore,finetune,fresh",
+    ap.add_argument("--confirm-seeds", type=int, nargs="*", default=list(range(410016, 410046)),
+                    help="more fresh plates, cleared by both models once the fine-tune is done (step confirm)")
+    ap.add_argument("--steps", default="linucb,explore,finetune,fresh,confirm",
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
     ap.add_argument("--also", nargs="*", default=[], metavar="LABEL=JSON",
                     help="more runs for the table (bench/plates.py results, e.g. an earlier fine-tune's)")
@@ -335,9 +355,9 @@ def main():
     model = a.work / "spanet_loop.onnx"
     docs = {}
     steps = set(a.steps.split(","))
-    unknown = steps - {"linucb", "explore", "finetune", "fresh"}
+    unknown = steps - {"linucb", "explore", "finetune", "fresh", "confirm"}
     if unknown:
-        sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} (linucb, explore, finetune, fresh)")
+        sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} (linucb, explore, finetune, fresh, confirm)")
     if not a.report_only:
         jobs = ["--jobs", str(a.jobs)]
         if "linucb" in steps:
@@ -401,6 +421,11 @@ def main():
                 *(["--val", *held] if held else []), "--out", model, *a.finetune_args.split()], a.work / "loop.log")
         if "fresh" in steps:
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
+        if "confirm" in steps and a.confirm_seeds:
+            # More fresh plates, after the fine-tune was fixed: whether its ratio holds on
+            # plates nobody had looked at.
+            docs["confirm_old"] = run_plates(a, "confirm_old", "greedy", a.confirm_seeds, START_MODEL, jobs)
+            docs["confirm_new"] = run_plates(a, "confirm_new", "greedy", a.confirm_seeds, model, jobs)
     for k in (("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh")
               + (("explore_more",) if a.more_explore_seeds else ())
               + (("explore_rich", "linucb_explore_rich") if a.rich_explore_seeds else ())):
@@ -418,6 +443,9 @@ def main():
                 print(f"loop: no report yet: {path} is missing", file=sys.stderr)
                 return
             docs[k] = json.loads(path.read_text())
+    for k in ("confirm_old", "confirm_new"):
+        if k not in docs and (a.work / f"{k}.json").exists():
+            docs[k] = json.loads((a.work / f"{k}.json").read_text())
     if not model.with_suffix(".train.json").exists():
         print(f"loop: no report yet: {model} is not fine-tuned", file=sys.stderr)
         return
