@@ -226,7 +226,8 @@ def calibrated(p0: np.ndarray, trials: np.ndarray, successes: float) -> np.ndarr
     return 1 / (1 + np.exp(-(logit + (lo + hi) / 2)))
 
 
-def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: bool = False):
+def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: bool = False,
+                  known=(), known_trials: float = 0.0):
     """The paper's targets: per (label, environment), the success rate of each action over
     its trials, and which actions have any.
 
@@ -236,7 +237,12 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: boo
     action then has a target (an untried one keeps the model's belief), and two lucky
     tries do not make an action certain. With ``calibrate``, p0 is first moved to the
     group's level of success (``calibrated``), so the prior says which action the starting
-    model ranks first without its confidence."""
+    model ranks first without its confidence.
+
+    Groups of a food in ``known`` (foods the starting model was trained on) take a prior
+    worth ``known_trials`` trials instead, not calibrated: a few exploration trials of a
+    food it knew should not overwrite what it learnt from many (the paper had ten per
+    action and environment)."""
     n = len(d["action"])
     target = np.zeros((n, len(ACTIONS)), np.float32)
     seen = np.zeros((n, len(ACTIONS)), bool)
@@ -244,16 +250,18 @@ def group_vectors(d: dict, prior=None, prior_trials: float = 0.0, calibrate: boo
     shrink = prior is not None and prior_trials > 0
     for key in set(keys):
         idx = np.array([k == key for k in keys])
-        if shrink:
+        is_known = prior is not None and known_trials > 0 and str(key[0]) in known
+        k_trials = known_trials if is_known else prior_trials
+        if shrink or is_known:
             p0s = prior[idx].mean(0)
-            if calibrate:
+            if calibrate and not is_known:
                 trials = np.array([(idx & (d["action"] == a)).sum() for a in range(len(ACTIONS))], float)
                 p0s = calibrated(p0s, trials, float(d["success"][idx].sum()))
         for a in range(len(ACTIONS)):
             m = idx & (d["action"] == a)
-            if shrink:
+            if shrink or is_known:
                 p0 = float(p0s[a])
-                target[idx, a] = (prior_trials * p0 + d["success"][m].sum()) / (prior_trials + m.sum())
+                target[idx, a] = (k_trials * p0 + d["success"][m].sum()) / (k_trials + m.sum())
                 seen[idx, a] = True
             elif m.any():
                 target[idx, a] = d["success"][m].mean()
@@ -335,7 +343,9 @@ def train(a) -> dict:
     act = torch.as_tensor(tr["action"])
     y = torch.as_tensor(tr["success"])
     if a.targets == "vectors":
-        vt_np, vs_np = group_vectors(tr, before_tr[:, 4:], a.prior_trials, a.calibrate_prior)
+        known = {f.strip() for f in a.known_foods.split(",") if f.strip()}
+        vt_np, vs_np = group_vectors(tr, before_tr[:, 4:], a.prior_trials, a.calibrate_prior, known,
+                                     a.known_prior_trials)
         vt, vs = torch.from_numpy(vt_np), torch.from_numpy(vs_np)
     stop_on = a.stop_on if a.stop_on != "auto" else a.targets
     if stop_on == "vectors" and a.targets != "vectors":
@@ -430,7 +440,8 @@ def train(a) -> dict:
     info = {
         "command": " ".join([".venv-train/bin/python", "training/finetune.py"] + sys.argv[1:]),
         "init": str(a.init), "targets": a.targets, "seed": a.seed, "epochs": a.epochs, "lr": a.lr,
-        "anchor": a.anchor, "stop_on": stop_on, "vector_loss": a.vector_loss, "prior_trials": a.prior_trials, "calibrate_prior": a.calibrate_prior, "date": common.today(), "git": common.git_rev(),
+        "anchor": a.anchor, "stop_on": stop_on, "vector_loss": a.vector_loss, "prior_trials": a.prior_trials, "calibrate_prior": a.calibrate_prior,
+        "known_foods": a.known_foods, "known_prior_trials": a.known_prior_trials, "date": common.today(), "git": common.git_rev(),
         "minutes": round((time.monotonic() - t0) / 60, 2),
         "train_attempts": int(n), "train_bags": len(set(tr["bag"])),
         "held_out_attempts": int(len(va["action"])), "held_out_bags": len(set(va["bag"])),
@@ -489,6 +500,10 @@ def main(argv=None) -> int:
     p.add_argument("--calibrate-prior", action="store_true",
                    help="vectors: the prior keeps the starting model's ranking of the actions at the level of "
                         "success of each group's trials (one shift in log-odds per group)")
+    p.add_argument("--known-foods", default="",
+                   help="with --targets vectors: labels of foods the starting model was trained on (comma list)")
+    p.add_argument("--known-prior-trials", type=float, default=0.0,
+                   help="their groups' prior worth this many trials of the starting model's rates (0: as the rest)")
     p.add_argument("--epochs", type=int, default=200)
     p.add_argument("--patience", type=int, default=8, help="epochs without a better held-out figure")
     p.add_argument("--stop-on", choices=["auto", "outcome", "vectors", "none"], default="auto",

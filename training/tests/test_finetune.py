@@ -201,8 +201,21 @@ def test_without_an_early_stop_every_epoch_is_kept_and_the_held_out_bags_only_sc
                           "--epochs", "40", "--out", str(out)]) == 0
     info = json.loads(out.with_suffix(".train.json").read_text())
     assert info["best_epoch"] == 39 and info["val_history"] == [] and info["held_out_attempts"] == 6, info
-    assert "all 40 epochs kept" in out.with_name("ft.card.yaml").read_text()
+    import yaml
+    assert "all 40 epochs kept" in yaml.safe_load(out.with_name("ft.card.yaml").read_text())["provenance"]
     rec = finetune.load_records(dirs)
     m1, card = finetune.model_from_onnx(out)
     p1 = finetune.predict(m1, rec["images"], rec["env"], card["input"]["mean"], card["input"]["std"])
     assert abs(p1[:, 4 + TA0].mean() - 0.5) < 0.1
+
+
+def test_a_food_the_starting_model_knew_keeps_its_rates_against_a_few_trials():
+    """Two failed TA0 trials of a known food move its TA0 target a little (a prior worth ten
+    trials); of a new food, to near zero (a prior worth one)."""
+    d = {"label": np.array(["apple", "apple", "carrot", "carrot"]), "env": np.zeros(4, int),
+         "action": np.array([TA0, TA0, TA0, TA0]), "success": np.zeros(4, np.float32)}
+    prior = np.full((4, 6), 0.9)
+    t, seen = finetune.group_vectors(d, prior, 1.0, False, known={"apple"}, known_trials=10.0)
+    assert seen.all()
+    assert np.allclose(t[:2, TA0], 9.0 / 12.0) and np.allclose(t[2:, TA0], 0.9 / 3.0)
+    assert np.allclose(t[:, 0], 0.9)  # untried actions keep the model's rate
