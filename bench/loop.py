@@ -16,7 +16,8 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    per-food, per-environment success vectors with the starting model's ranking of the
    actions, at each group's level of success, as a prior worth one trial, the whole head,
    30 epochs without an early stop: the configuration that did best when cross-validated
-   by bench/offline_regret.py), then clears the fresh plates with the fine-tuned model;
+   by bench/offline_regret.py; the foods the starting model was trained on keep its rates
+   as a prior worth ten trials), then clears the fresh plates with the fine-tuned model;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
    plates, then the fresh ones), as a robot that learns online would;
 5. clears ``--confirm-seeds`` more fresh plates with both models once the fine-tune is
@@ -335,13 +336,13 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
     ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 1 --calibrate-prior --train-layers head "
-                                               "--vector-loss bce --stop-on none --epochs 30",
+                                               "--vector-loss bce --stop-on none --epochs 30 --known-prior-trials 10",
                     help="arguments of training/finetune.py")
     ap.add_argument("--no-person-labels", dest="person_labels", action="store_false",
                     help="fine-tune on the detector's labels (default: the person corrects the tried items' "
                          "labels first, bench/person_labels.py)")
     ap.add_argument("--report-dir", type=Path, default=ROOT / "bench", help="where LOOP.md, loop.json, loop.png go")
-    ap.add_argument("--confirm-seeds", type=int, nargs="*", default=list(range(410016, 410046)),
+    ap.add_argument("--confirm-seeds", type=int, nargs="*", default=list(range(410016, 410076)),
                     help="more fresh plates, cleared by both models once the fine-tune is done (step confirm)")
     ap.add_argument("--steps", default="linucb,explore,finetune,fresh,confirm",
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
@@ -417,8 +418,11 @@ def main():
             if not py.exists():
                 sys.exit("loop: .venv-train is missing (training/setup.sh)")
             held = sorted((a.work / "fresh").glob("dataset_*"))
+            # The foods the starting model was trained on: the fresh plates' others.
+            known = ",".join(sorted(set(a.foods.split(",")) - set(HELD_OUT)))
             sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
-                *(["--val", *held] if held else []), "--out", model, *a.finetune_args.split()], a.work / "loop.log")
+                *(["--val", *held] if held else []), "--out", model, "--known-foods", known,
+                *a.finetune_args.split()], a.work / "loop.log")
         if "fresh" in steps:
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
         if "confirm" in steps and a.confirm_seeds:
