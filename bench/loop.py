@@ -16,8 +16,7 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    per-food, per-environment success vectors with the starting model's ranking of the
    actions, at each group's level of success, as a prior worth one trial, the whole head,
    30 epochs without an early stop: the configuration that did best when cross-validated
-   by bench/offline_regret.py; the foods the starting model was trained on keep its rates
-   as a prior worth ten trials), then clears the fresh plates with the fine-tuned model;
+   by bench/offline_regret.py), then clears the fresh plates with the fine-tuned model;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
    plates, then the fresh ones), as a robot that learns online would;
 5. clears ``--confirm-seeds`` more fresh plates with both models once the fine-tune is
@@ -336,7 +335,7 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "loop")
     ap.add_argument("--finetune-args", default="--targets vectors --prior-trials 1 --calibrate-prior --train-layers head "
-                                               "--vector-loss bce --stop-on none --epochs 30 --known-prior-trials 10",
+                                               "--vector-loss bce --stop-on none --epochs 30",
                     help="arguments of training/finetune.py")
     ap.add_argument("--no-person-labels", dest="person_labels", action="store_false",
                     help="fine-tune on the detector's labels (default: the person corrects the tried items' "
@@ -418,7 +417,8 @@ def main():
             if not py.exists():
                 sys.exit("loop: .venv-train is missing (training/setup.sh)")
             held = sorted((a.work / "fresh").glob("dataset_*"))
-            # The foods the starting model was trained on: the fresh plates' others.
+            # The foods the starting model was trained on (the fresh plates' others), for
+            # --known-prior-trials.
             known = ",".join(sorted(set(a.foods.split(",")) - set(HELD_OUT)))
             sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
                 *(["--val", *held] if held else []), "--out", model, "--known-foods", known,
