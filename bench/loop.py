@@ -225,8 +225,10 @@ def report(a, docs, ft):
         for label, o, n in (("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old, new + c_new)):
             if o and n and sum(o) > 0:
                 lo, hi = bootstrap_ratio(n, o)
-                confirm_lines.append(f"- On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
-                                     f"{f2((sum(n) / len(n)) / (sum(o) / len(o)))} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]).")
+                bold = "**" if label.startswith("all") else ""
+                confirm_lines.append(f"- {bold}On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
+                                     f"{f2((sum(n) / len(n)) / (sum(o) / len(o)))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
+                                     + ("; the figure to judge the loop by" if bold else "") + ").")
     two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
                                     figs["fresh plates, greedy, fine-tuned model"]["tries"],
                                     figs["fresh plates, greedy, starting model"]["acquired"],
@@ -264,7 +266,8 @@ def report(a, docs, ft):
     c = ft["comparison"]
     lines += [
         "",
-        f"- **Held-out regret on the fresh plates, fine-tuned over starting model: {f2(ratio)}** "
+        f"- {'' if confirm_lines else '**'}Held-out regret on the first {len(a.fresh_seeds)} fresh plates, fine-tuned "
+        f"over starting model: {f2(ratio)}{'' if confirm_lines else '**'} "
         f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
         *confirm_lines,
         f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
