@@ -108,13 +108,23 @@ def figures(runs):
     tries = [t for r in runs for t in r["tries"] if t["robot"]["status"] != 4]
     k = sum(1 for t in tries if t["robot"]["food_on_fork"])
     reg = [c["best_rate"] - c["rate"] for c in contacts(runs)]
-    reg_out = [c["best_rate"] - c["rate"] for c in contacts(runs, HELD_OUT)]
+    reg_out = held_out_regrets(runs)
     return {"sessions": len(runs), "tries": len(tries), "acquired": k,
             "success": k / len(tries) if tries else math.nan, "success_ci": plates.wilson(k, len(tries)),
             "contacts": len(reg), "regret": plates.mean_ci(reg),
             "held_out_contacts": len(reg_out), "held_out_regret": plates.mean_ci(reg_out),
             "faults": sum(1 for r in runs if r["exit"] == 4),
             "no_contact": sum(1 for t in tries if not t["sim"])}
+
+
+def held_out_regrets(runs):
+    """Best rate minus performed rate of every contact of ``runs`` on the held-out foods."""
+    return [c["best_rate"] - c["rate"] for c in contacts(runs, HELD_OUT)]
+
+
+def regret_ratio(new, old) -> float:
+    """mean(new) / mean(old) of two lists of regrets (nan when either is empty or old is 0)."""
+    return (sum(new) / len(new)) / (sum(old) / len(old)) if old and new and sum(old) > 0 else math.nan
 
 
 def bootstrap_ratio(new, old, n=4000, seed=0):
@@ -214,20 +224,18 @@ def report(a, docs, ft):
     rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(docs['linucb_fresh']['runs'])} of {len(a.fresh_seeds)})" if partial else "")] = \
         docs["linucb_fresh"]["runs"]
     figs = {k: figures(v) for k, v in rows.items()}
-    old = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_old"]["runs"], HELD_OUT)]
-    new = [c["best_rate"] - c["rate"] for c in contacts(docs["fresh_new"]["runs"], HELD_OUT)]
-    ratio = (sum(new) / len(new)) / (sum(old) / len(old)) if old and new and sum(old) > 0 else math.nan
+    old, new = held_out_regrets(docs["fresh_old"]["runs"]), held_out_regrets(docs["fresh_new"]["runs"])
+    ratio = regret_ratio(new, old)
     ratio_ci = bootstrap_ratio(new, old) if old and new else (math.nan, math.nan)
     confirm_lines = []
     if confirm:
-        c_old = [c["best_rate"] - c["rate"] for c in contacts(docs["confirm_old"]["runs"], HELD_OUT)]
-        c_new = [c["best_rate"] - c["rate"] for c in contacts(docs["confirm_new"]["runs"], HELD_OUT)]
+        c_old, c_new = held_out_regrets(docs["confirm_old"]["runs"]), held_out_regrets(docs["confirm_new"]["runs"])
         for label, o, n in (("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old, new + c_new)):
             if o and n and sum(o) > 0:
                 lo, hi = bootstrap_ratio(n, o)
                 bold = "**" if label.startswith("all") else ""
                 confirm_lines.append(f"- {bold}On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
-                                     f"{f2((sum(n) / len(n)) / (sum(o) / len(o)))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
+                                     f"{f2(regret_ratio(n, o))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
                                      + ("; the figure to judge the loop by" if bold else "") + ").")
     two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
                                     figs["fresh plates, greedy, fine-tuned model"]["tries"],

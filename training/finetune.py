@@ -350,6 +350,8 @@ def train(a) -> dict:
     stop_on = a.stop_on if a.stop_on != "auto" else a.targets
     if stop_on == "vectors" and a.targets != "vectors":
         raise DatasetError("--stop-on vectors needs --targets vectors")
+    # Held-out bags pick the epoch, unless there are none or they are only scored.
+    early_stop = bool(len(va["action"])) and stop_on != "none"
     if stop_on == "vectors" and len(va["action"]):
         va_t, va_m = held_out_targets(tr, vt_np, vs_np, va)
         va_t, va_m = torch.from_numpy(va_t), torch.from_numpy(va_m)
@@ -374,8 +376,7 @@ def train(a) -> dict:
             r = rates[torch.arange(len(va_act)), va_act].clamp(1e-5, 1 - 1e-5)
             return float(torch.nn.functional.binary_cross_entropy(r, va_y))
 
-    best = (val_loss() if len(va["action"]) and stop_on != "none" else math.inf, -1,
-            copy.deepcopy(model.state_dict()))
+    best = (val_loss() if early_stop else math.inf, -1, copy.deepcopy(model.state_dict()))
     val_history = []
     rng = np.random.default_rng(a.seed)
     history = []
@@ -400,8 +401,8 @@ def train(a) -> dict:
                 if a.vector_loss == "bce":
                     # Each rate against its group's: a soft-target cross-entropy, whose
                     # pull does not fade near 0 and 1 where these foods' rates sit.
-                    r = rates.clamp(1e-5, 1 - 1e-5)
-                    err = -(vt[idx] * r.log() + (1 - vt[idx]) * (1 - r).log())
+                    err = torch.nn.functional.binary_cross_entropy(rates.clamp(1e-5, 1 - 1e-5), vt[idx],
+                                                                   reduction="none")
                 else:
                     err = (rates - vt[idx]) ** 2
                 fit = (err * m).sum() / m.sum().clamp(min=1)
@@ -414,7 +415,7 @@ def train(a) -> dict:
             opt.step()
             total += float(loss.detach()) * len(idx)
         history.append(total / n)
-        if len(va["action"]) and stop_on != "none":
+        if early_stop:
             v = val_loss()
             val_history.append(v)
             if v < best[0] - 1e-6:
@@ -422,7 +423,7 @@ def train(a) -> dict:
             elif epoch - best[1] >= a.patience:
                 log(f"early stop after epoch {epoch}: held-out {stop_on} figure best at epoch {best[1]} ({best[0]:.4f})")
                 break
-    if len(va["action"]) and stop_on != "none":
+    if early_stop:
         # The epoch with the best held-out figure (-1: none beat the starting model).
         model.load_state_dict(best[2])
     model.eval()
@@ -449,7 +450,7 @@ def train(a) -> dict:
         "skipped_unknown_env": int(d["skipped_unknown_env"]),
         "relabelled_from_coco": int(d["relabelled"]),
         "train_layers": a.train_layers,
-        "best_epoch": best[1] if len(va["action"]) and stop_on != "none" else len(history) - 1,
+        "best_epoch": best[1] if early_stop else len(history) - 1,
         "loss_history": [round(v, 5) for v in history], "val_history": [round(v, 5) for v in val_history],
         "comparison": comparison,
     }
