@@ -511,3 +511,17 @@ def test_each_item_is_measured_as_placed_while_the_fork_presses_it(table):
             sim.take_bite(i)
         for j in range(i + 1, 3):
             assert sim.environment(j) == placed[j][4], (placed[j][0], sim.environment(j))
+
+
+def test_the_rim_is_judged_by_the_items_surface_not_its_bounding_circle(table):
+    """An item is at the wall when its surface comes within 1 cm of the rim, the robot's
+    rule (DESIGN.md). The simulator once used the bounding circle (centre distance +
+    half-length): a celery stick lying along the rim 2 cm inside it was "wall", and the
+    robot's classifier, seeing a free ring around it, was counted wrong. The same stick
+    pointing at the rim, its end 7 mm from it, is at the wall."""
+    along = make_sim(table, items=[("celery", 0.075, 0.0, 90.0, "isolated")], bite_delay=None)
+    assert along.environment(0) == "isolated"
+    assert not along.near_rim(0)
+    toward = make_sim(table, items=[("celery", 0.068, 0.0, 0.0, "wall")], bite_delay=None)
+    assert toward.environment(0) == "wall"
+    assert toward.near_rim(0)

@@ -45,9 +45,19 @@ def segmentation(sim, renderer) -> np.ndarray:
     return ids
 
 
-def render_plate(seed: int, table, urdf: Path, min_visible: float, sc=None):
+def wall_reason(sim, i: int) -> str:
+    """Why the simulator calls item ``i`` WALL: "rim" (its footprint reaches within 1 cm of
+    the rim, ``Sim.measure_environment``'s first test) or "food" (it touches another item)."""
+    hx, hy, _ = sim.items[i].half_extents
+    p, _ = sim.body_pose(sim.item_body[i])
+    cx, cy = sim.scene.plate_center
+    near_rim = np.hypot(p[0] - cx, p[1] - cy) + max(hx, hy) >= sim.scene.plate_radius - 0.01
+    return "rim" if near_rim else "food"
+
+
+def render_plate(seed: int, table, urdf: Path, min_visible: float, sc=None, foods=None):
     if sc is None:
-        sc = scene_mod.random_scene(seed)
+        sc = scene_mod.random_scene(seed, food_names=foods)
     sim = Sim(sc, urdf, table)
     q, ep, er = home_pose(sim, 0.26)
     sim.set_arm(q)
@@ -81,11 +91,13 @@ def render_plate(seed: int, table, urdf: Path, min_visible: float, sc=None):
         if n_free == 0 or n_vis < 0.5 * n_free or n_vis < min_visible * n_free or n_vis < 30:
             continue
         vs, us = np.nonzero(vis)
+        env = sim.environment(i)
         items.append({
             "id": f"item_{i}",
             "food": spec.food,
             "placement": spec.placement,
-            "environment": ENV_CODE[sim.environment(i)],
+            "environment": ENV_CODE[env],
+            **({"wall_by": wall_reason(sim, i)} if env == "wall" else {}),
             "box": [int(us.min()), int(vs.min()), int(us.max() - us.min() + 1), int(vs.max() - vs.min() + 1)],
             "visible": round(n_vis / n_free, 3),
         })
@@ -106,6 +118,9 @@ def main(argv=None) -> int:
     p.add_argument("--success-table", type=Path, default=ROOT / "config" / "food_success_rates.yaml")
     p.add_argument("--scene", type=Path, action="append", default=[],
                    help="a scene file to render instead of the random plates (repeatable)")
+    p.add_argument("--foods", default=None,
+                   help="comma-separated foods the random plates draw from (repeat a name to weight it; "
+                        "default: every kind)")
     a = p.parse_args(argv)
     table = load_success_table(a.success_table)
     a.out.mkdir(parents=True, exist_ok=True)
@@ -114,7 +129,8 @@ def main(argv=None) -> int:
     for k in range(len(scenes) if scenes else a.plates):
         sc = scenes[k] if scenes else None
         seed = sc.seed if sc is not None else a.seed + k
-        meta, rgb, depth = render_plate(seed, table, a.urdf, a.min_visible, sc)
+        meta, rgb, depth = render_plate(seed, table, a.urdf, a.min_visible, sc,
+                                        a.foods.split(",") if a.foods else None)
         stem = f"plate_{k:03d}"
         (a.out / f"{stem}.rgb").write_bytes(rgb.tobytes())
         (a.out / f"{stem}.depth").write_bytes(depth.tobytes())

@@ -51,6 +51,7 @@ PLATE_TOP = 0.010  # plate surface height above the table (m)
 BED_HALF = 0.003  # lettuce bed half-thickness (m)
 RIM_HEIGHT = 0.018
 RIM_WIDTH = 0.02
+NEAR_RIM_M = 0.01  # an item whose surface comes this close to the rim is at the wall
 FT_BODY = "forque_ft_sensor"
 TIP_BODY = "forkTip"
 CAMERA_BODY = "camera_color_optical_frame"
@@ -182,6 +183,8 @@ class Sim:
         self.fork_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in self.fork_bodies}
         self.geom_item = {g: self.item_body.index(m.geom_bodyid[g]) for g in range(m.ngeom) if m.geom_bodyid[g] in self.item_body}
         self.item_geoms = [[g for g, it in self.geom_item.items() if it == i] for i in range(len(self.items))]
+        self.rim_geoms = [g for g in range(m.ngeom)
+                          if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("rim_")]
         self.f_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_force")]
         self.t_sensor = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "ft_torque")]
         self.cmd = np.zeros(6)
@@ -598,22 +601,38 @@ class Sim:
         on food), wall (rim or touching food), isolated."""
         hx, hy, hz = self.items[item].half_extents
         p, _ = self.body_pose(self.item_body[item])
-        cx, cy = self.scene.plate_center
         bottom = p[2] - hz
         if self.on_bed(item):
             return "stack"
         if bottom > PLATE_TOP + 0.003 and self._rests_on_food(item):
             return "stack"
-        if math.hypot(p[0] - cx, p[1] - cy) + max(hx, hy) >= self.scene.plate_radius - 0.01:
+        if self.near_rim(item):
             return "wall"
         for j, other in enumerate(self.items):
             if j == item or j in self.attached:
                 continue
             q, _ = self.body_pose(self.item_body[j])
-            gap = math.hypot(q[0] - p[0], q[1] - p[1]) - max(hx, hy) - max(other.half_extents[:2])
+            # The footprints' bounding circles first (a box's corner is hypot(hx, hy) out).
+            gap = math.hypot(q[0] - p[0], q[1] - p[1]) - math.hypot(hx, hy) - math.hypot(*other.half_extents[:2])
             if gap < 0.005 and abs(q[2] - p[2]) < 0.03 and self._surface_gap(item, j) < 0.005:
                 return "wall"
         return "isolated"
+
+    def near_rim(self, item: int) -> bool:
+        """Whether the item's surface comes within ``NEAR_RIM_M`` of the rim, the robot's own
+        near-rim rule (DESIGN.md: any item pixel within 1 cm of the rim). This was once the
+        item's bounding circle (centre distance + half-length), which put a stick lying
+        along the rim 2 cm inside it at the wall: 14 of the 20 items at rest the robot called
+        isolated at the wall were 1.0..1.9 cm from the rim (150 plates, seeds 430001..)."""
+        hx, hy, _ = self.items[item].half_extents
+        p, _ = self.body_pose(self.item_body[item])
+        cx, cy = self.scene.plate_center
+        if math.hypot(p[0] - cx, p[1] - cy) + math.hypot(hx, hy) < self.scene.plate_radius - NEAR_RIM_M:
+            return False  # not even the footprint's bounding circle reaches that far
+        m, d = self.model, self.data
+        fromto = np.zeros(6)
+        return any(mujoco.mj_geomDistance(m, d, g, r, NEAR_RIM_M, fromto) < NEAR_RIM_M
+                   for g in self.item_geoms[item] for r in self.rim_geoms)
 
     def _surface_gap(self, a: int, b: int) -> float:
         """The smallest distance between the geoms of items ``a`` and ``b`` (m; up to 1 cm)."""
