@@ -179,6 +179,29 @@ def per_cell(runs):
             for k, v in sorted(out.items())}
 
 
+def agreement(runs):
+    """How often the robot and the simulator agree on the first contact of each try: the
+    environment the robot's classifier gave the item against the one the simulator drew
+    the outcome in, and the action the robot performed against the one the simulator
+    judged from the fork's tilt and roll. Returns (tries, environment agreed, robot
+    isolated where the simulator says wall, action agreed)."""
+    pairs = [(t["robot"], t["sim"][0]) for r in runs for t in r["tries"] if t["robot"]["status"] != 4 and t["sim"]]
+    return (len(pairs), sum(1 for rb, sm in pairs if rb["environment"] == sm["environment"]),
+            sum(1 for rb, sm in pairs if rb["environment"] == "isolated" and sm["environment"] == "wall"),
+            sum(1 for rb, sm in pairs if rb["action"] == sm["action"]))
+
+
+def agreement_lines(named_runs):
+    """Markdown: the robot against the simulator (the referee), per run."""
+    lines = ["| run | tries that touched food | environment agreed | robot isolated, simulator wall | "
+             "action agreed |", "|---|---|---|---|---|"]
+    for name, runs in named_runs.items():
+        n, env, iso_wall, act = agreement(runs)
+        if n:
+            lines.append(f"| {name} | {n} | {env / n:.3f} | {iso_wall} | {act / n:.3f} |")
+    return lines
+
+
 def cell_table(named_runs):
     """Markdown: the held-out contacts of each run, per (food, environment)."""
     cells = {name: per_cell(runs) for name, runs in named_runs.items()}
@@ -215,14 +238,16 @@ def report(a, docs, ft):
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
-    lin_explore = docs["linucb_explore"]["runs"] + docs.get("linucb_explore_rich", {}).get("runs", [])
+    lin_explore = docs.get("linucb_explore", {}).get("runs", []) + docs.get("linucb_explore_rich", {}).get("runs", [])
     n_seq = n_ex + len(a.more_explore_seeds) + len(a.rich_explore_seeds)
     partial = any(d.get("partial") for k, d in docs.items() if k.startswith("linucb"))
-    rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial
-                                                            else f" (the first {len(lin_explore)})"
-                                                            if len(lin_explore) < n_seq else "")] = lin_explore
-    rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(docs['linucb_fresh']['runs'])} of {len(a.fresh_seeds)})" if partial else "")] = \
-        docs["linucb_fresh"]["runs"]
+    lin_fresh = docs.get("linucb_fresh", {}).get("runs", [])
+    if lin_explore or lin_fresh:
+        rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial
+                                                                else f" (the first {len(lin_explore)})"
+                                                                if len(lin_explore) < n_seq else "")] = lin_explore
+        rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(lin_fresh)} of {len(a.fresh_seeds)})"
+                                                               if partial else "")] = lin_fresh
     figs = {k: figures(v) for k, v in rows.items()}
     old, new = held_out_regrets(docs["fresh_old"]["runs"]), held_out_regrets(docs["fresh_new"]["runs"])
     ratio = regret_ratio(new, old)
@@ -294,13 +319,19 @@ def report(a, docs, ft):
         if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
         *([f"- LinUCB's state went over the first {len(lin_explore)} of the {n_seq} exploration plates, then the fresh "
            "ones: the exploration plates after those were run once its sequence had ended."]
-          if len(lin_explore) < n_seq and not partial else []),
+          if lin_explore and len(lin_explore) < n_seq and not partial else []),
+        *(["- LinUCB was not run in this work directory (step `linucb`)."] if not (lin_explore or lin_fresh) else []),
+        "",
+        "The robot against the simulator, the referee, on the first contact of each try (the environment the "
+        "outcome was drawn in, and the action judged from the fork's tilt and roll when the simulator decided):",
+        "",
+        *agreement_lines({k: v for k, v in rows.items() if not k.startswith("LinUCB")}),
         "",
         "The held-out contacts of the fresh plates, per food and environment as the simulator judged them "
         "(contacts: mean regret; the actions the simulator saw performed):",
         "",
         *cell_table({"starting model": docs["fresh_old"]["runs"], "fine-tuned": docs["fresh_new"]["runs"],
-                     "LinUCB, state kept": docs["linucb_fresh"]["runs"],
+                     **({"LinUCB, state kept": lin_fresh} if lin_fresh else {}),
                      **({"more fresh plates, starting model": docs["confirm_old"]["runs"],
                          "more fresh plates, fine-tuned": docs["confirm_new"]["runs"]} if confirm else {})}),
         "",
@@ -361,6 +392,8 @@ def main():
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--partial-linucb", action="store_true",
                     help="report LinUCB's finished sessions when its sequence has not run to the end")
+    ap.add_argument("--without-linucb", action="store_true",
+                    help="report without LinUCB (its sequential sessions were not run in --work)")
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     model = a.work / "spanet_loop.onnx"
@@ -446,6 +479,8 @@ def main():
               + (("explore_rich", "linucb_explore_rich") if a.rich_explore_seeds else ())):
         if k not in docs:
             path = a.work / f"{k}.json"
+            if k.startswith("linucb") and a.without_linucb:
+                continue
             if not path.exists() and k.startswith("linucb") and a.partial_linucb:
                 # LinUCB's sessions run one at a time: report the ones it has finished.
                 tmp = path.with_suffix(".tmp.json")
