@@ -169,7 +169,16 @@ def run(plate, policy, a, tmp, domain):
     text = log.read_text()
     contacts = [json.loads(m.group(1)) for m in SIM_ATTEMPT.finditer(text)]
     placed = PLACED.search(text)
-    rep = json.loads(report.read_text()) if report.exists() else {"attempts": [], "exit_code": r.returncode}
+    rep = {"attempts": [], "exit_code": r.returncode}
+    if report.exists():
+        try:
+            rep = json.loads(report.read_text())
+        except ValueError as e:
+            # A session cut short (a full disk) leaves its report empty or half written:
+            # it is counted as a session without attempts, and said so.
+            print(f"{tag}: the session's report {report} is unreadable ({e}); no attempts counted",
+                  file=sys.stderr, flush=True)
+            rep["report_error"] = str(e)
     tries = []
     used = set()
     for at in rep.get("attempts", []):
@@ -181,7 +190,8 @@ def run(plate, policy, a, tmp, domain):
            "exit": rep.get("exit_code", r.returncode), "ended": rep.get("ended", r.stdout[-300:]),
            "items": int(placed.group(1)) if placed else None, "placed": placed.group(2) if placed else "?",
            "tries": tries, "unmatched_contacts": [c for k, c in enumerate(contacts) if k not in used],
-           "wall_s": wall, "phases_s": phases, "unknown_labels": a.unknown_labels}
+           "wall_s": wall, "phases_s": phases, "unknown_labels": a.unknown_labels,
+           **({"report_error": rep["report_error"]} if "report_error" in rep else {})}
     n_try = sum(1 for t in tries if t["robot"]["status"] != 4)
     got = sum(1 for t in tries if t["robot"]["food_on_fork"])
     print(f"{policy:13s} {plate['name']:22s} exit {rec['exit']}, {got}/{rec['items']} acquired in {n_try} tries, "
