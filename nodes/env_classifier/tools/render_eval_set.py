@@ -46,13 +46,9 @@ def segmentation(sim, renderer) -> np.ndarray:
 
 
 def wall_reason(sim, i: int) -> str:
-    """Why the simulator calls item ``i`` WALL: "rim" (its footprint reaches within 1 cm of
-    the rim, ``Sim.measure_environment``'s first test) or "food" (it touches another item)."""
-    hx, hy, _ = sim.items[i].half_extents
-    p, _ = sim.body_pose(sim.item_body[i])
-    cx, cy = sim.scene.plate_center
-    near_rim = np.hypot(p[0] - cx, p[1] - cy) + max(hx, hy) >= sim.scene.plate_radius - 0.01
-    return "rim" if near_rim else "food"
+    """Why the simulator calls item ``i`` WALL: "rim" (its surface within 1 cm of the rim,
+    ``Sim.near_rim``) or "food" (it touches another item)."""
+    return "rim" if sim.near_rim(i) else "food"
 
 
 def render_plate(seed: int, table, urdf: Path, min_visible: float, sc=None, foods=None):
