@@ -629,17 +629,19 @@ class Sim:
         cx, cy = self.scene.plate_center
         if math.hypot(p[0] - cx, p[1] - cy) + math.hypot(hx, hy) < self.scene.plate_radius - NEAR_RIM_M:
             return False  # not even the footprint's bounding circle reaches that far
-        m, d = self.model, self.data
-        fromto = np.zeros(6)
-        return any(mujoco.mj_geomDistance(m, d, g, r, NEAR_RIM_M, fromto) < NEAR_RIM_M
-                   for g in self.item_geoms[item] for r in self.rim_geoms)
+        return self._geoms_gap(self.item_geoms[item], self.rim_geoms, NEAR_RIM_M) < NEAR_RIM_M
 
     def _surface_gap(self, a: int, b: int) -> float:
         """The smallest distance between the geoms of items ``a`` and ``b`` (m; up to 1 cm)."""
+        return self._geoms_gap(self.item_geoms[a], self.item_geoms[b], 0.01)
+
+    def _geoms_gap(self, geoms_a, geoms_b, up_to: float) -> float:
+        """The smallest distance between any geom of ``geoms_a`` and any of ``geoms_b`` (m;
+        ``up_to`` when none is closer)."""
         m, d = self.model, self.data
         fromto = np.zeros(6)
-        return min((mujoco.mj_geomDistance(m, d, g1, g2, 0.01, fromto)
-                    for g1 in self.item_geoms[a] for g2 in self.item_geoms[b]), default=0.01)
+        return min((mujoco.mj_geomDistance(m, d, g1, g2, up_to, fromto) for g1 in geoms_a for g2 in geoms_b),
+                   default=up_to)
 
     def _rests_on_food(self, item: int) -> bool:
         """Whether one of the item's geoms touches a lower item's geom."""
