@@ -37,6 +37,11 @@ spanet:
     # left to SPANet). 0: SPANet's axis always. In the plate benchmark SPANet's axis was off
     # by more than 45 deg on half the contacts with melon blocks.
     shape_axis_min_elongation: 1.35
+    # Depth readings higher than this above the table are an occluder (the forque, always in
+    # the wrist camera's view), not food: the pose's depth and the shape axis skip them, as
+    # the environment classifier does (its max_food_height_mm). Without it a carrot beside
+    # the forque's image took the forque's outline for its axis, 50 deg off.
+    max_food_height_mm: 80.0
     # RGB-D frames kept for matching by stamp, and item arrays waiting for their frame.
     frame_queue: 4
     pending_items: 8

@@ -52,6 +52,7 @@ fn main() -> anyhow::Result<()> {
         unknown_environment: 1,
         max_batch: 16,
         shape_axis_min_elongation: 1.35,
+        max_food_height_m: 0.08,
     })?;
     let size = spanet.card().input.size as usize;
     for k in 0..iterations {

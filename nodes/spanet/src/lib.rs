@@ -14,6 +14,11 @@
 //! `shape_axis_min_elongation`): then that axis, measured, replaces the regressed one in
 //! `skewer_axis_px` and the pose. Measured on the plate benchmark, SPANet's axis was off by
 //! more than 45 deg on 5 of 10 contacts with melon blocks (3:2) and 3 of 22 with carrots.
+//!
+//! Depth readings higher above the table than `max_food_height_mm` are an occluder (the
+//! forque, always in the wrist camera's view), not food: neither the depth of the pose nor
+//! the shape axis reads them. Before, a carrot next to the forque's image read the forque's
+//! shape as its axis, 50 deg off (plate 410034: VS90 performed as VS0, three times).
 
 pub mod card;
 pub mod crop;
@@ -80,6 +85,8 @@ pub struct SpanetConfig {
     /// The item's shape axis replaces SPANet's when the upper surface is at least this
     /// elongated ([`pose::shape_axis`]); 0 or less: SPANet's axis always.
     pub shape_axis_min_elongation: f64,
+    /// Readings higher than this above the table plane are an occluder, not food (m).
+    pub max_food_height_m: f64,
 }
 
 /// What happened to one item (for logs and tests; the message carries the results).
@@ -147,6 +154,7 @@ pub struct Spanet {
     unknown_environment: u8,
     max_batch: usize,
     shape_axis_min_elongation: f64,
+    max_food_height_m: f64,
     /// The runtime library in use.
     pub runtime_path: PathBuf,
 }
@@ -206,6 +214,7 @@ impl Spanet {
             unknown_environment: cfg.unknown_environment,
             max_batch: cfg.max_batch.max(1),
             shape_axis_min_elongation: cfg.shape_axis_min_elongation,
+            max_food_height_m: cfg.max_food_height_m,
             runtime_path: loaded.runtime_path,
         };
         spanet.warm_up()?;
@@ -393,8 +402,11 @@ impl Spanet {
         }
         let k = Intrinsics::from_k(&frame.camera_info.k);
         for (item, report) in items.items.iter_mut().zip(reports.iter_mut()) {
-            let min_elongation = self.shape_axis_min_elongation;
-            let pose = k.and_then(|k| item_pose(frame, item, &items.plate, &k, min_elongation));
+            let depth = DepthRules {
+                min_elongation: self.shape_axis_min_elongation,
+                max_food_height_m: self.max_food_height_m,
+            };
+            let pose = k.and_then(|k| item_pose(frame, item, &items.plate, &k, depth));
             match pose {
                 Some((p, shape_axis)) => {
                     item.pose = p;
@@ -682,19 +694,31 @@ fn box_range(
     (side(bx, bw, w), side(by, bh, h))
 }
 
-/// Median depth (m) of the valid readings in the middle half of the box.
-pub fn median_depth(frame: &RgbdFrame, item: &FoodItem) -> Option<f64> {
+/// Median depth (m) of the valid readings in the middle half of the box; with `occluder`
+/// (the table plane and a height, m), of the readings at most that high above the plane
+/// (the forque over the box is not the item), or of all of them when none is that low (a
+/// box on the forque or on what it holds: that is where the thing is).
+pub fn median_depth(
+    frame: &RgbdFrame,
+    item: &FoodItem,
+    occluder: Option<([f32; 3], f64)>,
+) -> Option<f64> {
     let (w, h, read) = depth_image(frame)?;
     let (xs, ys) = box_range(&item.bbox, w, h, 0.25);
-    let mut vals: Vec<u16> = Vec::with_capacity(xs.len() * ys.len());
+    let (mut low, mut high): (Vec<u16>, Vec<u16>) = (Vec::new(), Vec::new());
     for y in ys {
         for x in xs.clone() {
             let mm = read(x, y);
-            if mm > 0 {
-                vals.push(mm);
+            if mm == 0 {
+                continue;
             }
+            let is_low = occluder.is_none_or(|(plane, max_h)| {
+                plane_depth(plane, x as f64, y as f64) - f64::from(mm) / 1000.0 <= max_h
+            });
+            if is_low { &mut low } else { &mut high }.push(mm);
         }
     }
+    let mut vals = if low.is_empty() { high } else { low };
     if vals.is_empty() {
         return None;
     }
@@ -717,6 +741,7 @@ fn upper_surface(
     item: &FoodItem,
     plane: [f32; 3],
     k: &Intrinsics,
+    max_food_height_m: f64,
 ) -> Vec<Point3<f64>> {
     let Some((w, h, read)) = depth_image(frame) else {
         return Vec::new();
@@ -726,10 +751,8 @@ fn upper_surface(
     // of the item's ends leaves a squat surface with no axis to read.
     let (xs, ys) = box_range(&item.bbox, w, h, -0.25);
     let (bw, bh) = (xs.len(), ys.len());
-    let plane_depth =
-        |u: f64, v: f64| f64::from(plane[0]) * u + f64::from(plane[1]) * v + f64::from(plane[2]);
     // Per box pixel, row-major: height above the table along the ray (m; NaN where the
-    // depth is missing).
+    // depth is missing or higher than food stands: the forque).
     let mut height = vec![f64::NAN; bw * bh];
     let mut all = Vec::with_capacity(bw * bh);
     let mut middle = Vec::with_capacity(mx.len() * my.len());
@@ -739,7 +762,10 @@ fn upper_surface(
             if mm == 0 {
                 continue;
             }
-            let hgt = plane_depth(x as f64, y as f64) - f64::from(mm) / 1000.0;
+            let hgt = plane_depth(plane, x as f64, y as f64) - f64::from(mm) / 1000.0;
+            if !(hgt <= max_food_height_m) {
+                continue;
+            }
             height[r * bw + c] = hgt;
             all.push(hgt);
             if mx.contains(&x) && my.contains(&y) {
@@ -807,6 +833,19 @@ fn upper_surface(
     points
 }
 
+/// The table plane's depth (m) at pixel (u, v): `plane` is (a, b, c) of z = a u + b v + c.
+fn plane_depth(plane: [f32; 3], u: f64, v: f64) -> f64 {
+    f64::from(plane[0]) * u + f64::from(plane[1]) * v + f64::from(plane[2])
+}
+
+/// How [`item_pose`] reads depth: the shape axis's least elongation (0 or less: SPANet's
+/// axis always) and the highest reading that is still food (m).
+#[derive(Debug, Clone, Copy)]
+struct DepthRules {
+    min_elongation: f64,
+    max_food_height_m: f64,
+}
+
 /// The least number of upper-surface readings [`item_pose`] reads a shape axis from.
 const SHAPE_AXIS_MIN_POINTS: usize = 30;
 /// Where [`upper_surface`] cuts, as a fraction of the way from the floor to the top.
@@ -823,19 +862,19 @@ fn item_pose(
     item: &FoodItem,
     plate: &feeding_msgs::feeding::Plate,
     k: &Intrinsics,
-    min_elongation: f64,
+    rules: DepthRules,
 ) -> Option<(Pose, Option<[Point; 2]>)> {
     let b = &item.bbox;
     let (u, v) = (
         f64::from(b.x_offset) + f64::from(b.width) / 2.0,
         f64::from(b.y_offset) + f64::from(b.height) / 2.0,
     );
-    let plane_depth = plate.found.then(|| {
-        let p = plate.table_plane;
-        f64::from(p[0]) * u + f64::from(p[1]) * v + f64::from(p[2])
-    });
-    let z = median_depth(frame, item)
-        .or(plane_depth)
+    let plane_z = plate.found.then(|| plane_depth(plate.table_plane, u, v));
+    let occluder = plate
+        .found
+        .then_some((plate.table_plane, rules.max_food_height_m));
+    let z = median_depth(frame, item, occluder)
+        .or(plane_z)
         .filter(|z| z.is_finite() && *z > 0.0)?;
     let centre = k.deproject(u, v, z);
     let normal = if plate.found {
@@ -843,12 +882,12 @@ fn item_pose(
     } else {
         Vector3::new(0.0, 0.0, -1.0)
     };
-    let shape = (plate.found && min_elongation > 0.0)
-        .then(|| upper_surface(frame, item, plate.table_plane, k))
+    let shape = (plate.found && rules.min_elongation > 0.0)
+        .then(|| upper_surface(frame, item, plate.table_plane, k, rules.max_food_height_m))
         .filter(|points| points.len() >= SHAPE_AXIS_MIN_POINTS)
         .and_then(|points| {
             let (axis, elongation) = pose::shape_axis(&points, normal)?;
-            (elongation >= min_elongation).then(|| {
+            (elongation >= rules.min_elongation).then(|| {
                 // The ends of the surface along the axis, through the box centre.
                 let along = points.iter().map(|p| (p.coords - centre.coords).dot(&axis));
                 let (lo, hi) = along.fold((0.0f64, 0.0f64), |(lo, hi), t| (lo.min(t), hi.max(t)));

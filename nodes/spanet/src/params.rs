@@ -21,6 +21,7 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new("pending_items", ParamValue::Integer(8), "classified item arrays waiting for their frame").range(1.0, 256.0),
         ParamDecl::new("speculate", ParamValue::Bool(true), "run the model on the detections with each item's last environment while the classifier works; used when the classified items agree"),
         ParamDecl::new("shape_axis_min_elongation", ParamValue::Double(1.35), "the item's long axis measured in depth replaces SPANet's when its upper surface is at least this elongated (0: SPANet's always)").range(0.0, 100.0),
+        ParamDecl::new("max_food_height_mm", ParamValue::Double(80.0), "depth readings higher than this above the table are an occluder (the forque in view), not food: the pose's depth and the shape axis skip them (mm)").range(1.0, 10000.0),
         ParamDecl::new("input_qos", ParamValue::String("sensor_data".into()), "QoS of /feeding/rgbd: sensor_data (best effort) or default (reliable); the item topic is always reliable"),
     ]
 }
@@ -48,5 +49,6 @@ pub fn config(p: &Params) -> Result<SpanetConfig, ParamError> {
         unknown_environment,
         max_batch: p.i64("max_batch")?.max(1) as usize,
         shape_axis_min_elongation: p.f64("shape_axis_min_elongation")?,
+        max_food_height_m: p.f64("max_food_height_mm")? / 1000.0,
     })
 }

@@ -25,6 +25,7 @@ fn cfg() -> SpanetConfig {
         unknown_environment: FoodItem::ISOLATED,
         max_batch: 32,
         shape_axis_min_elongation: 1.35,
+        max_food_height_m: 0.08,
     }
 }
 
@@ -563,6 +564,52 @@ fn a_plainly_long_item_takes_its_axis_from_its_shape_in_depth() {
         .unwrap();
     let p = &out.items.items[0].skewer_axis_px;
     assert!((p[0].x - (bx + 0.3 * 96.0)).abs() < 1e-3, "{p:?}");
+}
+
+#[test]
+fn the_forque_in_view_is_not_read_as_the_items_shape() {
+    // The wrist camera always sees the forque. A block at 70 deg, and beside it, touching it
+    // in the image, the forque's tines (30 x 55 px, 250 mm above the table) inside the
+    // item's box grown by a quarter: before the occluder cut the forque was joined to the
+    // block's surface and turned its axis (plate 410034: a carrot's axis 50 deg off, VS90
+    // performed as VS0 three times).
+    let mut s = Spanet::new(&cfg()).unwrap();
+    let mut plate_items = items(vec![item("block", 290, 200, 60, 80, FoodItem::ISOLATED)]);
+    plate_items.plate.found = true;
+    plate_items.plate.table_plane = [0.0, 0.0, 0.42];
+    let mut f = frame(&[], 420);
+    add_block(&mut f, 320.0, 240.0, 70.0, 20);
+    let fork = (420u16 - 250).to_le_bytes();
+    for y in 235..290u32 {
+        for x in 338..368u32 {
+            let i = ((y * 640 + x) * 2) as usize;
+            f.depth.data[i..i + 2].copy_from_slice(&fork);
+        }
+    }
+    let out = s.score(&f, plate_items.clone()).unwrap();
+    let it = &out.items.items[0];
+    let p = &it.skewer_axis_px;
+    let angle = (p[1].y - p[0].y)
+        .atan2(p[1].x - p[0].x)
+        .to_degrees()
+        .rem_euclid(180.0);
+    assert!((angle - 70.0).abs() < 8.0, "axis at {angle} deg: {p:?}");
+    // The pose is at the block's top (400 mm).
+    assert!(
+        (it.pose.position.z - 0.400).abs() < 0.003,
+        "depth {}",
+        it.pose.position.z
+    );
+    // With the cut raised over the forque, the forque is read again (the test can fail).
+    let mut high = cfg();
+    high.max_food_height_m = 0.3;
+    let out = Spanet::new(&high).unwrap().score(&f, plate_items).unwrap();
+    let p = &out.items.items[0].skewer_axis_px;
+    let angle = (p[1].y - p[0].y)
+        .atan2(p[1].x - p[0].x)
+        .to_degrees()
+        .rem_euclid(180.0);
+    assert!((angle - 70.0).abs() > 8.0, "axis at {angle} deg with the forque read");
 }
 
 /// Adds a 48 x 32 px block raised `raise_mm` at (cx, cy), turned `angle_deg`, to `f`.
