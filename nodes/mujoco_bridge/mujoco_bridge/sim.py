@@ -111,6 +111,9 @@ class Attempt:
     # Items still on the fork when it touched this one (the person had not taken the last
     # bite yet: the next try came too soon).
     on_fork: list = field(default_factory=list)
+    # The roll against the item's axis as it lay when the fork first touched it (the item
+    # may turn under the pressing fork before the decision).
+    roll_at_touch_deg: float = 0.0
 
 
 @dataclass
@@ -200,6 +203,7 @@ class Sim:
         self.contact_since: dict[int, float] = {}  # item -> when the fork first touched it
         self.rest_env: dict[int, str] = {}  # item -> environment at its last measurement at rest
         self.touch_env: dict[int, str] = {}  # item -> its resting environment when the fork touched it
+        self.touch_axis: dict[int, np.ndarray] = {}  # item -> its major axis (world) when the fork touched it
         self._env_due = 0.0
         self._wrench_sum = np.zeros(6)  # wrench summed over the steps since the last sample
         self._wrench_n = 0
@@ -498,6 +502,7 @@ class Sim:
             if item not in press:
                 del self.contact_since[item]
                 self.touch_env.pop(item, None)
+                self.touch_axis.pop(item, None)
                 self.decided_this_touch.discard(item)
         for item, force in press.items():
             # One touch, one draw: a fork held against an item it failed to skewer (a
@@ -507,6 +512,7 @@ class Sim:
             if item not in self.contact_since:
                 self.contact_since[item] = self.time
                 self.touch_env[item] = self.rest_env.get(item) or self.measure_environment(item)
+                self.touch_axis[item] = self.body_pose(self.item_body[item])[1][:, 0].copy()
             last = self.decided.get(item)
             if last is not None and self.time - last < 1.0:
                 continue
@@ -555,13 +561,14 @@ class Sim:
         row -= tine * (row @ tine)
         return tine, row / np.linalg.norm(row)
 
-    def classify(self, item: int):
-        """(action, tilt rad, roll deg) of the fork against ``item`` now."""
+    def classify(self, item: int, axis=None):
+        """(action, tilt rad, roll deg) of the fork against ``item``'s major axis (``axis``,
+        world frame; default: the item's axis now)."""
         tine, row = self.fork_axes()
         tilt = math.acos(float(np.clip(-tine[2], -1, 1)))
         base = min(TILTS, key=lambda k: abs(TILTS[k] - tilt))
-        _, r_item = self.body_pose(self.item_body[item])
-        axis = r_item[:, 0]
+        if axis is None:
+            axis = self.body_pose(self.item_body[item])[1][:, 0]
         a = np.array([axis[0], axis[1]])
         b = np.array([row[0], row[1]])
         if np.linalg.norm(a) < 1e-6 or np.linalg.norm(b) < 1e-6:
@@ -657,6 +664,7 @@ class Sim:
 
     def _decide(self, item: int, force: float) -> None:
         action, tilt, roll = self.classify(item)
+        roll_touch = self.classify(item, self.touch_axis.get(item))[2]
         env = self.environment(item)
         food = self.items[item].kind.name
         rate = self.table[food][env][action]
@@ -670,7 +678,8 @@ class Sim:
                                      environment_now=self.measure_environment(item), wall_time=time.time(),
                                      best_rate=self.table[food][env][best_action], best_action=best_action,
                                      placement=self.scene.items[item].placement,
-                                     on_fork=sorted(i for i in self.attached if i != item and not self.is_eaten(i))))
+                                     on_fork=sorted(i for i in self.attached if i != item and not self.is_eaten(i)),
+                                     roll_at_touch_deg=roll_touch))
         if success:
             self.attach(item)
         else:
@@ -763,6 +772,7 @@ class Sim:
         self.decided_this_touch.clear()
         self.contact_since.clear()
         self.touch_env.clear()
+        self.touch_axis.clear()
         self.rest_env.clear()
         self._env_due = 0.0
         mujoco.mj_forward(m, d)
