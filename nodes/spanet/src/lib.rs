@@ -763,7 +763,8 @@ fn upper_surface(
                 continue;
             }
             let hgt = plane_depth(plane, x as f64, y as f64) - f64::from(mm) / 1000.0;
-            if !(hgt <= max_food_height_m) {
+            // NaN (a non-finite plane) is no height either.
+            if hgt.is_nan() || hgt > max_food_height_m {
                 continue;
             }
             height[r * bw + c] = hgt;
