@@ -19,6 +19,9 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    by bench/offline_regret.py), then clears the fresh plates with the fine-tuned model;
 4. runs LinUCB with its state kept in one file over the same sequence (the exploration
    plates, then the fresh ones), as a robot that learns online would;
+   ``--earlier-records``: exploration exports of earlier work directories that the fine-tune
+   reads beside this one's (recordings a lab keeps across software versions; their labels
+   already corrected);
 5. clears ``--confirm-seeds`` more fresh plates with both models once the fine-tune is
    fixed (step ``confirm``): whether the ratio holds on plates nobody had looked at.
 
@@ -153,7 +156,11 @@ def short_command(cmd: str) -> str:
             while k + 1 < len(words) and not words[k + 1].startswith("--"):
                 k += 1
                 dirs.append(words[k])
-            out.append(f"<{len(dirs)} export directories in {Path(dirs[0]).parent}>" if dirs else "")
+            parents = {}
+            for d in dirs:
+                parents[str(Path(d).parent)] = parents.get(str(Path(d).parent), 0) + 1
+            out.append("<" + " and ".join(f"{n} export directories in {p}" for p, n in parents.items()) + ">"
+                       if dirs else "")
         k += 1
     return " ".join(out)
 
@@ -389,6 +396,9 @@ def main():
                     help="the steps to run (linucb alone may run beside the others: it is sequential)")
     ap.add_argument("--also", nargs="*", default=[], metavar="LABEL=JSON",
                     help="more runs for the table (bench/plates.py results, e.g. an earlier fine-tune's)")
+    ap.add_argument("--earlier-records", type=Path, nargs="*", default=[], metavar="DIR",
+                    help="directories of exploration exports (dataset_*) from earlier work directories, "
+                         "fine-tuned on beside this one's (e.g. out/loop4/explore)")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--partial-linucb", action="store_true",
                     help="report LinUCB's finished sessions when its sequence has not run to the end")
@@ -450,6 +460,9 @@ def main():
                                            [*jobs, "--record", a.work / "fresh", "--drop-bags"])
         if "finetune" in steps and not model.exists():
             records = sorted((a.work / "explore").glob("dataset_*"))
+            earlier = sorted(d for e in a.earlier_records for d in e.glob("dataset_*"))
+            if a.earlier_records and not earlier:
+                sys.exit(f"loop: --earlier-records: no dataset_* export in {', '.join(map(str, a.earlier_records))}")
             if a.person_labels:
                 # The person's corrections of the tried items' labels in each coco.json
                 # (the detector calls a third of the celery and bell pepper carrot), which
@@ -464,7 +477,7 @@ def main():
             # The foods the starting model was trained on (the fresh plates' others), for
             # --known-prior-trials.
             known = ",".join(sorted(set(a.foods.split(",")) - set(HELD_OUT)))
-            sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records,
+            sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records, *earlier,
                 *(["--val", *held] if held else []), "--out", model, "--known-foods", known,
                 *a.finetune_args.split()], a.work / "loop.log")
         if "fresh" in steps:
