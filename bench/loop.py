@@ -399,6 +399,8 @@ def main():
     ap.add_argument("--earlier-records", type=Path, nargs="*", default=[], metavar="DIR",
                     help="directories of exploration exports (dataset_*) from earlier work directories, "
                          "fine-tuned on beside this one's (e.g. out/loop4/explore)")
+    ap.add_argument("--drop-bags", action="store_true",
+                    help="drop every exploration recording once exported (the third round always does)")
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--partial-linucb", action="store_true",
                     help="report LinUCB's finished sessions when its sequence has not run to the end")
@@ -414,6 +416,8 @@ def main():
         sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} (linucb, explore, finetune, fresh, confirm)")
     if not a.report_only:
         jobs = ["--jobs", str(a.jobs)]
+        # The first two rounds keep their recordings (about 200 MB a session) unless told not to.
+        drop = ["--drop-bags"] if a.drop_bags else []
         if "linucb" in steps:
             state = a.work / "linucb.state"
             if not (a.work / "linucb_explore.json").exists():
@@ -437,7 +441,7 @@ def main():
             docs["linucb_fresh"] = run_plates(a, "linucb_fresh", "linucb", a.fresh_seeds, START_MODEL, keep)
         if "explore" in steps:
             docs["explore"] = run_plates(a, "explore", "epsilon_greedy", a.explore_seeds, START_MODEL,
-                                         [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore"],
+                                         [*jobs, "--epsilon", str(a.epsilon), "--record", a.work / "explore", *drop],
                                          a.explore_foods)
             if a.more_explore_seeds:
                 # More exploration, more often off the greedy choice: trials of the actions
@@ -445,7 +449,7 @@ def main():
                 # seldom tries them).
                 docs["explore_more"] = run_plates(a, "explore_more", "epsilon_greedy", a.more_explore_seeds,
                                                   START_MODEL, [*jobs, "--epsilon", str(a.more_epsilon),
-                                                                "--record", a.work / "explore"],
+                                                                "--record", a.work / "explore", *drop],
                                                   a.explore_foods)
             if a.rich_explore_seeds:
                 # 400 recordings would not fit on the disk; the exports are what the fine-tune reads.
