@@ -609,7 +609,10 @@ fn the_forque_in_view_is_not_read_as_the_items_shape() {
         .atan2(p[1].x - p[0].x)
         .to_degrees()
         .rem_euclid(180.0);
-    assert!((angle - 70.0).abs() > 8.0, "axis at {angle} deg with the forque read");
+    assert!(
+        (angle - 70.0).abs() > 8.0,
+        "axis at {angle} deg with the forque read"
+    );
 }
 
 /// Adds a 48 x 32 px block raised `raise_mm` at (cx, cy), turned `angle_deg`, to `f`.
