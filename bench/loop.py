@@ -251,6 +251,7 @@ def report(a, docs, ft):
     lin_fresh = docs.get("linucb_fresh", {}).get("runs", [])
     if lin_explore or lin_fresh:
         rows["LinUCB, state kept, on the exploration plates" + (f" (stopped: {len(lin_explore)} of {n_seq})" if partial
+                                                                else " (the mixed ones)" if a.linucb_mixed_only
                                                                 else f" (the first {len(lin_explore)})"
                                                                 if len(lin_explore) < n_seq else "")] = lin_explore
         rows["LinUCB, state kept, then on the fresh plates" + (f" ({len(lin_fresh)} of {len(a.fresh_seeds)})"
@@ -326,7 +327,10 @@ def report(a, docs, ft):
         if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
         *([f"- LinUCB's state went over the first {len(lin_explore)} of the {n_seq} exploration plates, then the fresh "
            "ones: the exploration plates after those were run once its sequence had ended."]
-          if lin_explore and len(lin_explore) < n_seq and not partial else []),
+          if lin_explore and len(lin_explore) < n_seq and not partial and not a.linucb_mixed_only else []),
+        *([f"- LinUCB's state went over the {len(lin_explore)} mixed exploration plates (not the "
+           f"{len(a.rich_explore_seeds)} of the three foods alone: `--linucb-mixed-only`), then the fresh ones."]
+          if lin_explore and a.linucb_mixed_only else []),
         *(["- LinUCB was not run in this work directory (step `linucb`)."] if not (lin_explore or lin_fresh) else []),
         "",
         "The robot against the simulator, the referee, on the first contact of each try (the environment the "
@@ -404,6 +408,9 @@ def main():
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--partial-linucb", action="store_true",
                     help="report LinUCB's finished sessions when its sequence has not run to the end")
+    ap.add_argument("--linucb-mixed-only", action="store_true",
+                    help="LinUCB's sequence is the mixed exploration plates and then the fresh ones, without "
+                         "the plates of the three foods alone (a shorter sequential run)")
     ap.add_argument("--without-linucb", action="store_true",
                     help="report without LinUCB (its sequential sessions were not run in --work)")
     a = ap.parse_args()
@@ -428,14 +435,15 @@ def main():
             lin_done = {r["seed"] for k in ("linucb_explore", "linucb_explore_rich")
                         if (a.work / f"{k}.json").exists() for r in json.loads((a.work / f"{k}.json").read_text())["runs"]}
             if (a.work / "linucb_fresh.json").exists() and \
-                    not set(a.explore_seeds + a.more_explore_seeds + a.rich_explore_seeds) <= lin_done:
+                    not set(a.explore_seeds + a.more_explore_seeds
+                            + ([] if a.linucb_mixed_only else a.rich_explore_seeds)) <= lin_done:
                 # The state file has seen the fresh plates: more exploration plates now
                 # would not be the sequence the fine-tune saw.
                 sys.exit(f"loop: LinUCB's state in {state} is past the fresh plates; delete it and "
                          f"{a.work}/linucb_*.json to run its sequence over the longer exploration again")
             docs["linucb_explore"] = run_plates(a, "linucb_explore", "linucb", a.explore_seeds + a.more_explore_seeds,
                                                 START_MODEL, keep, a.explore_foods)
-            if a.rich_explore_seeds:
+            if a.rich_explore_seeds and not a.linucb_mixed_only:
                 docs["linucb_explore_rich"] = run_plates(a, "linucb_explore_rich", "linucb", a.rich_explore_seeds,
                                                          START_MODEL, keep, a.rich_explore_foods)
             docs["linucb_fresh"] = run_plates(a, "linucb_fresh", "linucb", a.fresh_seeds, START_MODEL, keep)
@@ -497,6 +505,8 @@ def main():
         if k not in docs:
             path = a.work / f"{k}.json"
             if k.startswith("linucb") and a.without_linucb:
+                continue
+            if k == "linucb_explore_rich" and a.linucb_mixed_only:
                 continue
             if not path.exists() and k.startswith("linucb") and a.partial_linucb:
                 # LinUCB's sessions run one at a time: report the ones it has finished.
