@@ -11,6 +11,11 @@ try:
     import torch
 
     torch.set_num_threads(2)
+    # torch.onnx's export imports torch._dynamo and with it triton, which bundles its own
+    # LLVM: imported after MuJoCo has rendered through OSMesa (Mesa's llvmpipe, another
+    # LLVM) it segfaults the process (seen with torch 2.15, triton 3.9, Debian 12's Mesa).
+    # Loaded first, both work. The training scripts never render and export in one process.
+    import torch._dynamo  # noqa: F401
 except ImportError:  # the crop tests run without torch
     pass
 
