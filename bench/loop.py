@@ -246,7 +246,8 @@ def report(a, docs, ft):
         rows[label] = json.loads(Path(path).read_text())["runs"]
     n_ex = len(a.explore_seeds)
     lin_explore = docs.get("linucb_explore", {}).get("runs", []) + docs.get("linucb_explore_rich", {}).get("runs", [])
-    n_seq = n_ex + len(a.more_explore_seeds) + len(a.rich_explore_seeds)
+    # The plates LinUCB's state goes over before the fresh ones.
+    n_seq = n_ex + len(a.more_explore_seeds) + (0 if a.linucb_mixed_only else len(a.rich_explore_seeds))
     partial = any(d.get("partial") for k, d in docs.items() if k.startswith("linucb"))
     lin_fresh = docs.get("linucb_fresh", {}).get("runs", [])
     if lin_explore or lin_fresh:
@@ -327,7 +328,7 @@ def report(a, docs, ft):
         if c.get("held_out") else "- Fine-tuning: no held-out attempts.",
         *([f"- LinUCB's state went over the first {len(lin_explore)} of the {n_seq} exploration plates, then the fresh "
            "ones: the exploration plates after those were run once its sequence had ended."]
-          if lin_explore and len(lin_explore) < n_seq and not partial and not a.linucb_mixed_only else []),
+          if lin_explore and len(lin_explore) < n_seq and not partial else []),
         *([f"- LinUCB's state went over the {len(lin_explore)} mixed exploration plates (not the "
            f"{len(a.rich_explore_seeds)} of the three foods alone: `--linucb-mixed-only`), then the fresh ones."]
           if lin_explore and a.linucb_mixed_only else []),
@@ -432,19 +433,19 @@ def main():
             # One session at a time, in order: each starts from the state the last one left,
             # over the exploration plates (their foods) and then the fresh ones.
             keep = ["--jobs", "1", "--state-file", state]
+            lin_rich_seeds = [] if a.linucb_mixed_only else a.rich_explore_seeds
             lin_done = {r["seed"] for k in ("linucb_explore", "linucb_explore_rich")
                         if (a.work / f"{k}.json").exists() for r in json.loads((a.work / f"{k}.json").read_text())["runs"]}
             if (a.work / "linucb_fresh.json").exists() and \
-                    not set(a.explore_seeds + a.more_explore_seeds
-                            + ([] if a.linucb_mixed_only else a.rich_explore_seeds)) <= lin_done:
+                    not set(a.explore_seeds + a.more_explore_seeds + lin_rich_seeds) <= lin_done:
                 # The state file has seen the fresh plates: more exploration plates now
                 # would not be the sequence the fine-tune saw.
                 sys.exit(f"loop: LinUCB's state in {state} is past the fresh plates; delete it and "
                          f"{a.work}/linucb_*.json to run its sequence over the longer exploration again")
             docs["linucb_explore"] = run_plates(a, "linucb_explore", "linucb", a.explore_seeds + a.more_explore_seeds,
                                                 START_MODEL, keep, a.explore_foods)
-            if a.rich_explore_seeds and not a.linucb_mixed_only:
-                docs["linucb_explore_rich"] = run_plates(a, "linucb_explore_rich", "linucb", a.rich_explore_seeds,
+            if lin_rich_seeds:
+                docs["linucb_explore_rich"] = run_plates(a, "linucb_explore_rich", "linucb", lin_rich_seeds,
                                                          START_MODEL, keep, a.rich_explore_foods)
             docs["linucb_fresh"] = run_plates(a, "linucb_fresh", "linucb", a.fresh_seeds, START_MODEL, keep)
         if "explore" in steps:
