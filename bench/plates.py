@@ -48,7 +48,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(os.environ.get("FEEDING_BIN_DIR") or ROOT / "target" / "release")
 POLICIES = ["greedy", "random_action", "oracle", "linucb"]
 # The learning loop's exploration (bench/loop.py): not in the default set.
-ALL_POLICIES = POLICIES + ["epsilon_greedy"]
+ALL_POLICIES = POLICIES + ["epsilon_greedy", "thompson"]
 # What `feeding dataset export` reads (`--record`).
 RECORD_TOPICS = ["/camera/color/camera_info", "/feeding/rgbd", "/feeding/food_items/scored",
                  "/feeding/acquisition/target", "/feeding/acquisition/trials"]
@@ -108,6 +108,10 @@ def run(plate, policy, a, tmp, domain):
         lines += ["detection:", "  ros__parameters:", f"    class_names: {json.dumps(class_names_unknown())}"]
     if a.epsilon is not None:
         lines += [f"    epsilon: {a.epsilon}"]
+    if a.thompson_trials is not None:
+        lines += [f"    thompson_trials: {a.thompson_trials}"]
+    if a.thompson_leader is not None:
+        lines += [f"    thompson_leader: {a.thompson_leader}"]
     if a.state_file:
         lines += [f"    state_file: {Path(a.state_file).resolve()}"]
     model = a.spanet_model or plate.get("spanet_model")
@@ -385,6 +389,10 @@ def main():
     ap.add_argument("--foods", default=RANDOM_FOODS,
                     help="the kinds random plates draw from (a kind named twice comes twice as often)")
     ap.add_argument("--epsilon", type=float, default=None, help="epsilon_greedy's exploration rate")
+    ap.add_argument("--thompson-trials", type=float, default=None,
+                    help="thompson: the trials SPANet's rate is worth (default: the node's)")
+    ap.add_argument("--thompson-leader", type=float, default=None,
+                    help="thompson: the chance of the leading action (default: the node's)")
     ap.add_argument("--spanet-model", default=None, help="SPANet ONNX for every plate (default: the node's)")
     ap.add_argument("--state-file", default=None,
                     help="the selector's state file, carried from session to session (run with --jobs 1)")

@@ -3,10 +3,15 @@
 # /feeding/select_target (feeding_msgs/srv/SelectTarget); publishes /feeding/acquisition/target.
 action_selector:
   ros__parameters:
-    # greedy (the paper: the highest predicted success), epsilon_greedy, or linucb (a
-    # contextual bandit on SPANet's rates that learns from each attempt's outcome).
+    # greedy (the paper: the highest predicted success), epsilon_greedy, linucb (a
+    # contextual bandit on SPANet's rates that learns from each attempt's outcome), or
+    # thompson (for exploration sessions a fine-tune will learn from: top-two Thompson
+    # sampling, each rate drawn from Beta(k p, k (1 - p)), k thompson_trials; with chance
+    # 1 - thompson_leader the item's runner-up action is played instead of its leader).
     policy: greedy
     epsilon: 0.1
+    thompson_trials: 10.0
+    thompson_leader: 0.5
     # LinUCB figures of the lab's later work (alpha 0.01, L2 regularisation 1000). With
     # these the prior toward SPANet's rates is strong: a food that keeps failing with one
     # action moves to the runner-up after about lambda * (p1/p2 - 1) / |x|^2 failures

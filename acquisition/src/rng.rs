@@ -1,5 +1,6 @@
 //! A small seeded pseudo-random generator (PCG32, O'Neill's `pcg32_random_r`), so exploration
-//! is reproducible from a seed without a heavy dependency.
+//! is reproducible from a seed without a heavy dependency; with the normal, Gamma and Beta
+//! draws Thompson sampling takes.
 
 /// PCG32: 64-bit state, 32-bit output, period 2^64.
 #[derive(Debug, Clone)]
@@ -62,6 +63,52 @@ impl Pcg32 {
             if v < zone {
                 return (v % n64) as usize;
             }
+        }
+    }
+
+    /// A standard normal draw (Box-Muller; one of the pair is discarded).
+    pub fn normal(&mut self) -> f64 {
+        // 1 - u is in (0, 1]: its logarithm is finite.
+        let u = 1.0 - self.next_f64();
+        let v = self.next_f64();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+    }
+
+    /// A Gamma(`shape`, 1) draw (Marsaglia and Tsang 2000; for a shape below 1 the draw
+    /// of `shape + 1` times `U^(1/shape)`). `shape` must be finite and > 0; 0 otherwise.
+    pub fn gamma(&mut self, shape: f64) -> f64 {
+        if !(shape.is_finite() && shape > 0.0) {
+            return 0.0;
+        }
+        if shape < 1.0 {
+            let u = 1.0 - self.next_f64();
+            return self.gamma(shape + 1.0) * u.powf(1.0 / shape);
+        }
+        let d = shape - 1.0 / 3.0;
+        let c = 1.0 / (9.0 * d).sqrt();
+        loop {
+            let x = self.normal();
+            let v = 1.0 + c * x;
+            if v <= 0.0 {
+                continue;
+            }
+            let v = v * v * v;
+            let u = 1.0 - self.next_f64();
+            if u.ln() < 0.5 * x * x + d - d * v + d * v.ln() {
+                return d * v;
+            }
+        }
+    }
+
+    /// A Beta(`a`, `b`) draw, from two Gamma draws. Both must be finite and > 0.
+    pub fn beta(&mut self, a: f64, b: f64) -> f64 {
+        let x = self.gamma(a);
+        let y = self.gamma(b);
+        if x + y > 0.0 {
+            x / (x + y)
+        } else {
+            // Both underflowed (shapes far below 1): the mean.
+            a / (a + b)
         }
     }
 }

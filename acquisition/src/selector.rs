@@ -173,6 +173,56 @@ impl Default for LinUcbParams {
     }
 }
 
+/// Thompson sampling on SPANet's rates, for exploration rounds whose trials a fine-tune
+/// learns from. Each candidate (item, action) draws a success rate from Beta(k·p, k·(1−p)),
+/// p SPANet's rate and k [`Self::prior_trials`] (how many trials the rate is taken to be
+/// worth); the highest draw gives the item and its leading action. With probability
+/// 1 − [`Self::leader`] the item's action is the challenger instead: the argmax of new
+/// draws of that item's six rates that is not the leader (top-two Thompson sampling,
+/// Russo 2016). An action the model ranks a close second is then tried about as often as
+/// the first, which is what telling 0.9 from 1.0 needs; one it rates far below is seldom
+/// tried (epsilon-greedy spends most of its exploration there). It learns nothing online:
+/// the fine-tune that reads its trials does. Only the rates decide, never the label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ThompsonParams {
+    /// Trials the rate is worth (the Beta's a + b), > 0: smaller explores more.
+    pub prior_trials: f64,
+    /// Chance of playing the leader, in [0, 1]; 1 is plain Thompson sampling.
+    pub leader: f64,
+}
+
+impl Default for ThompsonParams {
+    fn default() -> Self {
+        Self {
+            prior_trials: 10.0,
+            leader: 0.5,
+        }
+    }
+}
+
+impl ThompsonParams {
+    /// Checks the ranges.
+    pub fn check(&self) -> Result<(), SelectorError> {
+        if !(self.prior_trials.is_finite() && self.prior_trials > 0.0) {
+            return Err(SelectorError::InvalidParams(format!(
+                "thompson prior_trials must be > 0, got {}",
+                self.prior_trials
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.leader) {
+            return Err(SelectorError::InvalidParams(format!(
+                "thompson leader must be in [0, 1], got {}",
+                self.leader
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// How many times a challenger is redrawn before the leader is played after all (an
+/// action SPANet is all but sure of).
+const MAX_CHALLENGER_DRAWS: usize = 64;
+
 /// The selection policy.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Policy {
@@ -185,25 +235,30 @@ pub enum Policy {
     },
     /// The contextual bandit.
     LinUcb(LinUcbParams),
+    /// Thompson sampling on SPANet's rates (exploration aimed at the actions that may be
+    /// best): see [`ThompsonParams`].
+    Thompson(ThompsonParams),
     /// The greedy item, a uniformly random action (the paper's random baseline).
     RandomAction,
 }
 
 impl Policy {
-    /// The policy of a parameter value: `greedy`, `epsilon_greedy` (with `epsilon`) or
-    /// `linucb` (with `linucb`).
+    /// The policy of a parameter value: `greedy`, `epsilon_greedy` (with `epsilon`),
+    /// `linucb` (with `linucb`), `thompson` (with `thompson`) or `random_action`.
     pub fn from_name(
         name: &str,
         epsilon: f64,
         linucb: LinUcbParams,
+        thompson: ThompsonParams,
     ) -> Result<Self, SelectorError> {
         match name.trim().to_ascii_lowercase().as_str() {
             "greedy" => Ok(Policy::Greedy),
             "epsilon_greedy" => Ok(Policy::EpsilonGreedy { epsilon }),
             "linucb" => Ok(Policy::LinUcb(linucb)),
+            "thompson" => Ok(Policy::Thompson(thompson)),
             "random_action" => Ok(Policy::RandomAction),
             other => Err(SelectorError::InvalidParams(format!(
-                "unknown policy {other:?} (greedy, epsilon_greedy, linucb or random_action)"
+                "unknown policy {other:?} (greedy, epsilon_greedy, linucb, thompson or random_action)"
             ))),
         }
     }
@@ -214,6 +269,7 @@ impl Policy {
             Policy::Greedy => "greedy",
             Policy::EpsilonGreedy { .. } => "epsilon_greedy",
             Policy::LinUcb(_) => "linucb",
+            Policy::Thompson(_) => "thompson",
             Policy::RandomAction => "random_action",
         }
     }
@@ -730,6 +786,10 @@ impl Selector {
                 None
             }
             Policy::LinUcb(p) => Some(LinUcb::new(p)?),
+            Policy::Thompson(t) => {
+                t.check()?;
+                None
+            }
         };
         Ok(Self {
             rng: Pcg32::new(params.seed),
@@ -1042,6 +1102,10 @@ impl Selector {
                 return (i, a, candidates[i].rates[a as usize], true);
             }
         }
+        if let Policy::Thompson(t) = &self.params.policy {
+            let t = t.clone();
+            return self.thompson(candidates, &t);
+        }
         let bandit = self.bandit.as_ref();
         let mut best: Option<(usize, Action, f64)> = None;
         for (i, c) in candidates.iter().enumerate() {
@@ -1072,6 +1136,49 @@ impl Selector {
             return (i, a, candidates[i].rates[a as usize], true);
         }
         (i, a, s, false)
+    }
+
+    /// Top-two Thompson sampling (see [`ThompsonParams`]): (candidate, action, its rate,
+    /// whether it differs from the greedy choice of that item).
+    fn thompson(
+        &mut self,
+        candidates: &[Candidate],
+        t: &ThompsonParams,
+    ) -> (usize, Action, f64, bool) {
+        let mut best: Option<(usize, Action, f64)> = None;
+        for (i, c) in candidates.iter().enumerate() {
+            for a in Action::ALL {
+                let draw = self.beta_draw(c.rates[a as usize], t.prior_trials);
+                if best.is_none_or(|(_, _, d)| draw > d) {
+                    best = Some((i, a, draw));
+                }
+            }
+        }
+        let (i, mut action, _) = best.unwrap_or((0, Action::Vs0, 0.0));
+        let rates = candidates[i].rates;
+        if self.rng.next_f64() >= t.leader {
+            for _ in 0..MAX_CHALLENGER_DRAWS {
+                let draws = rates.map(|p| self.beta_draw(p, t.prior_trials));
+                let top = (0..6).fold(0, |b, k| if draws[k] > draws[b] { k } else { b });
+                if Action::ALL[top] != action {
+                    action = Action::ALL[top];
+                    break;
+                }
+            }
+        }
+        let greedy = (0..6).fold(0, |b, k| if rates[k] > rates[b] { k } else { b });
+        (
+            i,
+            action,
+            rates[action as usize],
+            Action::ALL[greedy] != action,
+        )
+    }
+
+    /// A draw of Beta(k·p, k·(1−p)), p kept off 0 and 1 so both shapes stay > 0.
+    fn beta_draw(&mut self, p: f64, k: f64) -> f64 {
+        let p = p.clamp(1e-3, 1.0 - 1e-3);
+        self.rng.beta(k * p, k * (1.0 - p))
     }
 
     fn remember(&mut self, c: &Candidate, action: Action) {

@@ -1,14 +1,15 @@
 //! The (item, action) selector: greedy picks the argmax (ties deterministic), stale and
 //! invalid items are never chosen and are reported, requests for one item, epsilon-greedy at
 //! 0 and 1, LinUCB shifting away from an action that keeps failing (with the lab's figures
-//! and with a weak prior), and the AcquisitionTarget built from a selection.
+//! and with a weak prior), top-two Thompson sampling (its Beta draws, its share of the
+//! runner-up against epsilon-greedy's), and the AcquisitionTarget built from a selection.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use feeding_acquisition::actions::Action;
 use feeding_acquisition::rng::Pcg32;
 use feeding_acquisition::selector::{
     Features, LinUcbParams, Observed, Policy, Prior, ScoredItem, SelectError, Selector,
-    SelectorError, SelectorParams, SkipReason,
+    SelectorError, SelectorParams, SkipReason, ThompsonParams,
 };
 use feeding_acquisition::{acquisition_target, frames::isometry_to_pose};
 use feeding_msgs::builtin_interfaces::Time;
@@ -319,6 +320,161 @@ fn epsilon_zero_is_greedy_and_epsilon_one_is_uniform() {
     assert!((explored as f64 / 5000.0 - 0.2).abs() < 0.02, "{explored}");
 }
 
+#[test]
+fn beta_draws_have_the_betas_mean_variance_and_shape() {
+    let mut rng = Pcg32::new(11);
+    // Shapes below and above 1, and the rates the selector sees (k p, k (1 - p)).
+    for (a, b) in [(0.3, 0.7), (1.0, 1.0), (2.0, 5.0), (9.5, 0.5), (95.0, 5.0)] {
+        let n = 100_000;
+        let xs: Vec<f64> = (0..n).map(|_| rng.beta(a, b)).collect();
+        assert!(
+            xs.iter().all(|x| (0.0..=1.0).contains(x)),
+            "Beta({a}, {b}) left [0, 1]"
+        );
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n as f64;
+        let (m0, v0) = (a / (a + b), a * b / ((a + b).powi(2) * (a + b + 1.0)));
+        // Five standard errors of the mean; the variance within 3 %.
+        assert!(
+            (mean - m0).abs() < 5.0 * (v0 / n as f64).sqrt(),
+            "Beta({a}, {b}) mean {mean}, expected {m0}"
+        );
+        assert!(
+            (var / v0 - 1.0).abs() < 0.03,
+            "Beta({a}, {b}) variance {var}, expected {v0}"
+        );
+    }
+    // Beta(1, 1) is uniform: ten equal bins, chi-square with 9 dof (99.9 % bound 27.9).
+    let n = 50_000;
+    let mut bins = [0usize; 10];
+    for _ in 0..n {
+        bins[((rng.beta(1.0, 1.0) * 10.0) as usize).min(9)] += 1;
+    }
+    let e = n as f64 / 10.0;
+    let chi2: f64 = bins.iter().map(|&c| (c as f64 - e).powi(2) / e).sum();
+    assert!(chi2 < 27.9, "Beta(1, 1) bins {bins:?}, chi-square {chi2}");
+}
+
+/// The share of each action over `n` selections from one item with `rates`.
+fn shares(policy: Policy, rates: [f32; 6], n: usize) -> [f64; 6] {
+    let thompson = matches!(policy, Policy::Thompson(_));
+    let mut s = selector(policy);
+    let items = vec![item("bp", "unknown", rates, NOW_MS)];
+    let mut counts = [0usize; 6];
+    for _ in 0..n {
+        let sel = s.select(&items, t(NOW_MS), None).unwrap();
+        // Thompson's explored means: not the item's greedy action (VS90 here); epsilon-greedy's,
+        // that the uniform draw was taken.
+        if thompson {
+            assert_eq!(sel.explored, sel.action != Action::Vs90);
+        }
+        assert_eq!(sel.predicted_success, rates[sel.action as usize] as f64);
+        counts[sel.action as usize] += 1;
+    }
+    counts.map(|c| c as f64 / n as f64)
+}
+
+#[test]
+fn top_two_thompson_tries_the_runner_up_far_more_than_epsilon_greedy() {
+    // The fine-tuned model's rates for a bell pepper at the rim (bench/LOOP.md): VS90 first,
+    // TV0 a close second, TA0 and TA90 far below.
+    let rates = [0.60, 0.945, 0.805, 0.67, 0.19, 0.23];
+    let n = 20_000;
+    let tt = shares(Policy::Thompson(ThompsonParams::default()), rates, n);
+    let plain = shares(
+        Policy::Thompson(ThompsonParams {
+            leader: 1.0,
+            ..ThompsonParams::default()
+        }),
+        rates,
+        n,
+    );
+    let eps = shares(Policy::EpsilonGreedy { epsilon: 0.8 }, rates, n);
+    eprintln!("top-two {tt:.3?}\nplain {plain:.3?}\nepsilon 0.8 {eps:.3?}");
+    // Epsilon-greedy at 0.8: every action 0.8 / 6 of the time beside the greedy one.
+    assert!((eps[2] - 0.8 / 6.0).abs() < 0.015, "{eps:?}");
+    // Top-two: the leader about half the time, the runner-up most of the rest.
+    assert!((0.4..0.6).contains(&tt[1]), "{tt:?}");
+    assert!(
+        tt[2] > 2.0 * eps[2],
+        "TV0: top-two {} against epsilon-greedy {}",
+        tt[2],
+        eps[2]
+    );
+    // The actions rated far below are seldom spent on (epsilon-greedy: 0.13 each).
+    assert!(tt[4] < 0.02 && tt[5] < 0.03, "{tt:?}");
+    // Plain Thompson sampling plays the leader most of the time, still the runner-up second.
+    assert!(
+        plain[1] > 0.75 && plain[2] > plain[0] && plain[2] > plain[3],
+        "{plain:?}"
+    );
+    // A larger prior weight (more sure of the rates) explores less.
+    let sure = shares(
+        Policy::Thompson(ThompsonParams {
+            prior_trials: 1000.0,
+            leader: 1.0,
+        }),
+        rates,
+        5000,
+    );
+    assert!(sure[1] > 0.99, "{sure:?}");
+}
+
+#[test]
+fn thompson_picks_items_by_their_draws_reproducibly_and_checks_its_parameters() {
+    // Two items: one all but sure to fail, the other likely to work: the first is seldom chosen.
+    let items = vec![
+        item("bad", "unknown", [0.05; 6], NOW_MS),
+        item("good", "unknown", [0.2, 0.9, 0.3, 0.2, 0.1, 0.1], NOW_MS),
+    ];
+    let mut s = selector(Policy::Thompson(ThompsonParams::default()));
+    let bad = (0..2000)
+        .filter(|_| s.select(&items, t(NOW_MS), None).unwrap().item_id == "bad")
+        .count();
+    assert!(
+        bad < 20,
+        "the near-certain failure was chosen {bad} times in 2000"
+    );
+    // The same seed draws the same sequence; another seed another.
+    let run = |seed| {
+        let mut s = Selector::new(SelectorParams {
+            policy: Policy::Thompson(ThompsonParams::default()),
+            max_age_s: 0.5,
+            seed,
+            ..SelectorParams::default()
+        })
+        .unwrap();
+        (0..200)
+            .map(|_| s.select(&items, t(NOW_MS), None).unwrap().action)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(run(5), run(5));
+    assert_ne!(run(5), run(6));
+    for bad in [
+        ThompsonParams {
+            prior_trials: 0.0,
+            leader: 0.5,
+        },
+        ThompsonParams {
+            prior_trials: f64::NAN,
+            leader: 0.5,
+        },
+        ThompsonParams {
+            prior_trials: 10.0,
+            leader: 1.5,
+        },
+    ] {
+        let err = Selector::new(SelectorParams {
+            policy: Policy::Thompson(bad.clone()),
+            ..SelectorParams::default()
+        });
+        assert!(
+            matches!(err, Err(SelectorError::InvalidParams(_))),
+            "{bad:?} accepted"
+        );
+    }
+}
+
 fn trial(food: &str, action: Action, success: bool) -> AcquisitionTrial {
     AcquisitionTrial {
         stamp: t(NOW_MS),
@@ -568,11 +724,22 @@ fn bad_parameters_are_refused() {
     )
     .is_some());
     assert!(matches!(
-        Policy::from_name("thompson", 0.1, LinUcbParams::default()),
+        Policy::from_name(
+            "softmax",
+            0.1,
+            LinUcbParams::default(),
+            ThompsonParams::default()
+        ),
         Err(SelectorError::InvalidParams(_))
     ));
-    for name in ["greedy", "epsilon_greedy", "LinUCB"] {
-        let p = Policy::from_name(name, 0.1, LinUcbParams::default()).unwrap();
+    for name in ["greedy", "epsilon_greedy", "LinUCB", "Thompson"] {
+        let p = Policy::from_name(
+            name,
+            0.1,
+            LinUcbParams::default(),
+            ThompsonParams::default(),
+        )
+        .unwrap();
         assert_eq!(p.name(), name.to_lowercase());
     }
 }
@@ -627,7 +794,13 @@ fn random_action_takes_the_greedy_item_with_every_action_about_equally() {
         "{counts:?}"
     );
     assert_eq!(
-        Policy::from_name("random_action", 0.0, LinUcbParams::default()).unwrap(),
+        Policy::from_name(
+            "random_action",
+            0.0,
+            LinUcbParams::default(),
+            ThompsonParams::default()
+        )
+        .unwrap(),
         Policy::RandomAction
     );
 }

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use feeding_acquisition::selector::LinUcbParams;
+use feeding_acquisition::selector::{LinUcbParams, ThompsonParams};
 use feeding_acquisition::{Policy, SelectorParams};
 use feeding_node_shell::params::ParamError;
 use feeding_node_shell::{ParamDecl, ParamValue, Params};
@@ -15,8 +15,8 @@ pub fn decls() -> Vec<ParamDecl> {
         ParamDecl::new(
             "policy",
             ParamValue::String("greedy".into()),
-            "greedy (the paper), epsilon_greedy, linucb, random_action (the greedy item, a random \
-             action) or oracle (simulation only: greedy over the true rates, see oracle_table)",
+            "greedy (the paper), epsilon_greedy, linucb, thompson (top-two Thompson sampling on \
+             SPANet's rates, for exploration), random_action (the greedy item, a random action) or oracle (simulation only: greedy over the true rates, see oracle_table)",
         ),
         ParamDecl::new(
             "oracle_table",
@@ -30,6 +30,20 @@ pub fn decls() -> Vec<ParamDecl> {
         )
         .range(0.0, 1.0)
         .dynamic(),
+        ParamDecl::new(
+            "thompson_trials",
+            ParamValue::Double(10.0),
+            "thompson: trials SPANet's rate is worth (each rate drawn from Beta(k p, k (1 - p))); \
+             smaller explores more",
+        )
+        .range(0.01, 1e6),
+        ParamDecl::new(
+            "thompson_leader",
+            ParamValue::Double(0.5),
+            "thompson: chance of the leading action; otherwise the item's challenger (1: plain \
+             Thompson sampling)",
+        )
+        .range(0.0, 1.0),
         ParamDecl::new(
             "linucb_alpha",
             ParamValue::Double(0.01),
@@ -116,12 +130,17 @@ pub fn config(p: &Params) -> Result<CoreConfig, ParamError> {
     let name = p.string("policy")?;
     let oracle = name.trim().eq_ignore_ascii_case("oracle");
     let policy_name = if oracle { "greedy" } else { name.as_str() };
-    let policy = Policy::from_name(policy_name, p.f64("epsilon")?, linucb).map_err(|e| {
-        ParamError::Invalid {
-            name: "policy".into(),
-            why: e.to_string(),
-        }
-    })?;
+    let thompson = ThompsonParams {
+        prior_trials: p.f64("thompson_trials")?,
+        leader: p.f64("thompson_leader")?,
+    };
+    let policy =
+        Policy::from_name(policy_name, p.f64("epsilon")?, linucb, thompson).map_err(|e| {
+            ParamError::Invalid {
+                name: "policy".into(),
+                why: e.to_string(),
+            }
+        })?;
     Ok(CoreConfig {
         selector: SelectorParams {
             max_age_s: p.f64("max_age_s")?,
