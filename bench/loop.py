@@ -23,7 +23,15 @@ out-of-class setting, models/spanet_out_of_class.onnx) and:
    reads beside this one's (recordings a lab keeps across software versions; their labels
    already corrected);
 5. clears ``--confirm-seeds`` more fresh plates with both models once the fine-tune is
-   fixed (step ``confirm``): whether the ratio holds on plates nobody had looked at.
+   fixed (step ``confirm``): whether the ratio holds on plates nobody had looked at;
+6. step ``round2`` goes round the loop again, as a lab would: ``--round2-seeds`` more plates
+   of the three foods cleared with the first fine-tune and ``--round2-policy`` (default
+   ``thompson``, the selector's top-two Thompson sampling, ``--thompson-trials``,
+   ``--thompson-leader``: the action the model ranks a close second tried about as often as
+   the first, which telling 0.9 from 1.0 in a cell needs; epsilon-greedy spreads its draws
+   over all six), then a second fine-tune from the starting model on both rounds' exports,
+   and the fresh and confirm plates cleared with it (the starting model's sessions there
+   are the first round's).
 
 Every session is a real graph over DDS with the MuJoCo bridge (bench/plates.py). The
 figures are the simulator's own record of each contact: regret is the best rate for the
@@ -226,7 +234,21 @@ def cell_table(named_runs):
     return lines
 
 
-def report(a, docs, ft):
+def ratio_lines(pairs) -> list:
+    """One line per (label, starting model's held-out regrets, new model's) with the ratio and
+    its bootstrap interval; the pooled line (label starting "all") in bold."""
+    f2, lines = plates.f2, []
+    for label, o, n in pairs:
+        if o and n and sum(o) > 0:
+            lo, hi = bootstrap_ratio(n, o)
+            bold = "**" if label.startswith("all") else ""
+            lines.append(f"- {bold}On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
+                         f"{f2(regret_ratio(n, o))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
+                         + ("; the figure to judge the loop by" if bold else "") + ").")
+    return lines
+
+
+def report(a, docs, ft, ft2=None):
     f2 = plates.f2
     rows = {f"exploration (epsilon-greedy {a.epsilon}, starting model)": docs["explore"]["runs"]}
     if "explore_more" in docs:
@@ -241,6 +263,15 @@ def report(a, docs, ft):
     if confirm:
         rows |= {"more fresh plates, greedy, starting model": docs["confirm_old"]["runs"],
                  "more fresh plates, greedy, fine-tuned model": docs["confirm_new"]["runs"]}
+    round2 = "explore2" in docs and "fresh_new2" in docs and ft2 is not None
+    if round2:
+        how = (f"top-two Thompson sampling, k {a.thompson_trials}, leader {a.thompson_leader}"
+               if a.round2_policy == "thompson" else f"epsilon-greedy {a.rich_epsilon}")
+        rows[f"round 2: exploration, plates of the three foods alone ({how}, first fine-tune)"] = \
+            docs["explore2"]["runs"]
+        rows["fresh plates, greedy, second fine-tune"] = docs["fresh_new2"]["runs"]
+        if "confirm_new2" in docs:
+            rows["more fresh plates, greedy, second fine-tune"] = docs["confirm_new2"]["runs"]
     for spec in a.also:
         label, _, path = spec.partition("=")
         rows[label] = json.loads(Path(path).read_text())["runs"]
@@ -264,13 +295,8 @@ def report(a, docs, ft):
     confirm_lines = []
     if confirm:
         c_old, c_new = held_out_regrets(docs["confirm_old"]["runs"]), held_out_regrets(docs["confirm_new"]["runs"])
-        for label, o, n in (("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old, new + c_new)):
-            if o and n and sum(o) > 0:
-                lo, hi = bootstrap_ratio(n, o)
-                bold = "**" if label.startswith("all") else ""
-                confirm_lines.append(f"- {bold}On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
-                                     f"{f2(regret_ratio(n, o))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
-                                     + ("; the figure to judge the loop by" if bold else "") + ").")
+        confirm_lines = ratio_lines([("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old,
+                                                                              new + c_new)])
     two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
                                     figs["fresh plates, greedy, fine-tuned model"]["tries"],
                                     figs["fresh plates, greedy, starting model"]["acquired"],
@@ -312,6 +338,7 @@ def report(a, docs, ft):
         f"over starting model: {f2(ratio)}{'' if confirm_lines else '**'} "
         f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
         *confirm_lines,
+        *(round2_lines(a, docs, ft2, old) if round2 else []),
         f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
         f"- The floor under the starting model: VS90 performed on every held-out contact of its fresh plates would "
         f"have had a regret of {f2(one_action_floor(docs['fresh_old']['runs']))} (its own: "
@@ -345,7 +372,10 @@ def report(a, docs, ft):
         *cell_table({"starting model": docs["fresh_old"]["runs"], "fine-tuned": docs["fresh_new"]["runs"],
                      **({"LinUCB, state kept": lin_fresh} if lin_fresh else {}),
                      **({"more fresh plates, starting model": docs["confirm_old"]["runs"],
-                         "more fresh plates, fine-tuned": docs["confirm_new"]["runs"]} if confirm else {})}),
+                         "more fresh plates, fine-tuned": docs["confirm_new"]["runs"]} if confirm else {}),
+                     **({"second fine-tune": docs["fresh_new2"]["runs"]} if round2 else {}),
+                     **({"more fresh plates, second fine-tune": docs["confirm_new2"]["runs"]}
+                        if round2 and "confirm_new2" in docs and confirm else {})}),
         "",
         "![Success per attempt and regret per run, with 95 % intervals](loop.png)",
         "",
@@ -354,11 +384,42 @@ def report(a, docs, ft):
     out.mkdir(parents=True, exist_ok=True)
     (out / "LOOP.md").write_text("\n".join(lines))
     (out / "loop.json").write_text(json.dumps({"figures": figs, "held_out_regret_ratio": ratio,
+                                               **({"round2": round2_figures(docs, ft2)} if round2 else {}),
                                                "held_out_regret_ratio_ci": ratio_ci, "success_p": two_p,
                                                "finetune": ft, "command": "bench/loop.py " + " ".join(sys.argv[1:]),
                                                "commit": plates.COMMIT}, indent=1))
     plot(figs, out / "loop.png")
     print("\n".join(lines))
+
+
+def round2_pairs(docs):
+    """(label, starting model's held-out regrets, second fine-tune's) on the fresh plates, the
+    more fresh plates and both."""
+    old, new = held_out_regrets(docs["fresh_old"]["runs"]), held_out_regrets(docs["fresh_new2"]["runs"])
+    pairs = [("the first fresh plates", old, new)]
+    if "confirm_new2" in docs and "confirm_old" in docs:
+        c_old, c_new = held_out_regrets(docs["confirm_old"]["runs"]), held_out_regrets(docs["confirm_new2"]["runs"])
+        pairs += [("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old, new + c_new)]
+    return pairs
+
+
+def round2_figures(docs, ft2) -> dict:
+    """The second fine-tune's ratios (loop.json)."""
+    return {"ratios": {label: {"ratio": regret_ratio(n, o), "ci": bootstrap_ratio(n, o) if o and n else None}
+                       for label, o, n in round2_pairs(docs)},
+            "finetune": ft2}
+
+
+def round2_lines(a, docs, ft2, old) -> list:
+    """The report's lines on the second round."""
+    c = ft2["comparison"].get("held_out")
+    n2 = len(docs["explore2"]["runs"])
+    return [f"- Round 2 ({n2} more plates of the three foods alone, seeds {a.round2_seeds[0]}..{a.round2_seeds[-1]}, "
+            f"cleared with the first fine-tune and `{a.round2_policy}`; the second fine-tune reads both rounds, "
+            f"{ft2['train_attempts']} attempts from {ft2['train_bags']} sessions"
+            + (f"; held-out Brier {c['before']['brier']:.3f} -> {c['after']['brier']:.3f}" if c else "")
+            + "). Second fine-tune over starting model:",
+            *["  " + line for line in ratio_lines(round2_pairs(docs))]]
 
 
 def plot(figs, path):
@@ -370,6 +431,33 @@ def plot(figs, path):
                  ["success per attempt", "regret (all contacts)", "regret (held-out foods)"],
                  "The learning loop: fresh plates before and after fine-tuning; LinUCB with its state kept",
                  width=1000, height=470, bottom=110, font_size=12)
+
+
+def finetune(a, rounds, result_names, out):
+    """Has the person correct the tried items' labels of the exports in ``rounds`` (the
+    sessions of ``result_names``) and fine-tunes the starting model on them into ``out``."""
+    records = sorted(d for r in rounds for d in r.glob("dataset_*"))
+    earlier = sorted(d for e in a.earlier_records for d in e.glob("dataset_*"))
+    if a.earlier_records and not earlier:
+        sys.exit(f"loop: --earlier-records: no dataset_* export in {', '.join(map(str, a.earlier_records))}")
+    if a.person_labels:
+        # The person's corrections of the tried items' labels in each coco.json
+        # (the detector calls a third of the celery and bell pepper carrot), which
+        # the per-food vectors group by.
+        for r in rounds:
+            sh([sys.executable, ROOT / "bench" / "person_labels.py", "--records", r,
+                "--results", *[a.work / f"{k}.json" for k in result_names if (a.work / f"{k}.json").exists()]],
+               a.work / "loop.log")
+    py = ROOT / ".venv-train" / "bin" / "python"
+    if not py.exists():
+        sys.exit("loop: .venv-train is missing (training/setup.sh)")
+    held = sorted((a.work / "fresh").glob("dataset_*"))
+    # The foods the starting model was trained on (the fresh plates' others), for
+    # --known-prior-trials.
+    known = ",".join(sorted(set(a.foods.split(",")) - set(HELD_OUT)))
+    sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records, *earlier,
+        *(["--val", *held] if held else []), "--out", out, "--known-foods", known,
+        *a.finetune_args.split()], a.work / "loop.log")
 
 
 def main():
@@ -398,7 +486,14 @@ def main():
     ap.add_argument("--confirm-seeds", type=int, nargs="*", default=list(range(410016, 410076)),
                     help="more fresh plates, cleared by both models once the fine-tune is done (step confirm)")
     ap.add_argument("--steps", default="linucb,explore,finetune,fresh,confirm",
-                    help="the steps to run (linucb alone may run beside the others: it is sequential)")
+                    help="the steps to run (linucb alone may run beside the others: it is sequential; round2 "
+                         "goes round the loop again from the first fine-tune)")
+    ap.add_argument("--round2-seeds", type=int, nargs="*", default=list(range(420176, 420326)),
+                    help="step round2: plates of --rich-explore-foods cleared with the first fine-tune and "
+                         "--round2-policy, then a second fine-tune (from the starting model, on both rounds)")
+    ap.add_argument("--round2-policy", default="thompson", choices=["thompson", "epsilon_greedy"])
+    ap.add_argument("--thompson-trials", type=float, default=10.0, help="round2, thompson: the rate's weight")
+    ap.add_argument("--thompson-leader", type=float, default=0.5, help="round2, thompson: the leader's chance")
     ap.add_argument("--also", nargs="*", default=[], metavar="LABEL=JSON",
                     help="more runs for the table (bench/plates.py results, e.g. an earlier fine-tune's)")
     ap.add_argument("--earlier-records", type=Path, nargs="*", default=[], metavar="DIR",
@@ -419,9 +514,11 @@ def main():
     model = a.work / "spanet_loop.onnx"
     docs = {}
     steps = set(a.steps.split(","))
-    unknown = steps - {"linucb", "explore", "finetune", "fresh", "confirm"}
+    unknown = steps - {"linucb", "explore", "finetune", "fresh", "confirm", "round2"}
     if unknown:
-        sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} (linucb, explore, finetune, fresh, confirm)")
+        sys.exit(f"loop: --steps: unknown {', '.join(sorted(unknown))} "
+                 "(linucb, explore, finetune, fresh, confirm, round2)")
+    model2 = a.work / "spanet_loop2.onnx"
     if not a.report_only:
         jobs = ["--jobs", str(a.jobs)]
         # The first two rounds keep their recordings (about 200 MB a session) unless told not to.
@@ -472,27 +569,7 @@ def main():
             docs["fresh_old"] = run_plates(a, "fresh_old", "greedy", a.fresh_seeds, START_MODEL,
                                            [*jobs, "--record", a.work / "fresh", "--drop-bags"])
         if "finetune" in steps and not model.exists():
-            records = sorted((a.work / "explore").glob("dataset_*"))
-            earlier = sorted(d for e in a.earlier_records for d in e.glob("dataset_*"))
-            if a.earlier_records and not earlier:
-                sys.exit(f"loop: --earlier-records: no dataset_* export in {', '.join(map(str, a.earlier_records))}")
-            if a.person_labels:
-                # The person's corrections of the tried items' labels in each coco.json
-                # (the detector calls a third of the celery and bell pepper carrot), which
-                # the per-food vectors group by.
-                sh([sys.executable, ROOT / "bench" / "person_labels.py", "--records", a.work / "explore",
-                    "--results", *[a.work / f"{k}.json" for k in ("explore", "explore_more", "explore_rich")
-                                   if (a.work / f"{k}.json").exists()]], a.work / "loop.log")
-            py = ROOT / ".venv-train" / "bin" / "python"
-            if not py.exists():
-                sys.exit("loop: .venv-train is missing (training/setup.sh)")
-            held = sorted((a.work / "fresh").glob("dataset_*"))
-            # The foods the starting model was trained on (the fresh plates' others), for
-            # --known-prior-trials.
-            known = ",".join(sorted(set(a.foods.split(",")) - set(HELD_OUT)))
-            sh([py, ROOT / "training" / "finetune.py", "--init", START_MODEL, "--records", *records, *earlier,
-                *(["--val", *held] if held else []), "--out", model, "--known-foods", known,
-                *a.finetune_args.split()], a.work / "loop.log")
+            finetune(a, [a.work / "explore"], ("explore", "explore_more", "explore_rich"), model)
         if "fresh" in steps:
             docs["fresh_new"] = run_plates(a, "fresh_new", "greedy", a.fresh_seeds, model, jobs)
         if "confirm" in steps and a.confirm_seeds:
@@ -500,6 +577,23 @@ def main():
             # plates nobody had looked at.
             docs["confirm_old"] = run_plates(a, "confirm_old", "greedy", a.confirm_seeds, START_MODEL, jobs)
             docs["confirm_new"] = run_plates(a, "confirm_new", "greedy", a.confirm_seeds, model, jobs)
+        if "round2" in steps:
+            # Round the loop again, as a lab would: the first fine-tune clears more plates of
+            # the three foods with exploration aimed at the actions it ranks close (top-two
+            # Thompson sampling by default), and a second fine-tune reads both rounds.
+            if not model.exists():
+                sys.exit(f"loop: step round2 needs the first fine-tune ({model}): run step finetune first")
+            explore2 = ["--epsilon", str(a.rich_epsilon)] if a.round2_policy == "epsilon_greedy" else \
+                ["--thompson-trials", str(a.thompson_trials), "--thompson-leader", str(a.thompson_leader)]
+            docs["explore2"] = run_plates(a, "explore2", a.round2_policy, a.round2_seeds, model,
+                                          [*jobs, *explore2, "--record", a.work / "explore2", "--drop-bags"],
+                                          a.rich_explore_foods)
+            if not model2.exists():
+                finetune(a, [a.work / "explore", a.work / "explore2"],
+                         ("explore", "explore_more", "explore_rich", "explore2"), model2)
+            docs["fresh_new2"] = run_plates(a, "fresh_new2", "greedy", a.fresh_seeds, model2, jobs)
+            if a.confirm_seeds:
+                docs["confirm_new2"] = run_plates(a, "confirm_new2", "greedy", a.confirm_seeds, model2, jobs)
     for k in (("explore", "fresh_old", "fresh_new", "linucb_explore", "linucb_fresh")
               + (("explore_more",) if a.more_explore_seeds else ())
               + (("explore_rich", "linucb_explore_rich") if a.rich_explore_seeds else ())):
@@ -521,14 +615,15 @@ def main():
                 print(f"loop: no report yet: {path} is missing", file=sys.stderr)
                 return
             docs[k] = json.loads(path.read_text())
-    for k in ("confirm_old", "confirm_new"):
+    for k in ("confirm_old", "confirm_new", "explore2", "fresh_new2", "confirm_new2"):
         if k not in docs and (a.work / f"{k}.json").exists():
             docs[k] = json.loads((a.work / f"{k}.json").read_text())
     if not model.with_suffix(".train.json").exists():
         print(f"loop: no report yet: {model} is not fine-tuned", file=sys.stderr)
         return
     ft = json.loads(model.with_suffix(".train.json").read_text())
-    report(a, docs, ft)
+    ft2_path = model2.with_suffix(".train.json")
+    report(a, docs, ft, json.loads(ft2_path.read_text()) if ft2_path.exists() else None)
 
 
 if __name__ == "__main__":
