@@ -234,9 +234,10 @@ def cell_table(named_runs):
     return lines
 
 
-def ratio_lines(pairs) -> list:
+def ratio_lines(pairs, judged=True) -> list:
     """One line per (label, starting model's held-out regrets, new model's) with the ratio and
-    its bootstrap interval; the pooled line (label starting "all") in bold."""
+    its bootstrap interval; the pooled line (label starting "all") in bold, named the figure
+    to judge the loop by when ``judged`` (the last round's)."""
     f2, lines = plates.f2, []
     for label, o, n in pairs:
         if o and n and sum(o) > 0:
@@ -244,7 +245,7 @@ def ratio_lines(pairs) -> list:
             bold = "**" if label.startswith("all") else ""
             lines.append(f"- {bold}On {label} ({len(o)} and {len(n)} held-out contacts): ratio "
                          f"{f2(regret_ratio(n, o))}{bold} (bootstrap 95 % [{f2(lo)}, {f2(hi)}]"
-                         + ("; the figure to judge the loop by" if bold else "") + ").")
+                         + ("; the figure to judge the loop by" if bold and judged else "") + ").")
     return lines
 
 
@@ -296,7 +297,8 @@ def report(a, docs, ft, ft2=None):
     if confirm:
         c_old, c_new = held_out_regrets(docs["confirm_old"]["runs"]), held_out_regrets(docs["confirm_new"]["runs"])
         confirm_lines = ratio_lines([("the more fresh plates", c_old, c_new), ("all the fresh plates", old + c_old,
-                                                                              new + c_new)])
+                                                                              new + c_new)],
+                                    judged="fresh_new2" not in docs)
     two_p = plates.two_proportion_p(figs["fresh plates, greedy, fine-tuned model"]["acquired"],
                                     figs["fresh plates, greedy, fine-tuned model"]["tries"],
                                     figs["fresh plates, greedy, starting model"]["acquired"],
@@ -419,18 +421,32 @@ def round2_lines(a, docs, ft2, old) -> list:
             f"{ft2['train_attempts']} attempts from {ft2['train_bags']} sessions"
             + (f"; held-out Brier {c['before']['brier']:.3f} -> {c['after']['brier']:.3f}" if c else "")
             + "). Second fine-tune over starting model:",
-            *["  " + line for line in ratio_lines(round2_pairs(docs))]]
+            *["  " + line for line in ratio_lines(round2_pairs(docs))],
+            *["  " + line for line in round2_success_lines(docs)]]
+
+
+def round2_success_lines(docs) -> list:
+    """Success per attempt of the second fine-tune against the starting model, per plate set."""
+    lines = []
+    for label, old_k, new_k in (("first fresh plates", "fresh_old", "fresh_new2"),
+                                ("more fresh plates", "confirm_old", "confirm_new2")):
+        if old_k in docs and new_k in docs:
+            o, n = figures(docs[old_k]["runs"]), figures(docs[new_k]["runs"])
+            p = plates.two_proportion_p(n["acquired"], n["tries"], o["acquired"], o["tries"])
+            lines.append(f"- Success per attempt on the {label}: {plates.f2(n['success'])} against "
+                         f"{plates.f2(o['success'])} (two-proportion p = {p:.3f}).")
+    return lines
 
 
 def plot(figs, path):
     from plotting import grouped_bars
 
-    grouped_bars(path, [(textwrap.wrap(name, 17)[:6],
+    grouped_bars(path, [(textwrap.wrap(name, 15)[:7],
                          [(s["success"], s["success_ci"]), (s["regret"][0], s["regret"][1:]),
                           (s["held_out_regret"][0], s["held_out_regret"][1:])]) for name, s in figs.items()],
                  ["success per attempt", "regret (all contacts)", "regret (held-out foods)"],
                  "The learning loop: fresh plates before and after fine-tuning; LinUCB with its state kept",
-                 width=1000, height=470, bottom=110, font_size=12)
+                 width=max(1000, 125 * len(figs)), height=500, bottom=140, font_size=11)
 
 
 def finetune(a, rounds, result_names, out):
