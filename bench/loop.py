@@ -340,7 +340,7 @@ def report(a, docs, ft, ft2=None):
         f"over starting model: {f2(ratio)}{'' if confirm_lines else '**'} "
         f"(bootstrap 95 % [{f2(ratio_ci[0])}, {f2(ratio_ci[1])}]; the issue asks for at most 0.5).",
         *confirm_lines,
-        *(round2_lines(a, docs, ft2, old) if round2 else []),
+        *(round2_lines(a, docs, ft2) if round2 else []),
         f"- Success per attempt on the fresh plates, fine-tuned against starting model: two-proportion p = {two_p:.3f}.",
         f"- The floor under the starting model: VS90 performed on every held-out contact of its fresh plates would "
         f"have had a regret of {f2(one_action_floor(docs['fresh_old']['runs']))} (its own: "
@@ -412,7 +412,7 @@ def round2_figures(docs, ft2) -> dict:
             "finetune": ft2}
 
 
-def round2_lines(a, docs, ft2, old) -> list:
+def round2_lines(a, docs, ft2) -> list:
     """The report's lines on the second round."""
     c = ft2["comparison"].get("held_out")
     n2 = len(docs["explore2"]["runs"])

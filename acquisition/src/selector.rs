@@ -183,7 +183,7 @@ impl Default for LinUcbParams {
 /// the first, which is what telling 0.9 from 1.0 needs; one it rates far below is seldom
 /// tried (epsilon-greedy spends most of its exploration there). It learns nothing online:
 /// the fine-tune that reads its trials does. Only the rates decide, never the label.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThompsonParams {
     /// Trials the rate is worth (the Beta's a + b), > 0: smaller explores more.
     pub prior_trials: f64,
@@ -1102,8 +1102,7 @@ impl Selector {
                 return (i, a, candidates[i].rates[a as usize], true);
             }
         }
-        if let Policy::Thompson(t) = &self.params.policy {
-            let t = t.clone();
+        if let Policy::Thompson(t) = self.params.policy {
             return self.thompson(candidates, &t);
         }
         let bandit = self.bandit.as_ref();
@@ -1159,20 +1158,14 @@ impl Selector {
         if self.rng.next_f64() >= t.leader {
             for _ in 0..MAX_CHALLENGER_DRAWS {
                 let draws = rates.map(|p| self.beta_draw(p, t.prior_trials));
-                let top = (0..6).fold(0, |b, k| if draws[k] > draws[b] { k } else { b });
-                if Action::ALL[top] != action {
-                    action = Action::ALL[top];
+                let top = argmax(&draws);
+                if top != action {
+                    action = top;
                     break;
                 }
             }
         }
-        let greedy = (0..6).fold(0, |b, k| if rates[k] > rates[b] { k } else { b });
-        (
-            i,
-            action,
-            rates[action as usize],
-            Action::ALL[greedy] != action,
-        )
+        (i, action, rates[action as usize], argmax(&rates) != action)
     }
 
     /// A draw of Beta(k·p, k·(1−p)), p kept off 0 and 1 so both shapes stay > 0.
@@ -1193,6 +1186,12 @@ impl Selector {
             self.pending.pop_front();
         }
     }
+}
+
+/// The action of the highest of six values (the first on a tie).
+fn argmax(values: &[f64; 6]) -> Action {
+    let k = (0..6).fold(0, |b, k| if values[k] > values[b] { k } else { b });
+    Action::ALL[k]
 }
 
 /// Six finite rates in [0, 1].

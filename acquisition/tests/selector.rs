@@ -465,7 +465,7 @@ fn thompson_picks_items_by_their_draws_reproducibly_and_checks_its_parameters() 
         },
     ] {
         let err = Selector::new(SelectorParams {
-            policy: Policy::Thompson(bad.clone()),
+            policy: Policy::Thompson(bad),
             ..SelectorParams::default()
         });
         assert!(

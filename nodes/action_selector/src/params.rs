@@ -16,7 +16,8 @@ pub fn decls() -> Vec<ParamDecl> {
             "policy",
             ParamValue::String("greedy".into()),
             "greedy (the paper), epsilon_greedy, linucb, thompson (top-two Thompson sampling on \
-             SPANet's rates, for exploration), random_action (the greedy item, a random action) or oracle (simulation only: greedy over the true rates, see oracle_table)",
+             SPANet's rates, for exploration), random_action (the greedy item, a random action) \
+             or oracle (simulation only: greedy over the true rates, see oracle_table)",
         ),
         ParamDecl::new(
             "oracle_table",
